@@ -1,0 +1,62 @@
+"""The ``tactile-glances`` command line.
+
+Each subcommand lives in ``core/commands/<name>.py`` and exposes
+``HELP: str``, ``add_arguments(parser)`` and ``main(args) -> int``. Those
+modules import heavy dependencies (trimesh, mujoco via ``sim``) inside
+``main`` only, so ``--help`` stays fast. User mistakes raise
+:class:`core.errors.TactileGlancesError` and are printed as one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from core.errors import TactileGlancesError
+
+COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tactile-glances",
+        description="Active shape completion with tactile glances: ideal voxel ray cast "
+        "and a physical MuJoCo fingertip.",
+    )
+    from core import __version__
+
+    parser.add_argument("--version", action="version", version=f"tactile-glances {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"core.commands.{name.replace('-', '_')}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"core.commands.{name}":
+                continue  # not built yet
+            raise
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_main=module.main)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_main", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._main(args) or 0)
+    except TactileGlancesError as exc:
+        print(f"tactile-glances {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"tactile-glances {args.command}: interrupted; finished results are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``tactile-glances`` command line (see :mod:`core.cli`)."""

@@ -1,0 +1,83 @@
+"""What a touch observes, and the interface every probe implements.
+
+A probe is the only thing that differs between the ideal and the physical
+mode: nothing downstream of :class:`Observation` may know which probe made it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class Outcome(StrEnum):
+    """How a touch ended."""
+
+    CONTACT = "contact"
+    MISS = "miss"
+    UNREACHABLE = "unreachable"  # physical: IK cannot put the fingertip on the line
+    OBSTRUCTED = "obstructed"  # physical: another link or the table touched first
+    UNSTABLE = "unstable"  # physical: the simulation diverged
+
+
+@dataclass
+class Observation:
+    """The result of one touch, in voxel indices of the run's grid.
+
+    Attributes:
+        path_voxels: (M, 3) int64 voxel indices observed empty (value 0), in the
+            order the probe passed them.
+        contact_voxel: (3,) int64 voxel index observed occupied (value 1), or
+            ``None`` when there was no contact.
+        outcome: How the touch ended.
+        extras: Probe-specific readings, JSON-serialisable: e.g. ``contact_point``
+            (object frame, metres), ``force`` (N), ``object_displacement_mm``,
+            ``object_rotation_deg``, timings in seconds.
+    """
+
+    path_voxels: NDArray[np.int64]
+    contact_voxel: NDArray[np.int64] | None
+    outcome: Outcome
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.path_voxels = np.asarray(self.path_voxels, dtype=np.int64).reshape(-1, 3)
+        if self.contact_voxel is not None:
+            self.contact_voxel = np.asarray(self.contact_voxel, dtype=np.int64).reshape(3)
+        self.outcome = Outcome(self.outcome)
+
+    @property
+    def n_path_voxels(self) -> int:
+        return int(self.path_voxels.shape[0])
+
+
+@runtime_checkable
+class Probe(Protocol):
+    """Anything that can touch along a line through the grid.
+
+    ``touch`` must never raise for a touch that merely failed: failures are
+    outcomes (``unreachable``, ``obstructed``, ``unstable``).
+    """
+
+    name: str
+
+    def touch(
+        self,
+        target: NDArray[np.int64],
+        approach: NDArray[np.float64],
+        start: NDArray[np.int64],
+    ) -> Observation:
+        """Touch along the line from ``start`` in direction ``approach``.
+
+        Args:
+            target: (3,) target voxel index v_t.
+            approach: (3,) unit approach direction a in voxel coordinates (= the
+                object frame's axes); the probe moves along +a.
+            start: (3,) start voxel index v_s, where the half-line v_t - t a
+                leaves the grid.
+        """
+        ...
