@@ -6,7 +6,9 @@ frame (metres) plus what the simulator needs to put it on a table.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -62,3 +64,195 @@ class ObjectMesh:
             pose[:3, 3] = [-(b[0, 0] + b[1, 0]) / 2, -(b[0, 1] + b[1, 1]) / 2, -b[0, 2]]
             kwargs["rest_pose"] = pose
         return cls(name=name, mesh=mesh, **kwargs)
+
+
+# ----------------------------------------------------------------------------- loading
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
+MILLIMETRE_WARNING_M = 2.0  # largest extent above this looks like millimetres
+
+
+def _manifest() -> list[dict]:
+    """The bundled objects' manifest entries (``assets/manifest.json``)."""
+    import json
+    from importlib.resources import files
+
+    text = files("assets").joinpath("manifest.json").read_text(encoding="utf-8")
+    return list(json.loads(text)["objects"])
+
+
+def list_objects() -> list[str]:
+    """Names of the bundled objects, in manifest order."""
+    return [entry["name"] for entry in _manifest()]
+
+
+def object_info() -> list[dict]:
+    """Manifest entries of the bundled objects (name, category, file, sha256, ...)."""
+    return [dict(entry) for entry in _manifest()]
+
+
+def load_object(name: str) -> ObjectMesh:
+    """A bundled object by name (see :func:`list_objects`).
+
+    Raises:
+        ConfigError: ``name`` is not a bundled object (the message lists the valid names).
+    """
+    import hashlib
+    import warnings
+    from importlib.resources import files
+
+    from core.errors import ConfigError
+
+    entries = {entry["name"]: entry for entry in _manifest()}
+    if name not in entries:
+        raise ConfigError(f"unknown object {name!r}; bundled objects: {', '.join(entries)}")
+    entry = entries[name]
+    resource = files("assets").joinpath(entry["file"])
+    data = resource.read_bytes()
+    if hashlib.sha256(data).hexdigest() != entry["sha256"]:
+        warnings.warn(
+            f"bundled object file {entry['file']} does not match its manifest sha256 "
+            "(rebuild with `python assets/make_objects.py`)",
+            stacklevel=2,
+        )
+    mesh = _mesh_from_bytes(data, "obj", f"assets/{entry['file']}")
+    return ObjectMesh(
+        name=name,
+        mesh=mesh,
+        category=entry.get("category", "mesh"),
+        rest_pose=np.asarray(entry.get("rest_pose", np.eye(4)), dtype=float),
+        density=float(entry.get("density", 500.0)),
+        friction=float(entry.get("friction", 0.8)),
+        source=f"bundled:{name}",
+    )
+
+
+def load_mesh(path: str | os.PathLike) -> ObjectMesh:
+    """Load any mesh file (obj, stl, ply, glb/gltf, off) as an object in its own frame.
+
+    Scenes (several geometries) are concatenated with their transforms applied.
+    The mesh is repaired (vertex merge, hole filling, consistent normals) and
+    must then be watertight with a positive volume. Extents above 2 m give a
+    ``UserWarning`` (the file is probably in millimetres; nothing is rescaled).
+
+    Raises:
+        MeshError: missing, unreadable, unknown format, empty, degenerate, or not
+            watertight after repair (a one-line message naming the file).
+    """
+    from core.errors import MeshError
+
+    p = Path(path)
+    if not p.exists():
+        raise MeshError(f"{p}: no such mesh file")
+    if p.is_dir():
+        raise MeshError(f"{p}: is a folder; use load_meshes() or pass one file")
+    suffix = p.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise MeshError(
+            f"{p}: unknown mesh format {suffix!r}; expected one of {', '.join(MESH_SUFFIXES)}"
+        )
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise MeshError(f"{p}: unreadable ({exc.strerror or exc})") from exc
+    mesh = _mesh_from_bytes(data, suffix[1:], str(p), resolver_dir=p.parent)
+    return ObjectMesh.from_trimesh(mesh, name=p.stem, category="mesh", source=str(p.resolve()))
+
+
+def load_meshes(folder: str | os.PathLike) -> list[ObjectMesh]:
+    """Every mesh file directly in ``folder`` (sorted by file name), loaded with :func:`load_mesh`.
+
+    Raises:
+        MeshError: the folder is missing or holds no mesh file, or any file fails to load.
+    """
+    from core.errors import MeshError
+
+    d = Path(folder)
+    if not d.is_dir():
+        raise MeshError(f"{d}: no such folder of meshes")
+    paths = sorted(q for q in d.iterdir() if q.is_file() and q.suffix.lower() in MESH_SUFFIXES)
+    if not paths:
+        raise MeshError(f"{d}: no mesh files ({', '.join(MESH_SUFFIXES)}) in this folder")
+    return [load_mesh(q) for q in paths]
+
+
+def resolve_object(object: str | None = None, mesh: str | os.PathLike | None = None) -> ObjectMesh:  # noqa: A002 - mirrors the CLI flags
+    """The object named by the command line: a bundled ``object`` name or a ``mesh`` file.
+
+    Exactly one of the two must be given. A folder is not accepted here (one run
+    is one object); use :func:`load_meshes` to iterate over a folder.
+
+    Raises:
+        ConfigError: neither or both given, or an unknown bundled name.
+        MeshError: the mesh file cannot be used.
+    """
+    from core.errors import ConfigError, MeshError
+
+    if (object is None) == (mesh is None):
+        raise ConfigError("give exactly one of an object name (--object) or a mesh file (--mesh)")
+    if object is not None:
+        return load_object(object)
+    if Path(mesh).is_dir():
+        raise MeshError(f"{mesh}: is a folder; pass one mesh file (a sweep can take a folder)")
+    return load_mesh(mesh)
+
+
+def _mesh_from_bytes(data: bytes, file_type: str, label: str, resolver_dir: Path | None = None):
+    """Parse, merge, repair and validate a mesh; errors name ``label``."""
+    import io
+    import warnings
+
+    import trimesh
+
+    from core.errors import MeshError
+
+    if not data.strip():
+        raise MeshError(f"{label}: empty file")
+    try:
+        resolver = trimesh.resolvers.FilePathResolver(str(resolver_dir)) if resolver_dir else None
+        loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver)
+    except Exception as exc:  # trimesh raises many types for corrupt files
+        raise MeshError(
+            f"{label}: unreadable as {file_type} ({type(exc).__name__}: {exc})"
+        ) from exc
+    if isinstance(loaded, trimesh.Scene):
+        geoms = loaded.dump() if hasattr(loaded, "dump") else list(loaded.geometry.values())
+        geoms = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+        if not geoms:
+            raise MeshError(f"{label}: contains no triangle geometry")
+        mesh = trimesh.util.concatenate(geoms)
+    elif isinstance(loaded, trimesh.Trimesh):
+        mesh = loaded
+    else:
+        raise MeshError(f"{label}: contains no triangle mesh (got {type(loaded).__name__})")
+    if len(mesh.faces) == 0 or len(mesh.vertices) == 0:
+        raise MeshError(f"{label}: mesh has no faces")
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise MeshError(f"{label}: vertices contain NaN or infinity")
+    mesh = trimesh.Trimesh(
+        np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces), process=True
+    )
+    extents = mesh.extents
+    if len(mesh.faces) == 0 or np.min(extents) <= 0:
+        raise MeshError(f"{label}: degenerate mesh (extents {np.round(extents, 6).tolist()} m)")
+    if not mesh.is_watertight or not mesh.is_winding_consistent:
+        mesh.merge_vertices()
+        mesh.update_faces(mesh.nondegenerate_faces())
+        mesh.update_faces(mesh.unique_faces())
+        mesh.remove_unreferenced_vertices()
+        trimesh.repair.fill_holes(mesh)
+        trimesh.repair.fix_normals(mesh)
+    if not mesh.is_watertight:
+        raise MeshError(f"{label}: not watertight after repair (merge vertices, fill holes)")
+    if not mesh.is_winding_consistent:
+        raise MeshError(f"{label}: inconsistent face winding after repair")
+    if mesh.volume < 0:
+        mesh.invert()
+    if not mesh.volume > 0:
+        raise MeshError(f"{label}: degenerate mesh (zero volume)")
+    if float(np.max(extents)) > MILLIMETRE_WARNING_M:
+        warnings.warn(
+            f"{label}: largest extent {float(np.max(extents)):.1f} m looks like millimetres "
+            "(meshes are read as metres; scale it by 0.001)",
+            stacklevel=3,
+        )
+    return mesh
