@@ -1,0 +1,266 @@
+"""PNG plots and shape pictures (matplotlib, Agg backend, headless).
+
+Shape pictures follow the thesis's figures (ground truth, combined shape,
+projected shape), drawn fast: each shape gets a 3-D scatter of its surface
+voxels plus three orthographic views (depth maps along +x, +y, -z, i.e.
+seen from -x, -y and from above), with touched (contact) voxels and path
+voxels marked. One picture at R = 40 takes well under 2 s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+_AXES = ("x", "y", "z")
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: str | Path, dpi: int = 100) -> None:
+    """Save a figure atomically as PNG and close it."""
+    import io
+
+    from core.io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    _pyplot().close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+# ---------------------------------------------------------------------- curves
+def jaccard_plot(
+    path: str | Path,
+    curves: Mapping[str, Sequence[float]],
+    upper_bounds: Mapping[str, float] | None = None,
+    title: str = "",
+    spreads: Mapping[str, Sequence[float]] | None = None,
+) -> None:
+    """Jaccard index vs touch (touch 0 = before any touch), one line per curve.
+
+    ``spreads`` (same keys) draws a +-1 std band; ``upper_bounds`` draws the
+    best-single-hypothesis and oracle-weights levels as dashed lines.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, ys in curves.items():
+        ys = np.asarray(ys, dtype=float)
+        x = np.arange(ys.size)
+        ax.plot(x, ys, marker="o", ms=3, label=label)
+        if spreads is not None and label in spreads:
+            s = np.asarray(spreads[label], dtype=float)
+            ax.fill_between(x, ys - s, ys + s, alpha=0.15)
+    if upper_bounds:
+        styles = {"best_single": ":", "oracle_weights": "--"}
+        for key, value in upper_bounds.items():
+            if value is not None:
+                ax.axhline(float(value), color="grey", ls=styles.get(key, "-."), lw=1, label=key)
+    ax.set_xlabel("touch")
+    ax.set_ylabel("Jaccard index")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _save(fig, path)
+
+
+def discrepancy_histogram(path: str | Path, distances: Sequence[float], title: str = "") -> None:
+    """Histogram of contact-voxel distances (voxels) between two probes on the same lines."""
+    plt = _pyplot()
+    d = np.asarray([x for x in distances if x is not None], dtype=float)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if d.size:
+        top = max(1.0, float(np.ceil(d.max())))
+        bins = np.arange(0.0, top + 0.75, 0.5) - 0.25
+        ax.hist(d, bins=bins, color="tab:orange", edgecolor="black")
+        ax.axvline(np.sqrt(3), color="grey", ls="--", lw=1, label="26-neighbour limit (sqrt 3)")
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no touch where both probes made contact", ha="center", va="center")
+    ax.set_xlabel("contact voxel distance (voxels)")
+    ax.set_ylabel("touches")
+    ax.set_title(title, fontsize=9)
+    _save(fig, path)
+
+
+# ---------------------------------------------------------------------- shapes
+def surface_mask(occupied: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Occupied voxels with at least one empty 6-neighbour (outside the grid is empty)."""
+    occ = np.asarray(occupied, dtype=bool)
+    p = np.pad(occ, 1)
+    interior = (
+        p[:-2, 1:-1, 1:-1]
+        & p[2:, 1:-1, 1:-1]
+        & p[1:-1, :-2, 1:-1]
+        & p[1:-1, 2:, 1:-1]
+        & p[1:-1, 1:-1, :-2]
+        & p[1:-1, 1:-1, 2:]
+    )
+    return occ & ~interior
+
+
+def depth_map(occupied: NDArray[np.bool_], axis: int, reverse: bool = False) -> NDArray[np.float64]:
+    """Shading in [0, 1] of the first occupied voxel seen along ``axis`` (NaN where none).
+
+    1 = nearest to the viewer. ``reverse`` looks from the high-index side.
+    The result is indexed by the two remaining axes in increasing order.
+    """
+    occ = np.asarray(occupied, dtype=bool)
+    if reverse:
+        occ = np.flip(occ, axis=axis)
+    n = occ.shape[axis]
+    hit = occ.any(axis=axis)
+    first = np.argmax(occ, axis=axis).astype(float)
+    shade = 1.0 - 0.75 * first / max(n - 1, 1)
+    return np.where(hit, shade, np.nan)
+
+
+def _drop(points: NDArray[np.int64], axis: int) -> NDArray[np.int64]:
+    keep = [d for d in range(3) if d != axis]
+    return np.asarray(points, dtype=np.int64).reshape(-1, 3)[:, keep]
+
+
+def shape_pictures(
+    path: str | Path,
+    ground_truth: NDArray[np.bool_],
+    combined: NDArray[np.floating],
+    projected: NDArray[np.bool_],
+    contact_voxels: NDArray[np.int64] | None = None,
+    path_voxels: NDArray[np.int64] | None = None,
+    title: str = "",
+    max_points: int = 6000,
+) -> None:
+    """The thesis's three shapes, with touched and path voxels marked.
+
+    Rows: ground truth, combined shape (soft, colour = value), projected
+    shape (combined >= 0.5). Columns: 3-D scatter of surface voxels, then
+    depth maps seen from -x, -y and from above (+z looking down).
+
+    Args:
+        ground_truth: (R,R,R) bool.
+        combined: (R,R,R) float in [0, 1].
+        projected: (R,R,R) bool.
+        contact_voxels: (M,3) voxel indices observed occupied (red crosses).
+        path_voxels: (K,3) voxel indices observed empty (small cyan dots).
+    """
+    plt = _pyplot()
+    gt = np.asarray(ground_truth, dtype=bool)
+    comb = np.asarray(combined, dtype=float)
+    proj = np.asarray(projected, dtype=bool)
+    contact = (
+        np.zeros((0, 3), np.int64)
+        if contact_voxels is None
+        else np.asarray(contact_voxels, np.int64).reshape(-1, 3)
+    )
+    pathv = (
+        np.zeros((0, 3), np.int64)
+        if path_voxels is None
+        else np.asarray(path_voxels, np.int64).reshape(-1, 3)
+    )
+    shape = gt.shape
+    comb_occ = comb >= 0.1
+    rows = [
+        ("ground truth", gt, None),
+        ("combined", comb_occ, comb),
+        ("projected", proj, None),
+    ]
+    views = [(0, False, "seen from -x"), (1, False, "seen from -y"), (2, True, "seen from above")]
+    fig = plt.figure(figsize=(13, 9.5))
+    rng = np.random.default_rng(0)
+    for r, (name, occ, values) in enumerate(rows):
+        ax = fig.add_subplot(3, 4, 4 * r + 1, projection="3d")
+        surf = np.argwhere(surface_mask(occ))
+        if surf.shape[0] > max_points:
+            surf = surf[np.sort(rng.choice(surf.shape[0], max_points, replace=False))]
+        if surf.size:
+            if values is None:
+                colour = surf[:, 2]
+                ax.scatter(
+                    *surf.T,
+                    c=colour,
+                    cmap="magma",
+                    vmin=-0.3 * shape[2],
+                    vmax=shape[2],
+                    s=4,
+                    marker="s",
+                    depthshade=True,
+                )
+            else:
+                colour = values[tuple(surf.T)]
+                ax.scatter(
+                    *surf.T, c=colour, cmap="viridis", vmin=0, vmax=1, s=4, marker="s", alpha=0.6
+                )
+        if contact.size:
+            ax.scatter(*contact.T, c="red", s=18, marker="x")
+        if pathv.size:
+            ax.scatter(*pathv.T, c="tab:cyan", s=1, alpha=0.3)
+        ax.set_xlim(0, shape[0])
+        ax.set_ylim(0, shape[1])
+        ax.set_zlim(0, shape[2])
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_title(
+            f"{name} ({int(np.count_nonzero(occ if values is None else comb >= 0.5))} vox)",
+            fontsize=9,
+        )
+        ax.tick_params(labelsize=6)
+        for c, (axis, rev, label) in enumerate(views):
+            ax2 = fig.add_subplot(3, 4, 4 * r + 2 + c)
+            keep = [d for d in range(3) if d != axis]
+            if values is None:
+                img = depth_map(occ, axis, reverse=rev)
+                ax2.imshow(
+                    img.T, origin="lower", cmap="magma", vmin=0, vmax=1, interpolation="nearest"
+                )
+            else:
+                img = values.max(axis=axis)
+                img = np.where(img < 0.02, np.nan, img)
+                ax2.imshow(
+                    img.T, origin="lower", cmap="viridis", vmin=0, vmax=1, interpolation="nearest"
+                )
+            if pathv.size:
+                p2 = _drop(pathv, axis)
+                ax2.scatter(p2[:, 0], p2[:, 1], c="tab:cyan", s=1, alpha=0.4)
+            if contact.size:
+                c2 = _drop(contact, axis)
+                ax2.scatter(c2[:, 0], c2[:, 1], c="red", s=14, marker="x")
+            ax2.set_xlim(-0.5, shape[keep[0]] - 0.5)
+            ax2.set_ylim(-0.5, shape[keep[1]] - 0.5)
+            ax2.set_xlabel(_AXES[keep[0]], fontsize=7)
+            ax2.set_ylabel(_AXES[keep[1]], fontsize=7)
+            ax2.tick_params(labelsize=6)
+            if r == 0:
+                ax2.set_title(label, fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    _save(fig, path, dpi=80)
+
+
+def report_plots(
+    folder: str | Path,
+    curves: Mapping[tuple[str, ...], Mapping[str, Sequence[float]]],
+    spreads: Mapping[tuple[str, ...], Mapping[str, Sequence[float]]] | None = None,
+) -> list[Path]:
+    """One Jaccard-vs-touch plot per group key (e.g. probe, weights, step size)."""
+    folder = Path(folder)
+    written = []
+    for key, group in curves.items():
+        name = "jaccard_" + "_".join(str(k).replace(".", "p") for k in key) + ".png"
+        jaccard_plot(
+            folder / name,
+            group,
+            title=", ".join(str(k) for k in key),
+            spreads=(spreads or {}).get(key),
+        )
+        written.append(folder / name)
+    return written

@@ -1,0 +1,299 @@
+"""Results files of a run: ``summary.json``, ``touches.csv``, and the folder rules.
+
+A run's folder holds (a stable contract; outside scripts read these):
+
+``summary.json``
+    ``config`` (every option, resolved), ``versions``, ``seed``, ``jaccard``
+    (list, index 0 = before any touch), ``upper_bounds`` (``best_single``,
+    ``oracle_weights``), ``outcomes`` (counts per outcome), ``global_entropy``
+    (list like ``jaccard``), ``timings`` (seconds), ``grid``, ``object`` and,
+    for the physical probe, ``decomposition``. Written last: a folder with a
+    ``summary.json`` holds a finished run.
+``touches.csv``
+    One row per touch with the columns :data:`TOUCH_COLUMNS` in that order,
+    then :data:`EXTRA_COLUMNS`. Vectors (voxel indices, directions, points)
+    are space-separated numbers in one cell (``"12 3 40"``); an empty cell
+    means "not applicable" (no contact voxel after a miss; physical readings
+    of the ideal probe). Floats are written with ``repr`` so they round-trip
+    exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
+``progress.json``
+    Written atomically after every touch while a run is going (config and the
+    Jaccard curve so far); it marks the folder as belonging to that config.
+
+A folder that holds a ``summary.json`` or ``progress.json`` with a different
+config is never overwritten (:class:`core.errors.ResultsError` names the
+folder and the differing keys).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import platform
+import subprocess
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.errors import ResultsError
+from core.io import atomic_write_json, atomic_write_text
+
+SUMMARY = "summary.json"
+TOUCHES = "touches.csv"
+PROGRESS = "progress.json"
+
+#: The fixed leading columns of ``touches.csv`` (exact names and order).
+TOUCH_COLUMNS: tuple[str, ...] = (
+    "touch",
+    "strategy",
+    "probe",
+    "outcome",
+    "target",
+    "approach",
+    "contact_voxel",
+    "n_path_voxels",
+    "jaccard",
+    "global_entropy",
+    "select_s",
+    "probe_s",
+    "update_s",
+    "contact_point",
+    "force",
+    "object_displacement_mm",
+)
+#: Columns appended after :data:`TOUCH_COLUMNS`.
+EXTRA_COLUMNS: tuple[str, ...] = (
+    "start",
+    "retries",
+    "conflicts",
+    "object_rotation_deg",
+    "sim_time_s",
+    "wall_time_s",
+    "retract_ok",
+)
+#: Columns that measure wall time and so differ between identical runs.
+TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
+
+#: Config keys that do not change a run's numbers (ignored when comparing configs).
+NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots"})
+
+
+# ---------------------------------------------------------------------- cells
+def format_cell(value: Any) -> str:
+    """One CSV cell: vectors space-separated, floats via ``repr``, ``None`` empty."""
+    if value is None:
+        return ""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, np.ndarray | list | tuple):
+        return " ".join(format_cell(v) for v in np.asarray(value).reshape(-1).tolist())
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        f = float(value)
+        return repr(f) if math.isfinite(f) else ("nan" if math.isnan(f) else repr(f))
+    return str(value)
+
+
+def parse_vector(cell: str, dtype: type = float) -> np.ndarray | None:
+    """Inverse of :func:`format_cell` for vectors: ``"1 2 3"`` -> array; ``""`` -> None."""
+    cell = cell.strip()
+    if not cell:
+        return None
+    return np.array([dtype(float(x)) for x in cell.split()], dtype=dtype)
+
+
+# ---------------------------------------------------------------------- touches.csv
+def touch_row(record: Any) -> dict[str, str]:
+    """The ``touches.csv`` row of one :class:`core.explore.TouchRecord`."""
+    extras: Mapping[str, Any] = getattr(record, "extras", None) or {}
+    values: dict[str, Any] = {
+        "touch": record.touch,
+        "strategy": record.strategy,
+        "probe": record.probe,
+        "outcome": str(record.outcome),
+        "target": record.target,
+        "approach": record.approach,
+        "contact_voxel": record.contact_voxel,
+        "n_path_voxels": record.n_path_voxels,
+        "jaccard": record.jaccard,
+        "global_entropy": record.global_entropy,
+        "select_s": record.select_s,
+        "probe_s": record.probe_s,
+        "update_s": record.update_s,
+        "contact_point": extras.get("contact_point"),
+        "force": extras.get("force"),
+        "object_displacement_mm": extras.get("object_displacement_mm"),
+        "start": getattr(record, "start", None),
+        "retries": getattr(record, "retries", None),
+        "conflicts": getattr(record, "conflicts", None),
+        "object_rotation_deg": extras.get("object_rotation_deg"),
+        "sim_time_s": extras.get("sim_time_s"),
+        "wall_time_s": extras.get("wall_time_s"),
+        "retract_ok": extras.get("retract_ok"),
+    }
+    return {k: format_cell(v) for k, v in values.items()}
+
+
+def csv_text(rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> str:
+    """Rows as CSV text with a header, in ``columns`` order (missing cells empty)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for row in rows:
+        w.writerow([format_cell(row.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]], columns: Sequence[str]) -> None:
+    """Write rows atomically as CSV."""
+    atomic_write_text(path, csv_text(rows, columns))
+
+
+def write_touches_csv(path: str | Path, records: Iterable[Any]) -> None:
+    """Write ``touches.csv`` for a list of touch records."""
+    write_csv(path, [touch_row(r) for r in records], TOUCH_COLUMNS + EXTRA_COLUMNS)
+
+
+def read_csv(path: str | Path) -> list[dict[str, str]]:
+    """Read a CSV file written here into a list of ``{column: cell}``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ResultsError(f"{path}: no such results file")
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+read_touches_csv = read_csv
+
+
+# ---------------------------------------------------------------------- summary.json
+def read_summary(folder: str | Path) -> dict[str, Any]:
+    """``folder/summary.json`` as a dict; ResultsError if absent or malformed."""
+    path = Path(folder) / SUMMARY
+    if not path.is_file():
+        raise ResultsError(f"{path}: no such results file (is {folder} a finished run?)")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ResultsError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(data, dict) or "config" not in data or "jaccard" not in data:
+        raise ResultsError(f"{path}: expected a run summary with 'config' and 'jaccard'")
+    return data
+
+
+def write_summary(folder: str | Path, summary: Mapping[str, Any]) -> None:
+    atomic_write_json(Path(folder) / SUMMARY, dict(summary))
+
+
+def write_progress(folder: str | Path, config: Mapping[str, Any], **state: Any) -> None:
+    atomic_write_json(Path(folder) / PROGRESS, {"config": dict(config), **state})
+
+
+def clear_progress(folder: str | Path) -> None:
+    try:
+        (Path(folder) / PROGRESS).unlink()
+    except FileNotFoundError:
+        pass
+
+
+def _normalise(value: Any) -> Any:
+    """JSON round-trip so tuples/lists and numpy scalars compare equal."""
+    from core.io import _json_default
+
+    return json.loads(json.dumps(value, default=_json_default))
+
+
+def config_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """Keys whose values differ between two configs (ignoring :data:`NON_RESULT_KEYS`)."""
+    a, b = _normalise(dict(a)), _normalise(dict(b))
+    keys = sorted((set(a) | set(b)) - NON_RESULT_KEYS)
+    return [k for k in keys if a.get(k) != b.get(k)]
+
+
+def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = False) -> bool:
+    """Check that ``folder`` may receive the run ``config``.
+
+    Returns True when the folder already holds this run finished (nothing to
+    do, unless ``force``), False when the run should be (re)computed there.
+
+    Raises:
+        ResultsError: the folder holds a run (finished or in progress) with a
+            different config; the message names the folder and the keys.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ResultsError(f"{folder}: exists and is not a folder")
+    for name in (SUMMARY, PROGRESS):
+        path = folder / name
+        if not path.is_file():
+            continue
+        try:
+            existing = json.loads(path.read_text()).get("config")
+        except (OSError, ValueError, AttributeError) as exc:
+            raise ResultsError(
+                f"{path}: unreadable results file ({exc}); not overwriting {folder}"
+            ) from exc
+        if not isinstance(existing, dict):
+            raise ResultsError(f"{path}: has no 'config'; not overwriting {folder}")
+        diff = config_diff(existing, config)
+        if diff:
+            shown = ", ".join(
+                f"{k}: {existing.get(k)!r} -> {dict(config).get(k)!r}" for k in diff[:4]
+            )
+            more = f" (+{len(diff) - 4} more)" if len(diff) > 4 else ""
+            raise ResultsError(
+                f"{folder} holds a run with a different config ({shown}{more}); "
+                "choose another --out or remove it"
+            )
+        if name == SUMMARY and not force:
+            return True
+    return False
+
+
+# ---------------------------------------------------------------------- versions
+def _version(module: str) -> str | None:
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version(module)
+        except PackageNotFoundError:
+            mod = __import__(module)
+            return str(getattr(mod, "__version__", None))
+    except Exception:  # noqa: BLE001 - version probing must never fail a run
+        return None
+
+
+def git_commit(path: str | Path | None = None) -> str | None:
+    """The git commit of the source tree (with ``+dirty`` if modified), or None."""
+    here = Path(path) if path else Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out or None
+
+
+def versions() -> dict[str, str | None]:
+    """Versions of Python, the numerical stack, the simulator stack and this package."""
+    from core import __version__
+
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for name in ("numpy", "scipy", "trimesh", "mujoco", "mink", "coacd"):
+        out[name] = _version(name)
+    out["tactile-glances"] = __version__
+    out["git_commit"] = git_commit()
+    return out
