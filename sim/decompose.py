@@ -1,0 +1,264 @@
+"""Convex decomposition of a ground-truth mesh with coacd, isolated and cached.
+
+MuJoCo collides a mesh geom as its convex hull, so a concave object must be
+split into convex parts before it goes into the scene. coacd (Wei et al.,
+SIGGRAPH 2022) does that; it takes seconds on a small mesh and 5-30 s on an
+8k-face scan, can crash (it is C++ behind ctypes) and occasionally runs very
+long. So:
+
+* it runs in a **child process** (``python -m sim._coacd_worker``) with a time
+  limit; a crash, a hang past ``timeout_s`` or an empty result falls back to
+  the mesh's **convex hull**, with ``fallback=True`` and a ``reason`` that the
+  results record (never silent);
+* successful decompositions are **cached on disk** under
+  ``core.io.cache_dir()/coacd/`` keyed by the mesh content, the coacd
+  parameters and the coacd version, so the second run of an object takes no
+  decomposition time (``cache_hit=True``). Fallbacks are not cached: the next
+  run tries again (perhaps with a longer time limit).
+
+Parts are in the mesh's own frame (metres). Degenerate parts (fewer than four
+vertices, flat, or with a negligible volume) are dropped.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from core.errors import ConfigError, MeshError
+from core.io import atomic_save_npz, cache_dir, content_key
+
+#: Parts whose volume is below this fraction of the whole mesh's volume are dropped.
+MIN_PART_VOLUME_FRACTION = 1e-5
+
+
+@dataclass
+class Decomposition:
+    """The convex parts of a mesh, and how they were obtained.
+
+    Attributes:
+        parts: Convex ``trimesh.Trimesh`` parts in the mesh's frame, metres.
+        fallback: True when coacd failed and ``parts`` is the convex hull.
+        reason: Why the fallback was taken ("" when coacd succeeded), or
+            notes such as dropped degenerate parts.
+        seconds: Wall seconds spent obtaining the parts in this call (a cache
+            hit takes only the time to read the file).
+        cache_hit: True when the parts were read from the on-disk cache.
+        params: The coacd parameters used (JSON-serialisable).
+    """
+
+    parts: list[trimesh.Trimesh]
+    fallback: bool
+    reason: str
+    seconds: float
+    cache_hit: bool
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_parts(self) -> int:
+        return len(self.parts)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable record for results files."""
+        return {
+            "n_parts": self.n_parts,
+            "fallback": self.fallback,
+            "reason": self.reason,
+            "seconds": self.seconds,
+            "cache_hit": self.cache_hit,
+            "params": dict(self.params),
+        }
+
+
+def coacd_version() -> str:
+    try:
+        return metadata.version("coacd")
+    except metadata.PackageNotFoundError:  # pragma: no cover - coacd is a dependency
+        return "unknown"
+
+
+def decompose(
+    mesh: trimesh.Trimesh,
+    threshold: float = 0.05,
+    max_convex_hull: int = -1,
+    seed: int = 0,
+    timeout_s: float = 120.0,
+    preprocess_resolution: int = 50,
+    resolution: int = 2000,
+    mcts_iterations: int = 150,
+    cache: bool = True,
+) -> Decomposition:
+    """Split ``mesh`` into convex parts with coacd (child process, time limit, cache).
+
+    Args:
+        mesh: Watertight triangle mesh, metres, in its own frame.
+        threshold: coacd concavity threshold (0.01-1; lower = more, finer parts).
+        max_convex_hull: Maximum number of parts (-1 = no limit).
+        seed: coacd's random seed (runs are reproducible from it).
+        timeout_s: Wall seconds the child process may take before it is killed
+            and the convex hull is used instead.
+        preprocess_resolution: coacd's manifold preprocessing resolution.
+        resolution: coacd's sampling resolution for the concavity metric.
+        mcts_iterations: coacd's Monte-Carlo tree search iterations.
+        cache: Read and write the on-disk cache.
+
+    Returns:
+        A :class:`Decomposition`; never raises for a coacd failure.
+
+    Raises:
+        MeshError: ``mesh`` has no faces or non-finite vertices.
+        ConfigError: A parameter is out of range.
+    """
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    if faces.ndim != 2 or faces.shape[0] == 0 or faces.shape[1] != 3:
+        raise MeshError(f"mesh to decompose has no triangles (faces shape {faces.shape})")
+    if not np.all(np.isfinite(vertices)):
+        raise MeshError("mesh to decompose has non-finite vertices")
+    if not 0.0 < float(threshold) <= 1.0:
+        raise ConfigError(f"coacd threshold must be in (0, 1], got {threshold!r}")
+    if not float(timeout_s) > 0:
+        raise ConfigError(f"coacd timeout_s must be a positive number of seconds, got {timeout_s!r}")
+    max_convex_hull = int(max_convex_hull)
+    if max_convex_hull == 0 or max_convex_hull < -1:
+        raise ConfigError(f"max_convex_hull must be -1 (no limit) or >= 1, got {max_convex_hull}")
+
+    params: dict[str, Any] = {
+        "threshold": float(threshold),
+        "max_convex_hull": max_convex_hull,
+        "seed": int(seed),
+        "preprocess_resolution": int(preprocess_resolution),
+        "resolution": int(resolution),
+        "mcts_iterations": int(mcts_iterations),
+    }
+    t0 = time.perf_counter()
+    key = content_key(vertices, faces, params, coacd_version())
+    path = cache_dir() / "coacd" / f"{key}.npz"
+    if cache and path.is_file():
+        try:
+            parts = _load_parts(path)
+            with np.load(path) as z:
+                reason = str(z["reason"])
+            if parts:
+                return Decomposition(parts, False, reason, time.perf_counter() - t0, True, params)
+        except (OSError, KeyError, ValueError):
+            pass  # unreadable cache entry: recompute and overwrite
+
+    raw, failure = _run_child(vertices, faces, params, float(timeout_s))
+    volume = float(abs(mesh.volume)) if mesh.is_volume else float(mesh.convex_hull.volume)
+    notes: list[str] = []
+    parts: list[trimesh.Trimesh] = []
+    if failure is None:
+        parts, dropped = _clean_parts(raw, volume)
+        if dropped:
+            notes.append(f"dropped {dropped} degenerate part(s)")
+        if not parts:
+            failure = "coacd returned no usable convex part"
+    if failure is not None:
+        hull = mesh.convex_hull
+        return Decomposition(
+            [hull], True, f"convex-hull fallback: {failure}", time.perf_counter() - t0, False, params
+        )
+    reason = "; ".join(notes)
+    if cache:
+        _save_parts(path, parts, reason)
+    return Decomposition(parts, False, reason, time.perf_counter() - t0, False, params)
+
+
+# ---------------------------------------------------------------------- child process
+def _run_child(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], params: dict[str, Any], timeout_s: float
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], str | None]:
+    """Run coacd in ``python -m sim._coacd_worker``; return (parts, failure reason or None).
+
+    A subprocess (not multiprocessing) so it also works from daemonic pool workers.
+    """
+    with tempfile.TemporaryDirectory(prefix="tg-coacd-") as tmp:
+        src = Path(tmp) / "in.npz"
+        dst = Path(tmp) / "out.npz"
+        np.savez(src, vertices=vertices, faces=faces, params=np.array(repr(params)))
+        cmd = [sys.executable, "-m", "sim._coacd_worker", str(src), str(dst)]
+        try:
+            proc = subprocess.run(
+                cmd, capture_output=True, timeout=timeout_s, check=False, cwd=str(Path.cwd())
+            )
+        except subprocess.TimeoutExpired:
+            return [], f"coacd timed out after {timeout_s:g} s"
+        except OSError as exc:  # pragma: no cover - cannot start python at all
+            return [], f"coacd child process could not start: {exc}"
+        if proc.returncode != 0 or not dst.is_file():
+            tail = proc.stderr.decode(errors="replace").strip().splitlines()[-1:] or [""]
+            return [], f"coacd child exited with code {proc.returncode} ({tail[0][:200]})"
+        try:
+            with np.load(dst) as z:
+                v, f, nv, nf = z["vertices"], z["faces"], z["nv"], z["nf"]
+        except (OSError, KeyError, ValueError) as exc:
+            return [], f"coacd output unreadable: {exc}"
+    out = []
+    vo = np.concatenate([[0], np.cumsum(nv)])
+    fo = np.concatenate([[0], np.cumsum(nf)])
+    for i in range(len(nv)):
+        out.append((v[vo[i] : vo[i + 1]], f[fo[i] : fo[i + 1]]))
+    return out, None
+
+
+def _clean_parts(
+    raw: list[tuple[np.ndarray, np.ndarray]], total_volume: float
+) -> tuple[list[trimesh.Trimesh], int]:
+    """Convex-hull each raw part and drop degenerate ones; return (parts, n_dropped)."""
+    parts: list[trimesh.Trimesh] = []
+    dropped = 0
+    min_volume = MIN_PART_VOLUME_FRACTION * max(total_volume, 1e-12)
+    for v, _f in raw:
+        v = np.asarray(v, dtype=np.float64)
+        if v.shape[0] < 4 or not np.all(np.isfinite(v)):
+            dropped += 1
+            continue
+        centred = v - v.mean(axis=0)
+        sv = np.linalg.svd(centred, compute_uv=False)
+        if sv[-1] <= 1e-9 * max(sv[0], 1e-12):
+            dropped += 1
+            continue
+        try:
+            hull = trimesh.Trimesh(v, process=False).convex_hull
+        except Exception:  # qhull errors on near-flat input
+            dropped += 1
+            continue
+        if hull.volume < min_volume:
+            dropped += 1
+            continue
+        parts.append(hull)
+    return parts, dropped
+
+
+# ---------------------------------------------------------------------- cache files
+def _save_parts(path: Path, parts: list[trimesh.Trimesh], reason: str) -> None:
+    atomic_save_npz(
+        path,
+        vertices=np.concatenate([p.vertices for p in parts]).astype(np.float64),
+        faces=np.concatenate([p.faces for p in parts]).astype(np.int64),
+        nv=np.array([len(p.vertices) for p in parts], dtype=np.int64),
+        nf=np.array([len(p.faces) for p in parts], dtype=np.int64),
+        reason=np.array(reason),
+    )
+
+
+def _load_parts(path: Path) -> list[trimesh.Trimesh]:
+    with np.load(path) as z:
+        v, f, nv, nf = z["vertices"], z["faces"], z["nv"], z["nf"]
+    vo = np.concatenate([[0], np.cumsum(nv)])
+    fo = np.concatenate([[0], np.cumsum(nf)])
+    return [
+        trimesh.Trimesh(v[vo[i] : vo[i + 1]], f[fo[i] : fo[i + 1]], process=False)
+        for i in range(len(nv))
+    ]
