@@ -1,0 +1,20 @@
+"""``tactile-glances report DIR``: thesis-style tables and plots from results folders."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "tables (Markdown + CSV) and plots of mean Jaccard per touch from a sweep or results folder"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dir", metavar="DIR", help="sweep folder or any folder of run results")
+    p.add_argument("--no-plots", dest="plots", action="store_false", help="tables only")
+
+
+def main(args: argparse.Namespace) -> int:
+    from core.report import write_report
+
+    rows, files = write_report(args.dir, plots=args.plots)
+    print(f"report: {len(rows)} groups from {args.dir}; wrote {', '.join(str(f) for f in files)}")
+    return 0

@@ -1,0 +1,287 @@
+"""Tables and plots from results folders (``tactile-glances report DIR``).
+
+Every finished run below ``DIR`` (any folder with a ``summary.json`` whose
+config is a single run: sweep run folders, ``run`` outputs, the ``ideal/``
+and ``physical/`` halves of ``compare``) is grouped by probe, weight mode,
+step size and strategy, like the thesis's appendix tables.
+
+Within a group, runs of the same object (several seeds) are averaged first;
+then for each touch t the table gives the mean over objects of the Jaccard
+after touch t (t = 0: before any touch), the improvement J_K - J_0 averaged
+over objects, and its spread: the sample standard deviation (ddof = 1; 0 for
+a single object) of the per-object improvements.
+
+Writes ``DIR/report.md``, ``DIR/report.csv`` (:data:`REPORT_COLUMNS` then
+``j_0 .. j_K``) and ``DIR/report_<weights>_d<step>.png`` plots.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from core.errors import ResultsError
+
+REPORT_COLUMNS: tuple[str, ...] = (
+    "probe",
+    "weights",
+    "step_size",
+    "strategy",
+    "n_objects",
+    "n_runs",
+    "touches",
+    "improvement_mean",
+    "improvement_std",
+    "best_single_mean",
+    "oracle_weights_mean",
+)
+
+
+@dataclass
+class RunSummary:
+    folder: Path
+    object: str
+    probe: str
+    weights: str
+    step_size: float
+    strategy: str
+    seed: int
+    jaccard: list[float]
+    upper_bounds: dict[str, float]
+
+
+@dataclass
+class GroupRow:
+    """One table row: a (probe, weights, step size, strategy) group."""
+
+    probe: str
+    weights: str
+    step_size: float
+    strategy: str
+    n_objects: int
+    n_runs: int
+    mean_jaccard: list[float]  # index t = after touch t
+    improvement_mean: float
+    improvement_std: float
+    best_single_mean: float
+    oracle_weights_mean: float
+    objects: list[str]
+
+    @property
+    def touches(self) -> int:
+        return len(self.mean_jaccard) - 1
+
+
+def find_runs(root: str | Path) -> list[RunSummary]:
+    """Every finished single-probe run below ``root`` (sorted by folder)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise ResultsError(f"{root}: no such results folder")
+    runs = []
+    for path in sorted(root.rglob("summary.json")):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ResultsError(f"{path}: not valid JSON ({exc})") from exc
+        cfg = data.get("config") if isinstance(data, dict) else None
+        if not isinstance(cfg, dict) or cfg.get("command", "run") != "run":
+            continue
+        jac = data.get("jaccard")
+        if not isinstance(jac, list) or not jac:
+            raise ResultsError(f"{path}: 'jaccard' must be a non-empty list")
+        runs.append(
+            RunSummary(
+                folder=path.parent,
+                object=str(cfg.get("object")),
+                probe=str(cfg.get("probe")),
+                weights=str(cfg.get("weights")),
+                step_size=float(cfg.get("step_size")),
+                strategy=str(cfg.get("strategy")),
+                seed=int(data.get("seed", cfg.get("seed", 0))),
+                jaccard=[float(j) for j in jac],
+                upper_bounds=dict(data.get("upper_bounds") or {}),
+            )
+        )
+    if not runs:
+        raise ResultsError(f"{root}: no finished runs (summary.json) found below it")
+    return runs
+
+
+def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
+    """Aggregate runs into table rows (see the module docstring for the statistics)."""
+    groups: dict[tuple, list[RunSummary]] = defaultdict(list)
+    for r in runs:
+        groups[(r.probe, r.weights, r.step_size, r.strategy)].append(r)
+    rows = []
+    for (probe, weights, step, strategy), members in groups.items():
+        k = min(len(r.jaccard) for r in members)
+        by_obj: dict[str, list[RunSummary]] = defaultdict(list)
+        for r in members:
+            by_obj[r.object].append(r)
+        objs = sorted(by_obj)
+        curves = np.array(
+            [np.mean([r.jaccard[:k] for r in by_obj[o]], axis=0) for o in objs], dtype=float
+        )
+        improvement = curves[:, -1] - curves[:, 0]
+        std = float(np.std(improvement, ddof=1)) if len(objs) > 1 else 0.0
+
+        def _ub(key: str, by_obj=by_obj, objs=objs) -> float:
+            vals = [
+                np.mean([float(r.upper_bounds.get(key, np.nan)) for r in by_obj[o]]) for o in objs
+            ]
+            return float(np.mean(vals))
+
+        rows.append(
+            GroupRow(
+                probe=probe,
+                weights=weights,
+                step_size=step,
+                strategy=strategy,
+                n_objects=len(objs),
+                n_runs=len(members),
+                mean_jaccard=curves.mean(axis=0).tolist(),
+                improvement_mean=float(improvement.mean()),
+                improvement_std=std,
+                best_single_mean=_ub("best_single"),
+                oracle_weights_mean=_ub("oracle_weights"),
+                objects=objs,
+            )
+        )
+    order = _strategy_order()
+    rows.sort(
+        key=lambda g: (
+            g.weights,
+            -g.step_size,
+            order.get(g.strategy, 99),
+            g.strategy,
+            0 if g.probe == "ideal" else 1,
+            g.probe,
+        )
+    )
+    return rows
+
+
+def _strategy_order() -> dict[str, int]:
+    from core.experiment import strategy_names
+
+    return {s: i for i, s in enumerate(strategy_names())}
+
+
+# ---------------------------------------------------------------------- output
+def _f(x: float) -> str:
+    return "" if x is None or not np.isfinite(x) else f"{x:.3f}"
+
+
+def markdown(rows: list[GroupRow], root: Path) -> str:
+    """The report as Markdown: one section per (weights, step size)."""
+    lines = [
+        f"# tactile-glances report: {root}",
+        "",
+        "Mean Jaccard index over objects after each touch (touch 0 = before any touch); "
+        "runs of one object with several seeds are averaged first. "
+        "Δ = J_K − J_0 averaged over objects, ± its sample standard deviation across objects. "
+        "Upper bounds: best single hypothesis, and weights optimised on the full ground truth.",
+        "",
+    ]
+    sections: dict[tuple[str, float], list[GroupRow]] = defaultdict(list)
+    for r in rows:
+        sections[(r.weights, r.step_size)].append(r)
+    for (weights, step), members in sections.items():
+        lines += [f"## {weights} weights, step size {step:g}", ""]
+        # side by side: ideal vs physical per strategy
+        probes = sorted({m.probe for m in members}, key=lambda p: (p != "ideal", p))
+        head = ["strategy", "objects"]
+        for p in probes:
+            head += [f"{p} J_0", f"{p} J_K", f"{p} Δ ± std"]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        by_strategy: dict[str, dict[str, GroupRow]] = defaultdict(dict)
+        for m in members:
+            by_strategy[m.strategy][m.probe] = m
+        for strategy, per in by_strategy.items():
+            n = max(g.n_objects for g in per.values())
+            cells = [strategy, str(n)]
+            for p in probes:
+                g = per.get(p)
+                if g is None:
+                    cells += ["", "", ""]
+                else:
+                    cells += [
+                        _f(g.mean_jaccard[0]),
+                        _f(g.mean_jaccard[-1]),
+                        f"{g.improvement_mean:+.3f} ± {g.improvement_std:.3f}",
+                    ]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+        # full curves
+        k = max(m.touches for m in members)
+        head = ["strategy", "probe"] + [f"J_{t}" for t in range(k + 1)]
+        head += ["Δ", "std", "best single", "oracle"]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for m in members:
+            js = [_f(x) for x in m.mean_jaccard] + [""] * (k - m.touches)
+            cells = [m.strategy, m.probe, *js]
+            cells += [f"{m.improvement_mean:+.3f}", _f(m.improvement_std)]
+            cells += [_f(m.best_single_mean), _f(m.oracle_weights_mean)]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    objs = sorted({o for r in rows for o in r.objects})
+    lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
+    return "\n".join(lines)
+
+
+def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
+    k = max(r.touches for r in rows)
+    cols = list(REPORT_COLUMNS) + [f"j_{t}" for t in range(k + 1)]
+    out = []
+    for r in rows:
+        d: dict[str, Any] = {
+            "probe": r.probe,
+            "weights": r.weights,
+            "step_size": r.step_size,
+            "strategy": r.strategy,
+            "n_objects": r.n_objects,
+            "n_runs": r.n_runs,
+            "touches": r.touches,
+            "improvement_mean": r.improvement_mean,
+            "improvement_std": r.improvement_std,
+            "best_single_mean": r.best_single_mean,
+            "oracle_weights_mean": r.oracle_weights_mean,
+        }
+        for t, j in enumerate(r.mean_jaccard):
+            d[f"j_{t}"] = j
+        out.append(d)
+    return out, cols
+
+
+def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], list[Path]]:
+    """Write ``report.md``, ``report.csv`` and plots into ``root``; return rows and files."""
+    from core.io import atomic_write_text
+    from core.results import write_csv
+
+    root = Path(root)
+    rows = group_rows(find_runs(root))
+    files = [root / "report.md", root / "report.csv"]
+    atomic_write_text(files[0], markdown(rows, root))
+    data, cols = csv_rows(rows)
+    write_csv(files[1], data, cols)
+    if plots:
+        from core.plots import jaccard_plot
+
+        sections: dict[tuple[str, float], list[GroupRow]] = defaultdict(list)
+        for r in rows:
+            sections[(r.weights, r.step_size)].append(r)
+        for (weights, step), members in sections.items():
+            name = f"report_{weights}_d{step:g}.png".replace(".png", "").replace(".", "p") + ".png"
+            path = root / name
+            jaccard_plot(
+                path,
+                {f"{m.strategy} ({m.probe})": m.mean_jaccard for m in members},
+                title=f"mean Jaccard over objects: {weights} weights, step size {step:g}",
+            )
+            files.append(path)
+    return rows, files

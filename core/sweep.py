@@ -1,0 +1,419 @@
+"""Grids of runs: objects x strategies x step sizes x weight modes x probes x seeds.
+
+Layout of a sweep folder ``DIR``::
+
+    DIR/sweep.json          the grid and the shared options (written first)
+    DIR/runs/<label>_<key>/ one complete run folder per grid point
+    DIR/runs.csv            index: one row per grid point, in grid order
+
+Each run's folder is named by its label and :func:`run_key`, a hash of its
+config, and is skipped when its ``summary.json`` already holds the same
+config. Runs are deterministic given their seed, so a sweep stopped at any
+moment and started again ends with the same files (timing columns aside) as
+one that never stopped: finished folders are kept, unfinished ones are
+recomputed from scratch.
+
+Backends: a local process pool (``workers`` processes, ``spawn`` start
+method), or Ray (``ray="auto"`` joins a running cluster, ``"local"`` starts a
+local instance, anything else is a cluster address), installed with the
+``ray`` extra.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from core.errors import ConfigError, ResultsError
+from core.experiment import RunConfig
+
+SWEEP_JSON = "sweep.json"
+RUNS_CSV = "runs.csv"
+
+#: Columns of ``runs.csv``; ``seconds`` is wall time (differs between identical sweeps).
+RUNS_COLUMNS: tuple[str, ...] = (
+    "index",
+    "object",
+    "strategy",
+    "step_size",
+    "weights",
+    "probe",
+    "seed",
+    "touches",
+    "status",
+    "jaccard_0",
+    "jaccard_final",
+    "improvement",
+    "best_single",
+    "oracle_weights",
+    "contacts",
+    "folder",
+    "key",
+    "seconds",
+)
+
+#: Options of a grid point that vary across the sweep.
+GRID_KEYS = ("object", "strategy", "step_size", "weights", "probe", "seed")
+
+
+@dataclass
+class SweepSpec:
+    """The grid and the options every run shares (see :class:`core.experiment.RunConfig`)."""
+
+    objects: list[str]
+    strategies: list[str] = field(default_factory=lambda: ["entropy"])
+    step_sizes: list[float] = field(default_factory=lambda: [1.0])
+    weights: list[str] = field(default_factory=lambda: ["normalized"])
+    probes: list[str] = field(default_factory=lambda: ["ideal"])
+    seeds: list[int] = field(default_factory=lambda: [0])
+    meshes: list[str] = field(default_factory=list)
+    base: dict[str, Any] = field(default_factory=dict)
+
+    def configs(self) -> list[RunConfig]:
+        """Every grid point, in a fixed order (objects, then meshes, outermost)."""
+        if not self.objects and not self.meshes:
+            raise ConfigError("a sweep needs at least one --objects NAME or --meshes PATH")
+        sources = [("object", o) for o in self.objects] + [("mesh", m) for m in self.meshes]
+        out = []
+        for (kind, src), strat, step, wmode, probe, seed in itertools.product(
+            sources, self.strategies, self.step_sizes, self.weights, self.probes, self.seeds
+        ):
+            c = RunConfig(
+                **self.base,
+                strategy=strat,
+                step_size=float(step),
+                weights=wmode,
+                probe=probe,
+                seed=int(seed),
+            )
+            c = c.replace(object=src, mesh=None) if kind == "object" else c.replace(mesh=src)
+            out.append(c.validate())
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SweepSpec:
+        return cls(**d)
+
+
+def run_key(config: RunConfig) -> str:
+    """A short stable hash of the options that change a run's numbers."""
+    from core.io import content_key
+    from core.results import NON_RESULT_KEYS
+
+    d = {k: v for k, v in _key_dict(config).items() if k not in NON_RESULT_KEYS}
+    return content_key(d)[:12]
+
+
+def _key_dict(config: RunConfig) -> dict[str, Any]:
+    d = config.to_dict()
+    if d.get("mesh"):
+        d["mesh"] = str(Path(d["mesh"]).resolve())
+    d["step_size"] = float(d["step_size"])
+    d["tip_radius"] = float(d["tip_radius"])
+    d["hypotheses_seed"] = config.effective_hypotheses_seed
+    if d.get("hypotheses"):
+        d["hypotheses"] = str(Path(d["hypotheses"]).resolve())
+    return d
+
+
+def run_folder(root: Path, config: RunConfig) -> Path:
+    return Path(root) / "runs" / f"{config.label}_{run_key(config)}"
+
+
+def is_finished(folder: Path, config: RunConfig) -> bool:
+    """``folder/summary.json`` exists and holds ``config`` (compared on the options given)."""
+    import json
+
+    path = folder / "summary.json"
+    if not path.is_file():
+        return False
+    try:
+        existing = json.loads(path.read_text()).get("config", {})
+    except (OSError, ValueError):
+        return False
+    want = _key_dict(config)
+    from core.results import config_diff
+
+    if config.mesh is not None:
+        want.pop("object")  # resolved to the mesh's name
+    if config.hypotheses is not None:
+        for k in ("n", "resolution", "hypotheses_seed"):  # taken from the file
+            want.pop(k)
+    mine = {k: existing.get(k) for k in want}
+    return existing.get("command", "run") == "run" and not config_diff(mine, want)
+
+
+# ---------------------------------------------------------------------- workers
+def _run_one(config_dict: dict[str, Any], folder: str) -> dict[str, Any]:
+    """Worker entry point (process pool or Ray task): one run into ``folder``."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from core.experiment import run_experiment
+
+    t0 = time.perf_counter()
+    res = run_experiment(RunConfig.from_dict(config_dict), folder, quiet=True)
+    return _row_from_summary(res.summary, status=res.status, seconds=time.perf_counter() - t0)
+
+
+def _row_from_summary(
+    summary: dict[str, Any], status: str, seconds: float | None
+) -> dict[str, Any]:
+    j = summary["jaccard"]
+    ub = summary.get("upper_bounds", {})
+    return {
+        "status": status,
+        "touches": len(j) - 1,
+        "jaccard_0": j[0],
+        "jaccard_final": j[-1],
+        "improvement": j[-1] - j[0],
+        "best_single": ub.get("best_single"),
+        "oracle_weights": ub.get("oracle_weights"),
+        "contacts": summary.get("outcomes", {}).get("contact", 0),
+        "seconds": seconds,
+    }
+
+
+# ---------------------------------------------------------------------- driver
+@dataclass
+class SweepResult:
+    root: Path
+    rows: list[dict[str, Any]]
+    computed: int
+    skipped: int
+
+
+def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str, Any]]) -> None:
+    from core.results import write_csv
+
+    rows = []
+    for i, c in enumerate(configs):
+        folder = run_folder(root, c)
+        row: dict[str, Any] = {
+            "index": i,
+            "object": c.object or Path(str(c.mesh)).stem,
+            "strategy": c.strategy,
+            "step_size": c.step_size,
+            "weights": c.weights,
+            "probe": c.probe,
+            "seed": c.seed,
+            "touches": c.touches,
+            "status": "pending",
+            "folder": str(folder.relative_to(root)),
+            "key": run_key(c),
+        }
+        if i in done:
+            row.update(done[i])
+            row["status"] = "finished"
+        rows.append(row)
+    write_csv(root / RUNS_CSV, rows, RUNS_COLUMNS)
+
+
+def _check_sweep_json(root: Path, spec: SweepSpec) -> None:
+    import json
+
+    from core.io import atomic_write_json
+    from core.results import config_diff
+
+    path = root / SWEEP_JSON
+    grid = {"spec": _normalise_spec(spec)}
+    if path.is_file():
+        try:
+            existing = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ResultsError(f"{path}: unreadable ({exc}); not overwriting {root}") from exc
+        diff = config_diff(existing.get("spec", {}).get("base", {}), grid["spec"]["base"])
+        diff += [
+            k
+            for k in grid["spec"]
+            if k != "base" and existing.get("spec", {}).get(k) != grid["spec"][k]
+        ]
+        if diff:
+            raise ResultsError(
+                f"{root} holds a sweep with a different grid ({', '.join(diff)}); "
+                "choose another --out or remove it"
+            )
+        return
+    from core.results import versions
+
+    atomic_write_json(path, {**grid, "versions": versions()})
+
+
+def _normalise_spec(spec: SweepSpec) -> dict[str, Any]:
+    import json
+
+    from core.io import _json_default
+
+    d = spec.to_dict()
+    d["step_sizes"] = [float(s) for s in d["step_sizes"]]
+    d["meshes"] = [str(Path(m).resolve()) for m in d["meshes"]]
+    return json.loads(json.dumps(d, default=_json_default))
+
+
+def default_workers() -> int:
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | Path,
+    workers: int | None = None,
+    ray: str | None = None,
+    progress: bool = True,
+) -> SweepResult:
+    """Run every grid point not finished yet; write ``sweep.json``, run folders, ``runs.csv``."""
+    root = Path(out)
+    configs = spec.configs()
+    # resolve objects up front so a bad name fails before anything starts
+    from core.objects import resolve_object
+
+    seen: set[tuple[str | None, str | None]] = set()
+    for c in configs:
+        if (c.object, c.mesh) not in seen:
+            seen.add((c.object, c.mesh))
+            resolve_object(object=c.object, mesh=c.mesh)
+    root.mkdir(parents=True, exist_ok=True)
+    _check_sweep_json(root, spec)
+
+    done: dict[int, dict[str, Any]] = {}
+    pending: list[int] = []
+    from core.results import read_summary
+
+    for i, c in enumerate(configs):
+        folder = run_folder(root, c)
+        if is_finished(folder, c):
+            done[i] = _row_from_summary(read_summary(folder), "finished", None)
+            done[i]["seconds"] = read_summary(folder).get("timings", {}).get("explore_s")
+        else:
+            pending.append(i)
+    skipped = len(done)
+    _write_index(root, configs, done)
+
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=len(configs),
+        initial=skipped,
+        desc="sweep",
+        unit="run",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    try:
+        if pending:
+            if ray is not None:
+                _run_ray(root, configs, pending, done, ray, workers, bar)
+            else:
+                _run_pool(root, configs, pending, done, workers or default_workers(), bar)
+    finally:
+        bar.close()
+        _write_index(root, configs, done)
+    from core.results import read_csv
+
+    return SweepResult(root, read_csv(root / RUNS_CSV), len(pending), skipped)
+
+
+def _finish(root: Path, configs: list[RunConfig], done: dict, i: int, row: dict, bar: Any) -> None:
+    done[i] = row
+    _write_index(root, configs, done)
+    bar.set_postfix_str(f"{configs[i].label} J {row['jaccard_0']:.3f}->{row['jaccard_final']:.3f}")
+    bar.update(1)
+
+
+def _run_pool(
+    root: Path,
+    configs: list[RunConfig],
+    pending: list[int],
+    done: dict[int, dict[str, Any]],
+    workers: int,
+    bar: Any,
+) -> None:
+    if workers <= 1:
+        for i in pending:
+            row = _run_one(configs[i].to_dict(), str(run_folder(root, configs[i])))
+            _finish(root, configs, done, i, row, bar)
+        return
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = {
+            pool.submit(_run_one, configs[i].to_dict(), str(run_folder(root, configs[i]))): i
+            for i in pending
+        }
+        try:
+            remaining = set(futures)
+            while remaining:
+                finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    _finish(root, configs, done, futures[fut], fut.result(), bar)
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+def _run_ray(
+    root: Path,
+    configs: list[RunConfig],
+    pending: list[int],
+    done: dict[int, dict[str, Any]],
+    address: str,
+    workers: int | None,
+    bar: Any,
+) -> None:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ConfigError(
+            "--ray needs Ray: pip install 'tactile-glances[ray]' (ray is not importable)"
+        ) from exc
+    env = {k: os.environ[k] for k in ("TACTILE_GLANCES_CACHE", "MUJOCO_GL") if k in os.environ}
+    started = False
+    if not ray.is_initialized():
+        kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False}
+        if address == "local":
+            ray.init(num_cpus=workers or default_workers(), **kwargs)
+        else:
+            ray.init(address=address, **kwargs)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(_run_one)
+        refs = {
+            remote.remote(configs[i].to_dict(), str(run_folder(root, configs[i]).resolve())): i
+            for i in pending
+        }
+        remaining = list(refs)
+        while remaining:
+            ready, remaining = ray.wait(remaining, num_returns=1)
+            for ref in ready:
+                _finish(root, configs, done, refs[ref], ray.get(ref), bar)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def parse_list(values: Sequence[str] | None, kind: type = str) -> list[Any]:
+    """Flatten ``--opt a b --opt c,d`` style lists into ``[a, b, c, d]`` of ``kind``."""
+    out: list[Any] = []
+    for v in values or []:
+        for part in str(v).split(","):
+            part = part.strip()
+            if part:
+                try:
+                    out.append(kind(part))
+                except ValueError as exc:
+                    raise ConfigError(
+                        f"{part!r} is not a valid {kind.__name__} in a sweep list"
+                    ) from exc
+    return out
