@@ -1,0 +1,193 @@
+"""Results files, folder claims, the line-casting wrapper and the comparison rows."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from core import Grid, Observation, Outcome, ResultsError
+from core.experiment import (
+    COMPARISON_COLUMNS,
+    LineCastingProbe,
+    RunConfig,
+    comparison_rows,
+    discrepancy_stats,
+)
+from core.results import (
+    EXTRA_COLUMNS,
+    TOUCH_COLUMNS,
+    claim_folder,
+    config_diff,
+    format_cell,
+    parse_vector,
+    read_csv,
+    write_csv,
+)
+
+
+def test_touch_columns_are_the_contract():
+    assert TOUCH_COLUMNS == (
+        "touch", "strategy", "probe", "outcome", "target", "approach", "contact_voxel",
+        "n_path_voxels", "jaccard", "global_entropy", "select_s", "probe_s", "update_s",
+        "contact_point", "force", "object_displacement_mm",
+    )  # fmt: skip
+    assert not set(TOUCH_COLUMNS) & set(EXTRA_COLUMNS)
+
+
+def test_cells_round_trip_exactly(tmp_path):
+    v = np.array([0.1, -1.0 / 3.0, 2.5e-9])
+    assert format_cell(np.array([12, 3, 40])) == "12 3 40"
+    assert format_cell(None) == ""
+    assert format_cell(True) == "true"
+    np.testing.assert_array_equal(parse_vector(format_cell(v)), v)  # repr round-trips exactly
+    np.testing.assert_array_equal(parse_vector("12 3 40", int), [12, 3, 40])
+    assert parse_vector("") is None
+    write_csv(tmp_path / "x.csv", [{"a": v, "b": 1.0 / 7.0}, {"a": None}], ["a", "b"])
+    rows = read_csv(tmp_path / "x.csv")
+    np.testing.assert_array_equal(parse_vector(rows[0]["a"]), v)
+    assert float(rows[0]["b"]) == 1.0 / 7.0
+    assert rows[1] == {"a": "", "b": ""}
+
+
+def test_config_diff_ignores_output_only_keys():
+    a = RunConfig(object="mug").to_dict()
+    b = dict(a, snapshots=True, plots=False)
+    assert config_diff(a, b) == []
+    c = dict(a, strategy="variance", touches=3)
+    assert config_diff(a, c) == ["strategy", "touches"]
+    # tuples and lists compare equal (JSON round trip)
+    assert config_diff({"x": (1, 2)}, {"x": [1, 2]}) == []
+
+
+def test_claim_folder_rules(tmp_path):
+    cfg = RunConfig(object="mug").to_dict()
+    out = tmp_path / "run"
+    assert claim_folder(out, cfg) is False  # nothing there: compute
+    (out).mkdir()
+    (out / "progress.json").write_text(json.dumps({"config": cfg}))
+    assert claim_folder(out, cfg) is False  # unfinished, same config: recompute
+    with pytest.raises(ResultsError, match=r"run holds a run with a different config.*touches"):
+        claim_folder(out, dict(cfg, touches=3))
+    (out / "progress.json").unlink()
+    (out / "summary.json").write_text(json.dumps({"config": cfg, "jaccard": [0.1]}))
+    assert claim_folder(out, cfg) is True  # finished: skip
+    assert claim_folder(out, cfg, force=True) is False  # --force: recompute
+    with pytest.raises(ResultsError, match="strategy: 'entropy' -> 'variance'"):
+        claim_folder(out, dict(cfg, strategy="variance"), force=True)  # never overwritten
+    (out / "summary.json").write_text("{not json")
+    with pytest.raises(ResultsError, match="unreadable"):
+        claim_folder(out, cfg)
+
+
+class _FakeProbe:
+    """Reports contact one voxel further along x than the true surface (like a padded tip)."""
+
+    name = "physical"
+
+    def __init__(self, shift):
+        self.shift = np.asarray(shift)
+        self.calls = 0
+
+    def touch(self, target, approach, start):
+        self.calls += 1
+        return Observation(
+            np.zeros((0, 3)),
+            np.asarray(target) + self.shift,
+            Outcome.CONTACT,
+            {"contact_point": [0.0, 0.0, 0.0]},
+        )
+
+
+class _FakeIdeal:
+    name = "ideal"
+
+    def __init__(self):
+        self.lines = []
+
+    def touch(self, target, approach, start):
+        self.lines.append((tuple(target), tuple(approach), tuple(start)))
+        if target[0] < 0:
+            return Observation(np.zeros((0, 3)), None, Outcome.MISS)
+        return Observation(np.zeros((0, 3)), np.asarray(target), Outcome.CONTACT)
+
+
+class _Rec:
+    def __init__(self, touch, jaccard):
+        self.touch = touch
+        self.jaccard = jaccard
+
+
+def test_line_casting_probe_casts_the_same_line_and_rows_measure_distance():
+    grid = Grid.cube(10, origin=(0.0, 0.0, 0.0), pitch=0.004)  # 4 mm voxels
+    ideal = _FakeIdeal()
+    wrapped = LineCastingProbe(_FakeProbe([2, 1, 0]), ideal)
+    assert wrapped.name == "physical"
+    lines = []
+    for target in [(3, 3, 3), (5, 5, 5), (-1, 0, 0)]:
+        obs = wrapped.touch(np.array(target), np.array([1.0, 0, 0]), np.array([0, 3, 3]))
+        assert obs.contact_voxel.tolist() == (np.array(target) + [2, 1, 0]).tolist()
+        lines.append(wrapped.calls[-1])
+        assert ideal.lines[-1] == (target, (1.0, 0.0, 0.0), (0, 3, 3))
+    rows = comparison_rows(
+        [_Rec(1, 0.4), _Rec(2, 0.5), _Rec(3, 0.55)], lines, [0.3, 0.41, 0.52, 0.6], grid
+    )
+    assert set(rows[0]) == set(COMPARISON_COLUMNS)
+    assert rows[0]["distance_voxels"] == pytest.approx(np.sqrt(5))
+    assert rows[0]["distance_mm"] == pytest.approx(np.sqrt(5) * 4.0)
+    assert rows[0]["neighbour"] is False  # Chebyshev distance 2
+    assert rows[0]["jaccard_ideal"] == 0.41 and rows[0]["jaccard_physical"] == 0.4
+    # the ideal probe missed on the third line: no distance
+    assert rows[2]["outcome_ideal_same_line"] == "miss"
+    assert rows[2]["distance_voxels"] is None
+    # contact point (origin) vs ideal voxel (3,3,3) centre = 12 mm along each axis
+    assert rows[0]["contact_point_to_ideal_voxel_mm"] == pytest.approx(np.sqrt(3) * 12.0)
+    stats = discrepancy_stats(rows)
+    assert stats["both_contact"] == 2 and stats["equal_voxel"] == 0
+    assert stats["within_26_neighbourhood"] == 0
+    assert stats["mean_voxels"] == pytest.approx(np.sqrt(5))
+    assert stats["same_outcome"] == 2
+
+
+def test_shape_pictures_are_fast_pngs(tmp_path):
+    from core import plots
+
+    r = 40
+    x, y, z = np.meshgrid(*[np.arange(r)] * 3, indexing="ij")
+    gt = (x - 20) ** 2 + (y - 20) ** 2 + 2 * (z - 15) ** 2 < 150
+    comb = np.clip(1 - np.sqrt((x - 20) ** 2 + (y - 18) ** 2 + (z - 15) ** 2) / 15, 0, 1)
+    plots.jaccard_plot(tmp_path / "warm.png", {"a": [0.1, 0.2]})  # import matplotlib once
+    t0 = time.perf_counter()
+    plots.shape_pictures(
+        tmp_path / "s.png",
+        gt,
+        comb,
+        comb >= 0.5,
+        contact_voxels=np.array([[20, 8, 15]]),
+        path_voxels=np.array([[20, i, 15] for i in range(8)]),
+    )
+    seconds = time.perf_counter() - t0
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert seconds < 10.0  # generous: the target (< 2 s) is printed by bench_sweep
+    # depth map: the sphere's nearest point seen from above is at the top (shade 1 - 0.75*t)
+    top = plots.depth_map(gt, axis=2, reverse=True)
+    assert np.isnan(top[0, 0]) and np.nanmax(top) <= 1.0
+    surf = plots.surface_mask(gt)
+    assert surf.sum() < gt.sum() and not surf[20, 20, 15]
+
+
+def test_surface_mask_against_brute_force():
+    rng = np.random.default_rng(3)
+    occ = rng.random((6, 7, 5)) < 0.6
+    ref = np.zeros_like(occ)
+    for i, j, k in np.argwhere(occ):
+        for d in [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]:
+            n = (i + d[0], j + d[1], k + d[2])
+            inside = all(0 <= n[a] < occ.shape[a] for a in range(3))
+            if not inside or not occ[n]:
+                ref[i, j, k] = True
+    from core.plots import surface_mask
+
+    np.testing.assert_array_equal(surface_mask(occ), ref)
