@@ -1,0 +1,183 @@
+"""``tactile-glances run`` on small grids: files, numbers recomputed, bad inputs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from core.cli import main
+from core.results import EXTRA_COLUMNS, TOUCH_COLUMNS, parse_vector, read_csv
+
+SMALL = ["--resolution", "16", "--n", "12", "--touches", "3"]
+
+
+def _run(args, capsys=None):
+    code = main(["run", *args])
+    if capsys is None:
+        return code, "", ""
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+@pytest.fixture(scope="module")
+def ideal_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "box"
+    code = main(
+        ["run", "--object", "box", *SMALL, "--strategy", "entropy", "--quiet", "--out", str(out)]
+    )
+    assert code == 0
+    return out
+
+
+def test_run_writes_the_results_contract(ideal_run):
+    s = json.loads((ideal_run / "summary.json").read_text())
+    for key in ("config", "versions", "seed", "jaccard", "upper_bounds", "outcomes"):
+        assert key in s
+    cfg = s["config"]
+    assert cfg["object"] == "box" and cfg["probe"] == "ideal" and cfg["strategy"] == "entropy"
+    assert cfg["touches"] == 3 and cfg["resolution"] == 16 and cfg["n"] == 12
+    assert cfg["step_size"] == 1.0 and cfg["weights"] == "normalized" and cfg["seed"] == 0
+    assert cfg["tip_radius"] == 0.005 and cfg["object_sha256"]
+    assert s["versions"]["numpy"] == np.__version__ and s["versions"]["python"]
+    assert len(s["jaccard"]) == 4 and len(s["global_entropy"]) == 4
+    assert set(s["upper_bounds"]) >= {"best_single", "oracle_weights"}
+    assert sum(s["outcomes"].values()) == 3
+    rows = read_csv(ideal_run / "touches.csv")
+    header = (ideal_run / "touches.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header) == TOUCH_COLUMNS + EXTRA_COLUMNS
+    assert [int(r["touch"]) for r in rows] == [1, 2, 3]
+    assert [float(r["jaccard"]) for r in rows] == s["jaccard"][1:]
+    for r in rows:
+        assert r["probe"] == "ideal" and r["strategy"] == "entropy"
+        assert r["contact_point"] == r["force"] == r["object_displacement_mm"] == ""
+        assert parse_vector(r["target"], int).shape == (3,)
+        assert np.linalg.norm(parse_vector(r["approach"])) == pytest.approx(1.0)
+        if r["outcome"] == "contact":
+            assert parse_vector(r["contact_voxel"], int).shape == (3,)
+    for png in ("jaccard.png", "shape_touch0.png", "shape_final.png"):
+        assert (ideal_run / png).read_bytes()[:4] == b"\x89PNG"
+    assert not (ideal_run / "progress.json").exists()
+
+
+def test_run_numbers_recomputed_from_the_inputs(ideal_run):
+    """Touch 0 Jaccard and the ideal contacts follow from the hypotheses and ground truth."""
+    from core.belief import Belief
+    from core.hypotheses import prepare
+    from core.metrics import jaccard
+    from core.objects import load_object
+    from core.probe import IdealProbe
+
+    s = json.loads((ideal_run / "summary.json").read_text())
+    prep = prepare(load_object("box"), resolution=16, n=12, seed=0)
+    assert prep.grid.to_dict() == s["grid"]
+    belief = Belief(prep.hypotheses)
+    assert s["jaccard"][0] == pytest.approx(jaccard(belief.projected(), prep.ground_truth))
+    probe = IdealProbe(prep.ground_truth)
+    for r in read_csv(ideal_run / "touches.csv"):
+        obs = probe.touch(
+            parse_vector(r["target"], int),
+            parse_vector(r["approach"]),
+            parse_vector(r["start"], int),
+        )
+        assert str(obs.outcome) == r["outcome"]
+        assert obs.n_path_voxels == int(r["n_path_voxels"])
+        if obs.contact_voxel is not None:
+            assert obs.contact_voxel.tolist() == parse_vector(r["contact_voxel"], int).tolist()
+    # final weights reproduce the final Jaccard
+    w = np.asarray(s["final_weights"])
+    final = belief.with_weights(w)
+    assert s["jaccard"][-1] == pytest.approx(jaccard(final.projected(), prep.ground_truth))
+
+
+def test_same_config_is_already_done_and_different_config_is_refused(ideal_run, capsys):
+    before = {p.name: p.read_bytes() for p in ideal_run.iterdir() if p.is_file()}
+    code, out, _ = _run(["--object", "box", *SMALL, "--quiet", "--out", str(ideal_run)], capsys)
+    assert code == 0 and "already done" in out
+    code, _, err = _run(
+        ["--object", "box", *SMALL, "--strategy", "variance", "--quiet", "--out", str(ideal_run)],
+        capsys,
+    )
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(ideal_run) in lines[0] and "strategy" in lines[0]
+    after = {p.name: p.read_bytes() for p in ideal_run.iterdir() if p.is_file()}
+    assert after == before
+
+
+def test_hypotheses_file_gives_the_same_run(ideal_run, tmp_path):
+    from core.hypotheses import prepare, save_hypotheses
+    from core.objects import load_object
+
+    prep = prepare(load_object("box"), resolution=16, n=12, seed=0)
+    path = tmp_path / "h.npz"
+    save_hypotheses(path, prep.hypotheses, prep.grid, view=prep.view)
+    out = tmp_path / "from_file"
+    code = main(
+        ["run", "--object", "box", "--hypotheses", str(path), "--touches", "3", "--quiet",
+         "--no-plots", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    a = json.loads((ideal_run / "summary.json").read_text())
+    b = json.loads((out / "summary.json").read_text())
+    assert b["config"]["hypotheses_sha256"] and b["config"]["n"] == 12
+    assert b["jaccard"] == a["jaccard"]
+    assert not (out / "shape_final.png").exists()
+
+
+def test_bad_inputs_are_one_line_errors_with_exit_code_2(tmp_path, capsys):
+    out = tmp_path / "never"
+    code, _, err = _run(["--object", "no-such-thing", "--out", str(out)], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "no-such-thing" in err and "mug" in err  # lists the valid names
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--object", "box", "--strategy", "bogus", "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "bogus" in err and "expected-global-entropy" in err
+    code, _, err = _run(["--object", "box", "--hypotheses", str(tmp_path / "missing.npz"),
+                         "--out", str(out)], capsys)  # fmt: skip
+    assert code == 2 and "missing.npz" in err and len(err.strip().splitlines()) == 1
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"this is not a zip file")
+    code, _, err = _run(["--object", "box", "--hypotheses", str(bad), "--out", str(out)], capsys)
+    assert code == 2 and "bad.npz" in err and len(err.strip().splitlines()) == 1
+    wrong = tmp_path / "wrong.npz"
+    np.savez(wrong, hypotheses=np.full((3, 8, 8), 0.5, np.float32), origin=np.zeros(3), pitch=0.01)
+    code, _, err = _run(["--object", "box", "--hypotheses", str(wrong), "--out", str(out)], capsys)
+    assert code == 2 and "wrong.npz" in err
+    code, _, err = _run(["--object", "box", "--step-size", "1.5", "--out", str(out)], capsys)
+    assert code == 2 and "--step-size" in err
+    assert not out.exists()
+
+
+def test_help_builds_without_heavy_imports():
+    code = (
+        "import sys; from core.cli import build_parser; build_parser();"
+        "print(*(m in sys.modules for m in ('mujoco', 'matplotlib', 'trimesh', 'scipy')))"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.split() == ["False"] * 4
+
+
+def test_run_physical_floating_fingertip(tmp_path):
+    pytest.importorskip("sim.probe", reason="sim.probe (Engineer SIM) not available yet")
+    out = tmp_path / "phys"
+    code = main(
+        ["run", "--object", "box", "--probe", "physical", "--fingertip", "floating",
+         "--resolution", "16", "--n", "10", "--touches", "2", "--quiet", "--out", str(out)]
+    )  # fmt: skip
+    assert code == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["config"]["probe"] == "physical" and s["config"]["fingertip"] == "floating"
+    assert "decomposition" in s and "fallback" in s["decomposition"]
+    rows = read_csv(out / "touches.csv")
+    assert len(rows) == 2
+    for r in rows:
+        assert r["probe"] == "physical"
+        if r["outcome"] == "contact":
+            assert parse_vector(r["contact_point"]).shape == (3,)
+            assert float(r["force"]) > 0
