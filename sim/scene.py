@@ -1,0 +1,309 @@
+"""Assemble a MuJoCo scene: table, object (convex parts + visual mesh), arm or floating fingertip.
+
+The MJCF in ``scenes/`` (``arm.xml``, ``floating.xml``, both including
+``table.xml``) is loaded with :class:`mujoco.MjSpec` and the object is added
+programmatically:
+
+* one collision mesh geom per convex part of the decomposition (MuJoCo
+  collides a mesh geom as its convex hull, which is why the parts must be
+  convex), class ``env`` with the object's friction;
+* the full ground-truth mesh as a visual-only geom (``contype = conaffinity = 0``,
+  group 2), so renders show the real shape;
+* the object body at ``obj.rest_pose`` on the table (table top z = 0, object
+  centred over x = y = 0). ``fixed``: a static body. ``free``: a free joint,
+  mass = mesh volume x density, inertia of the full mesh (not of the
+  overlapping parts), and it settles under gravity before the first touch.
+
+The arm's base sits ``base_distance`` metres from the object's centre along
+-x (default 0.45 m), facing it; the arm parks at a home pose above the object.
+
+Simulation settings (``scenes/table.xml``), chosen for stable contact of a
+millimetre-sized sphere against convex meshes:
+
+* timestep 2 ms, ``implicitfast`` integrator (the servos' damping is
+  integrated implicitly), Newton solver;
+* elliptic friction cones with impratio 10 (no creeping while pressing),
+  condim 3, friction 0.8;
+* contact ``solref = 0.004 1`` (time constant 2 x timestep, the stiffest the
+  step resolves) and ``solimp = 0.95 0.99 0.0005``: a 5 mm fingertip sinks
+  well under 0.1 mm at the 0.5 N detection threshold; margin 0, so contacts
+  exist only when geoms touch;
+* arm links gravity-compensated (``gravcomp = 1``), position servos kp 2000 /
+  400 N m/rad critically damped, joint armature and damping for stability.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib.resources import files
+from typing import Literal
+
+import mujoco
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from core.errors import ConfigError
+from core.objects import ObjectMesh
+from sim.decompose import Decomposition
+
+Fingertip = Literal["arm", "floating"]
+ObjectMode = Literal["fixed", "free"]
+
+ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
+#: Fingertip centre of the unmodified arm, along the last link's z axis (m).
+TIP_OFFSET = 0.17
+#: Where the stylus starts on the last link (m, along z).
+STYLUS_START = 0.075
+
+
+def scene_file(name: str) -> str:
+    """Path of an MJCF file shipped in the ``scenes`` package."""
+    return str(files("scenes") / name)
+
+
+@dataclass
+class Scene:
+    """A compiled scene and the ids the probe needs.
+
+    Attributes:
+        model, data: The simulation.
+        fingertip: "arm" or "floating".
+        object_mode: "fixed" or "free".
+        tip_radius: Fingertip sphere radius, metres.
+        ik_model: Arm-only kinematic model for IK (``None`` for the floating fingertip).
+        tip_geom, tip_site, object_body, table_geom: ids.
+        robot_geom: Bool mask (ngeom,) of geoms belonging to the arm / fingertip.
+        object_geom: Bool mask (ngeom,) of the object's collision geoms.
+        arm_qpos, arm_dof: qpos / dof addresses of the arm joints (empty if floating).
+        object_qpos, object_dof: addresses of the object's free joint (-1 if fixed).
+        mocap: Mocap index of the floating fingertip's target (-1 for the arm).
+        tip_free_qpos, tip_free_dof: addresses of the floating fingertip's free joint (arm:
+            of the fingertip's spring slide joint).
+        touch_adr: sensordata address of the fingertip touch sensor.
+        home_q: The arm's parking joint angles (rad); home_tip: fingertip park position (world).
+        rest_pose: 4x4 object->world pose at assembly.
+        decomposition: The parts used for the collision geoms.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    fingertip: str
+    object_mode: str
+    tip_radius: float
+    ik_model: mujoco.MjModel | None
+    tip_geom: int
+    tip_site: int
+    object_body: int
+    table_geom: int
+    robot_geom: NDArray[np.bool_]
+    object_geom: NDArray[np.bool_]
+    arm_qpos: NDArray[np.int64]
+    arm_dof: NDArray[np.int64]
+    object_qpos: int
+    object_dof: int
+    mocap: int
+    tip_free_qpos: int
+    tip_free_dof: int
+    touch_adr: int
+    home_q: NDArray[np.float64]
+    home_tip: NDArray[np.float64]
+    rest_pose: NDArray[np.float64]
+    decomposition: Decomposition
+    info: dict = field(default_factory=dict)
+
+    def object_pose(self) -> NDArray[np.float64]:
+        """Current 4x4 object->world pose."""
+        t = np.eye(4)
+        t[:3, :3] = self.data.xmat[self.object_body].reshape(3, 3)
+        t[:3, 3] = self.data.xpos[self.object_body]
+        return t
+
+    def tip_position(self) -> NDArray[np.float64]:
+        """Current fingertip centre in the world, metres."""
+        return self.data.site_xpos[self.tip_site].copy()
+
+
+def _apply_tip(spec: mujoco.MjSpec, fingertip: str, tip_radius: float) -> None:
+    spec.geom("tip").size[0] = tip_radius
+    spec.site("tip_site").size[0] = 1.1 * tip_radius
+    if fingertip == "arm":
+        stylus = spec.geom("stylus")
+        stylus.size[0] = min(0.003, 0.6 * tip_radius)
+        stylus.fromto = [0.0, 0.0, STYLUS_START, 0.0, 0.0, TIP_OFFSET - tip_radius]
+
+
+def _arm_spec(
+    tip_radius: float, base_pos: NDArray[np.float64], base_yaw: float, kinematic: bool = False
+) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(scene_file("arm.xml"))
+    if kinematic:  # the IK model: no passive fingertip spring
+        spec.delete(spec.joint("tip_slide"))
+    spec.compiler.degree = False
+    _apply_tip(spec, "arm", tip_radius)
+    base = spec.body("arm_base")
+    base.pos = np.asarray(base_pos, dtype=float)
+    base.quat = [np.cos(base_yaw / 2), 0.0, 0.0, np.sin(base_yaw / 2)]
+    return spec
+
+
+def _mat2quat(r: NDArray[np.float64]) -> NDArray[np.float64]:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, dtype=float).reshape(9))
+    return q
+
+
+def build_scene(
+    obj: ObjectMesh,
+    decomposition: Decomposition,
+    fingertip: Fingertip = "arm",
+    object_mode: ObjectMode = "fixed",
+    tip_radius: float = 0.005,
+    base_distance: float = 0.45,
+    base_yaw: float = 0.0,
+    settle_s: float = 0.6,
+) -> Scene:
+    """Build and compile the scene for one object.
+
+    Args:
+        obj: The object; its ``rest_pose`` puts it on the table (z = 0).
+        decomposition: Convex parts (object frame) from :func:`sim.decompose.decompose`.
+        fingertip: "arm" (6-DoF arm with stylus) or "floating" (free sphere on a mocap weld).
+        object_mode: "fixed" (static) or "free" (free joint; settles, can be pushed).
+        tip_radius: Fingertip sphere radius, metres (1-20 mm).
+        base_distance: Horizontal distance of the arm base from the object centre, metres.
+        base_yaw: Angle (rad) of the base position around the object, from -x.
+        settle_s: Simulated seconds a free object is left to settle.
+
+    Raises:
+        ConfigError: an unknown ``fingertip`` / ``object_mode`` or a radius out of range.
+    """
+    if fingertip not in ("arm", "floating"):
+        raise ConfigError(f"fingertip must be 'arm' or 'floating', got {fingertip!r}")
+    if object_mode not in ("fixed", "free"):
+        raise ConfigError(f"object_mode must be 'fixed' or 'free', got {object_mode!r}")
+    if not 0.001 <= float(tip_radius) <= 0.02:
+        raise ConfigError(f"tip_radius must be between 0.001 and 0.02 m, got {tip_radius!r}")
+    tip_radius = float(tip_radius)
+    base_pos = -base_distance * np.array([np.cos(base_yaw), np.sin(base_yaw), 0.0])
+
+    if fingertip == "arm":
+        spec = _arm_spec(tip_radius, base_pos, base_yaw)
+        ik_model = _arm_spec(tip_radius, base_pos, base_yaw, kinematic=True).compile()
+    else:
+        spec = mujoco.MjSpec.from_file(scene_file("floating.xml"))
+        spec.compiler.degree = False
+        _apply_tip(spec, "floating", tip_radius)
+        ik_model = None
+
+    env = spec.find_default("env")
+    visual = spec.find_default("visual")
+    pose = np.asarray(obj.rest_pose, dtype=float)
+    body = spec.worldbody.add_body(name="object", pos=pose[:3, 3], quat=_mat2quat(pose[:3, :3]))
+    mesh = obj.mesh
+    volume = float(abs(mesh.volume)) if mesh.is_volume else float(mesh.convex_hull.volume)
+    mass = max(volume * float(obj.density), 1e-4)
+    com = np.asarray(mesh.center_mass if mesh.is_volume else mesh.convex_hull.center_mass)
+    base_inertia = mesh.moment_inertia if mesh.is_volume else mesh.convex_hull.moment_inertia
+    inertia = np.asarray(base_inertia) * (mass / max(volume * float(mesh.density), 1e-12))
+    inertia = inertia + np.eye(3) * 1e-9
+    body.explicitinertial = True
+    body.mass = mass
+    body.ipos = com
+    body.fullinertia = [
+        inertia[0, 0],
+        inertia[1, 1],
+        inertia[2, 2],
+        inertia[0, 1],
+        inertia[0, 2],
+        inertia[1, 2],
+    ]
+    if object_mode == "free":
+        body.add_freejoint(name="object_free")
+    for i, part in enumerate(decomposition.parts):
+        name = f"object_part{i}"
+        spec.add_mesh(
+            name=name,
+            uservert=np.asarray(part.vertices, dtype=np.float32).ravel(),
+            userface=np.asarray(part.faces, dtype=np.int32).ravel(),
+        )
+        body.add_geom(
+            env,
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=name,
+            friction=[float(obj.friction), 0.005, 0.0001],
+            rgba=[0.3, 0.6, 0.9, 0.4],
+            group=3,
+        )
+    spec.add_mesh(
+        name="object_visual",
+        uservert=np.asarray(mesh.vertices, dtype=np.float32).ravel(),
+        userface=np.asarray(mesh.faces, dtype=np.int32).ravel(),
+    )
+    body.add_geom(
+        visual,
+        name="object_visual",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="object_visual",
+        rgba=[0.85, 0.7, 0.3, 1.0],
+    )
+    model = spec.compile()
+    data = mujoco.MjData(model)
+
+    robot_geom = np.zeros(model.ngeom, dtype=bool)
+    robot_geom[(model.geom_contype & 2) > 0] = True
+    object_body = model.body("object").id
+    object_geom = (model.geom_bodyid == object_body) & (model.geom_contype > 0)
+    if fingertip == "arm":
+        arm_qpos = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS], dtype=np.int64)
+        arm_dof = np.array([model.joint(j).dofadr[0] for j in ARM_JOINTS], dtype=np.int64)
+        mocap = -1
+        tip_free_qpos = int(model.joint("tip_slide").qposadr[0])
+        tip_free_dof = int(model.joint("tip_slide").dofadr[0])
+    else:
+        arm_qpos = arm_dof = np.zeros(0, dtype=np.int64)
+        mocap = int(model.body("tip_target").mocapid[0])
+        tip_free_qpos = int(model.joint("tip_free").qposadr[0])
+        tip_free_dof = int(model.joint("tip_free").dofadr[0])
+    if object_mode == "free":
+        object_qpos = int(model.joint("object_free").qposadr[0])
+        object_dof = int(model.joint("object_free").dofadr[0])
+    else:
+        object_qpos = object_dof = -1
+
+    top = float((trimesh.transform_points(mesh.vertices, pose))[:, 2].max())
+    home_tip = np.array([0.0, 0.0, top + 0.15])
+    scene = Scene(
+        model=model,
+        data=data,
+        fingertip=fingertip,
+        object_mode=object_mode,
+        tip_radius=tip_radius,
+        ik_model=ik_model,
+        tip_geom=model.geom("tip").id,
+        tip_site=model.site("tip_site").id,
+        object_body=object_body,
+        table_geom=model.geom("table").id,
+        robot_geom=robot_geom,
+        object_geom=object_geom,
+        arm_qpos=arm_qpos,
+        arm_dof=arm_dof,
+        object_qpos=object_qpos,
+        object_dof=object_dof,
+        mocap=mocap,
+        tip_free_qpos=tip_free_qpos,
+        tip_free_dof=tip_free_dof,
+        touch_adr=int(model.sensor_adr[model.sensor("tip_touch").id]),
+        home_q=np.zeros(len(arm_qpos)),
+        home_tip=home_tip,
+        rest_pose=pose,
+        decomposition=decomposition,
+        info={"object_mass_kg": mass, "n_parts": len(decomposition.parts)},
+    )
+    return scene
+
+
+def default_home_guess() -> NDArray[np.float64]:
+    """A joint configuration with the stylus pointing down over the object (rad)."""
+    return np.array([0.0, 0.35, 1.75, 0.0, 1.05, 0.0])
