@@ -82,7 +82,9 @@ class ArmIK:
         """Fingertip centre (3,) and stylus axis (3,) in the world at joint angles ``q``."""
         self.configuration.update(np.asarray(q, dtype=float))
         d = self.configuration.data
-        return d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3)[:, 2].copy()
+        return d.site_xpos[self.site_id].copy(), d.site_xmat[self.site_id].reshape(3, 3)[
+            :, 2
+        ].copy()
 
     def errors(
         self, q: NDArray[np.float64], position: NDArray[np.float64], direction: NDArray[np.float64]

@@ -128,7 +128,9 @@ def decompose(
     if not 0.0 < float(threshold) <= 1.0:
         raise ConfigError(f"coacd threshold must be in (0, 1], got {threshold!r}")
     if not float(timeout_s) > 0:
-        raise ConfigError(f"coacd timeout_s must be a positive number of seconds, got {timeout_s!r}")
+        raise ConfigError(
+            f"coacd timeout_s must be a positive number of seconds, got {timeout_s!r}"
+        )
     max_convex_hull = int(max_convex_hull)
     if max_convex_hull == 0 or max_convex_hull < -1:
         raise ConfigError(f"max_convex_hull must be -1 (no limit) or >= 1, got {max_convex_hull}")
@@ -167,7 +169,12 @@ def decompose(
     if failure is not None:
         hull = mesh.convex_hull
         return Decomposition(
-            [hull], True, f"convex-hull fallback: {failure}", time.perf_counter() - t0, False, params
+            [hull],
+            True,
+            f"convex-hull fallback: {failure}",
+            time.perf_counter() - t0,
+            False,
+            params,
         )
     reason = "; ".join(notes)
     if cache:
@@ -177,7 +184,10 @@ def decompose(
 
 # ---------------------------------------------------------------------- child process
 def _run_child(
-    vertices: NDArray[np.float64], faces: NDArray[np.int64], params: dict[str, Any], timeout_s: float
+    vertices: NDArray[np.float64],
+    faces: NDArray[np.int64],
+    params: dict[str, Any],
+    timeout_s: float,
 ) -> tuple[list[tuple[np.ndarray, np.ndarray]], str | None]:
     """Run coacd in ``python -m sim._coacd_worker``; return (parts, failure reason or None).
 

@@ -118,14 +118,20 @@ class PhysicalProbe:
         decomposition: Decomposition | None = None,
         snapshot_dir: str | os.PathLike | None = None,
         coacd: dict[str, Any] | None = None,
-        base_distance: float = 0.45,
+        base_distance: float = 0.5,
     ) -> None:
         if not force_threshold > 0:
-            raise ConfigError(f"force_threshold must be a positive force in N, got {force_threshold!r}")
+            raise ConfigError(
+                f"force_threshold must be a positive force in N, got {force_threshold!r}"
+            )
         if not 0 < step_m <= 0.01 or not 0 < fast_step_m <= 0.05:
-            raise ConfigError(f"step_m must be in (0, 0.01] m and fast_step_m in (0, 0.05] m, got {step_m!r}, {fast_step_m!r}")
+            raise ConfigError(
+                f"step_m must be in (0, 0.01] m and fast_step_m in (0, 0.05] m, got {step_m!r}, {fast_step_m!r}"
+            )
         if not 0 < speed_m_s <= 1.0 or not 0 < fast_speed_m_s <= 2.0:
-            raise ConfigError(f"speeds must be positive m/s (<= 1 inside the grid), got {speed_m_s!r}, {fast_speed_m_s!r}")
+            raise ConfigError(
+                f"speeds must be positive m/s (<= 1 inside the grid), got {speed_m_s!r}, {fast_speed_m_s!r}"
+            )
         self.obj = obj
         self.grid = grid
         self.fingertip = fingertip
@@ -219,7 +225,9 @@ class PhysicalProbe:
             mujoco.mj_step(self.model, self.data)
 
     # ------------------------------------------------------------------ contacts
-    def _contacts(self) -> tuple[float, NDArray[np.float64] | None, NDArray[np.float64] | None, float, str]:
+    def _contacts(
+        self,
+    ) -> tuple[float, NDArray[np.float64] | None, NDArray[np.float64] | None, float, str]:
         """(tip-object force, contact point, normal, worst obstruction force, its description)."""
         d, s = self.data, self.scene
         n = d.ncon
@@ -277,7 +285,9 @@ class PhysicalProbe:
             raise _Unstable("velocities diverged")
 
     # ------------------------------------------------------------------ the touch
-    def touch(self, target: ArrayLike, approach: ArrayLike, start: ArrayLike | None = None) -> Observation:
+    def touch(
+        self, target: ArrayLike, approach: ArrayLike, start: ArrayLike | None = None
+    ) -> Observation:
         """Touch along the line through ``target``'s centre along ``approach`` (see module docstring)."""
         wall0 = time.perf_counter()
         sim0 = float(self.data.time)
@@ -293,7 +303,12 @@ class PhysicalProbe:
         except (FloatingPointError, mujoco.FatalError, ValueError) as exc:  # defensive
             self._set_state(state0)
             self._park()
-            outcome, path, contact, more = Outcome.UNSTABLE, None, None, {"reason": f"{type(exc).__name__}: {exc}"}
+            outcome, path, contact, more = (
+                Outcome.UNSTABLE,
+                None,
+                None,
+                {"reason": f"{type(exc).__name__}: {exc}"},
+            )
         extras.update(more)
         pose_after = self.scene.object_pose()
         dp = pose_after[:3, 3] - pose_before[:3, 3]
@@ -349,11 +364,18 @@ class PhysicalProbe:
 
         if arm:
             assert self.ik is not None
-            r = self.ik.solve_from_seeds(self._seeds(pre), pre, D, self.position_tol / 2, self.angle_tol / 2)
+            r = self.ik.solve_from_seeds(
+                self._seeds(pre), pre, D, self.position_tol / 2, self.angle_tol / 2
+            )
             info["ik_position_error_mm"] = 1000 * r.position_error
             info["ik_angle_error_deg"] = float(np.degrees(r.angle_error))
             if not r.ok(self.position_tol, self.angle_tol):
-                return Outcome.UNREACHABLE, None, None, {**info, "reason": "no IK solution for the pre-approach pose"}
+                return (
+                    Outcome.UNREACHABLE,
+                    None,
+                    None,
+                    {**info, "reason": "no IK solution for the pre-approach pose"},
+                )
             q_prev = r.q
             self._place_tip(q_prev)
         else:

@@ -15,7 +15,7 @@ programmatically:
   overlapping parts), and it settles under gravity before the first touch.
 
 The arm's base sits ``base_distance`` metres from the object's centre along
--x (default 0.45 m), facing it; the arm parks at a home pose above the object.
+-x (default 0.5 m), facing it; the arm parks at a home pose above the object.
 
 Simulation settings (``scenes/table.xml``), chosen for stable contact of a
 millimetre-sized sphere against convex meshes:
@@ -159,7 +159,7 @@ def build_scene(
     fingertip: Fingertip = "arm",
     object_mode: ObjectMode = "fixed",
     tip_radius: float = 0.005,
-    base_distance: float = 0.45,
+    base_distance: float = 0.5,
     base_yaw: float = 0.0,
     settle_s: float = 0.6,
 ) -> Scene:

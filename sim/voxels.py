@@ -42,7 +42,12 @@ def segment_voxels(u0: NDArray[np.float64], u1: NDArray[np.float64]) -> NDArray[
     vox = np.floor(u0[None] + mids[:, None] * d[None]).astype(np.int64)
     keep = np.ones(len(vox), dtype=bool)
     keep[1:] = np.any(vox[1:] != vox[:-1], axis=1)
-    return vox[keep]
+    vox = vox[keep]
+    if not np.array_equal(
+        vox[-1], v1
+    ):  # the segment ends exactly on a plane: include the end voxel
+        vox = np.concatenate([vox, v1[None]])
+    return vox
 
 
 def path_voxels(
@@ -66,7 +71,7 @@ def path_voxels(
     change = np.flatnonzero(np.any(vox_all[1:] != vox_all[:-1], axis=1))
     pieces = [vox_all[:1]]
     for i in change:
-        sv = segment_voxels(u[i], u[i + 1])[1:]
+        sv = segment_voxels(u[i], u[i + 1])
         pieces.append(sv)
     vox = np.concatenate(pieces)
     s = np.asarray(shape)
