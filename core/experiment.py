@@ -369,7 +369,7 @@ def run_loop(
     label = f"[{config.probe} {config.strategy}]"
     curve: list[float] = []
 
-    def _on_touch(record: Any) -> None:
+    def _on_touch(record: Any, _exploration: Any = None) -> None:
         curve.append(float(record.jaccard))
         _say(
             quiet,
@@ -476,6 +476,28 @@ def _truth_voxels(truth: Any, grid: Grid) -> tuple[NDArray[np.int64], NDArray[np
 
 
 # ---------------------------------------------------------------------- run
+def single_threaded_blas() -> Any:
+    """Limit BLAS/OpenMP to one thread while a run computes.
+
+    Reductions in multi-threaded BLAS may sum in a different order depending
+    on the thread count, which changes results in the last bits. With one
+    thread everywhere, a run gives bit-identical numbers whether it runs
+    alone, in a process pool or on a Ray worker (Ray sets its own thread
+    counts). Uses threadpoolctl; a no-op if it is missing.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover
+        import contextlib
+
+        return contextlib.nullcontext()
+    # threadpoolctl limits only libraries already loaded: load every BLAS first
+    import scipy.linalg  # noqa: F401
+    import scipy.optimize  # noqa: F401
+
+    return threadpool_limits(limits=1)
+
+
 @dataclass
 class RunResult:
     """``status`` is ``"done"`` (computed now) or ``"skipped"`` (already finished)."""
@@ -500,13 +522,14 @@ def run_experiment(
     out_path = Path(out) if out is not None else None
     if out_path is not None and claim_folder(out_path, resolved, force=force):
         return RunResult("skipped", out_path, read_summary(out_path))
-    inputs = resolver.inputs()
-    snap = out_path / "snapshots" if (out_path is not None and config.snapshots) else None
-    probe = make_probe(config, inputs, snapshot_dir=snap)
-    try:
-        loop = run_loop(config, resolved, inputs, out_path, probe, quiet=quiet)
-    finally:
-        _close(probe)
+    with single_threaded_blas():
+        inputs = resolver.inputs()
+        snap = out_path / "snapshots" if (out_path is not None and config.snapshots) else None
+        probe = make_probe(config, inputs, snapshot_dir=snap)
+        try:
+            loop = run_loop(config, resolved, inputs, out_path, probe, quiet=quiet)
+        finally:
+            _close(probe)
     return RunResult("done", out_path, loop.summary, loop)
 
 
@@ -615,14 +638,10 @@ def compare_experiment(
     ``out/comparison.csv`` (:data:`COMPARISON_COLUMNS`), ``out/jaccard.png``,
     ``out/discrepancy.png`` and, last, ``out/summary.json``.
     """
-    from core.io import atomic_write_json
-    from core.probe import IdealProbe
-    from core.results import claim_folder, read_summary, versions, write_csv
+    from core.results import claim_folder, read_summary
 
     out = Path(out)
-    ideal_cfg = config.replace(probe="ideal")
-    phys_cfg = config.replace(probe="physical")
-    resolver = Resolver(phys_cfg)
+    resolver = Resolver(config.replace(probe="physical"))
     resolved = resolver.resolved()
     resolved["command"] = "compare"
     resolved["probe"] = "ideal+physical"
@@ -634,6 +653,21 @@ def compare_experiment(
     for sub, res in (("ideal", ideal_res), ("physical", phys_res)):
         claim_folder(out / sub, res, force=True)
 
+    with single_threaded_blas():
+        return _compare(config, out, resolved, resolver, quiet)
+
+
+def _compare(
+    config: RunConfig, out: Path, resolved: dict[str, Any], resolver: Resolver, quiet: bool
+) -> RunResult:
+    from core.io import atomic_write_json
+    from core.probe import IdealProbe
+    from core.results import versions, write_csv
+
+    ideal_cfg = config.replace(probe="ideal")
+    phys_cfg = config.replace(probe="physical")
+    ideal_res = dict(resolved, command="run", probe="ideal")
+    phys_res = dict(resolved, command="run", probe="physical")
     inputs = resolver.inputs()
     upper = _upper_bounds(_belief(inputs, config), inputs.ground_truth)
 
@@ -652,7 +686,7 @@ def compare_experiment(
     wrapped = LineCastingProbe(physical, IdealProbe(inputs.ground_truth))
     lines: list[tuple[NDArray, NDArray, NDArray, Any, Any]] = []
 
-    def _on_touch(record: Any) -> None:
+    def _on_touch(record: Any, _exploration: Any = None) -> None:
         lines.append(wrapped.calls[-1])
         wrapped.calls.clear()
 

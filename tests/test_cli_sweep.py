@@ -1,0 +1,147 @@
+"""``sweep`` and ``report``: kill-and-resume, Ray vs process pool, report numbers recomputed."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.cli import main
+from core.results import TIMING_COLUMNS, read_csv
+
+GRID = [
+    "--objects", "box", "mug",
+    "--strategies", "random", "entropy",
+    "--weights", "normalized", "unnormalized",
+    "--resolution", "16", "--n", "10", "--touches", "3",
+    "--no-plots", "--no-progress",
+]  # fmt: skip
+N_RUNS = 8
+
+
+def _strip(rows, drop=TIMING_COLUMNS | {"seconds"}):
+    return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+
+def _snapshot(root: Path) -> dict:
+    """Everything a sweep wrote, minus wall-time measurements."""
+    out = {"runs.csv": _strip(read_csv(root / "runs.csv"))}
+    for folder in sorted((root / "runs").iterdir()):
+        s = json.loads((folder / "summary.json").read_text())
+        s.pop("timings")
+        s["versions"].pop("git_commit", None)
+        out[folder.name] = {"summary": s, "touches": _strip(read_csv(folder / "touches.csv"))}
+    return out
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep") / "a"
+    assert main(["sweep", *GRID, "--workers", "1", "--out", str(root)]) == 0
+    return root
+
+
+def test_sweep_writes_index_and_runs(uninterrupted):
+    rows = read_csv(uninterrupted / "runs.csv")
+    assert len(rows) == N_RUNS and all(r["status"] == "finished" for r in rows)
+    assert {r["object"] for r in rows} == {"box", "mug"}
+    spec = json.loads((uninterrupted / "sweep.json").read_text())["spec"]
+    assert spec["strategies"] == ["random", "entropy"] and spec["objects"] == ["box", "mug"]
+    for r in rows:
+        s = json.loads((uninterrupted / r["folder"] / "summary.json").read_text())
+        assert s["config"]["strategy"] == r["strategy"] and s["config"]["weights"] == r["weights"]
+        assert float(r["jaccard_final"]) == s["jaccard"][-1]
+
+
+def test_kill_and_resume_equals_uninterrupted(uninterrupted, tmp_path):
+    root = tmp_path / "b"
+    cmd = [sys.executable, "-m", "core.cli", "sweep", *GRID, "--workers", "1", "--out", str(root)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    finished: dict[Path, int] = {}
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            found = list(root.glob("runs/*/summary.json"))
+            if found:
+                break
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGKILL)  # at any moment: maybe mid-write of the next run
+    finally:
+        proc.wait(timeout=30)
+    finished = {p: p.stat().st_mtime_ns for p in root.glob("runs/*/summary.json")}
+    assert 1 <= len(finished) < N_RUNS, "the sweep should have been killed part way"
+    # restart: finishes the rest, recomputes nothing that was finished
+    assert main(["sweep", *GRID, "--workers", "1", "--out", str(root)]) == 0
+    for p, mtime in finished.items():
+        assert p.stat().st_mtime_ns == mtime
+    assert _snapshot(root) == _snapshot(uninterrupted)
+    assert not list(root.glob("runs/*/progress.json"))
+    # a third start has nothing to do
+    assert main(["sweep", *GRID, "--workers", "1", "--out", str(root)]) == 0
+    for p, mtime in finished.items():
+        assert p.stat().st_mtime_ns == mtime
+
+
+def test_sweep_refuses_a_different_grid(uninterrupted, capsys):
+    before = (uninterrupted / "sweep.json").read_bytes()
+    grid = [a if a != "3" else "4" for a in GRID]  # --touches 4
+    assert main(["sweep", *grid, "--out", str(uninterrupted)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "different grid" in err[0]
+    assert (uninterrupted / "sweep.json").read_bytes() == before
+
+
+def test_process_pool_and_ray_give_identical_results(uninterrupted, tmp_path):
+    pytest.importorskip("ray", reason="ray not installed (pip install 'tactile-glances[ray]')")
+    from core.sweep import SweepSpec, run_sweep
+
+    base = {"resolution": 16, "n": 10, "touches": 3, "plots": False}
+    spec = SweepSpec(
+        objects=["box", "mug"],
+        strategies=["random", "entropy"],
+        weights=["normalized", "unnormalized"],
+        base=base,
+    )
+    pool = run_sweep(spec, tmp_path / "pool", workers=2, progress=False)
+    ray = run_sweep(spec, tmp_path / "ray", workers=2, ray="local", progress=False)
+    assert pool.computed == ray.computed == N_RUNS
+    assert _snapshot(tmp_path / "pool") == _snapshot(tmp_path / "ray")
+    # and both equal the sequential sweep
+    assert _snapshot(tmp_path / "pool") == _snapshot(uninterrupted)
+
+
+def test_report_matches_numbers_recomputed_from_run_files(uninterrupted):
+    assert main(["report", str(uninterrupted)]) == 0
+    report = read_csv(uninterrupted / "report.csv")
+    assert len(report) == 4  # 2 strategies x 2 weight modes, ideal probe, one step size
+    md = (uninterrupted / "report.md").read_text()
+    assert "## normalized weights, step size 1" in md and "## unnormalized weights" in md
+    assert list(uninterrupted.glob("report_*.png"))
+    for row in report:
+        curves = []
+        for r in read_csv(uninterrupted / "runs.csv"):
+            if (r["strategy"], r["weights"], r["probe"]) != (
+                row["strategy"],
+                row["weights"],
+                row["probe"],
+            ):
+                continue
+            folder = uninterrupted / r["folder"]
+            j0 = json.loads((folder / "summary.json").read_text())["jaccard"][0]
+            curves.append([j0] + [float(t["jaccard"]) for t in read_csv(folder / "touches.csv")])
+        curves = np.array(curves)  # one run per object (one seed)
+        assert int(row["n_objects"]) == 2 == curves.shape[0]
+        mean = curves.mean(axis=0)
+        for t in range(4):
+            assert float(row[f"j_{t}"]) == pytest.approx(mean[t], abs=1e-12)
+        imp = curves[:, -1] - curves[:, 0]
+        assert float(row["improvement_mean"]) == pytest.approx(imp.mean(), abs=1e-12)
+        assert float(row["improvement_std"]) == pytest.approx(np.std(imp, ddof=1), abs=1e-12)
+        assert f"{mean[-1]:.3f}" in md
