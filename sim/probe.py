@@ -401,6 +401,7 @@ class PhysicalProbe:
         samples = [d.site_xpos[s.tip_site].copy()]
         s_prev = 0.0
         result: tuple[Outcome, dict[str, Any]] | None = None
+        max_f = 0.0
         for s_k in wps:
             p_k = pre + s_k * D
             if arm:
@@ -430,6 +431,7 @@ class PhysicalProbe:
                 self._step()
                 samples.append(d.site_xpos[s.tip_site].copy())
                 tip_f, cp, cn, obs_f, obs_what = self._contacts()
+                max_f = max(max_f, tip_f)
                 if obs_f > self.force_threshold:
                     result = (Outcome.OBSTRUCTED, {"reason": obs_what, "obstruction_force": obs_f})
                     break
@@ -447,6 +449,7 @@ class PhysicalProbe:
                 self._step()
                 samples.append(d.site_xpos[s.tip_site].copy())
                 tip_f, cp, cn, obs_f, obs_what = self._contacts()
+                max_f = max(max_f, tip_f)
                 if obs_f > self.force_threshold:
                     result = (Outcome.OBSTRUCTED, {"reason": obs_what, "obstruction_force": obs_f})
                     break
@@ -458,6 +461,8 @@ class PhysicalProbe:
         outcome, more = result
         info.update({k: v for k, v in more.items() if k not in ("cp", "cn")})
         info["touch_sensor_N"] = float(d.sensordata[s.touch_adr])
+        # a miss with max_tip_force_N > 0 pushed something lighter than the threshold out of the way
+        info["max_tip_force_N"] = float(max_f)
 
         inv_r, inv_t = pose[:3, :3].T, pose[:3, 3]
         pts_obj = (np.asarray(samples) - inv_t) @ inv_r.T

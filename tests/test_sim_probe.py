@@ -1,0 +1,228 @@
+"""sim.probe.PhysicalProbe: contact points, voxels, outcomes (fixed/free objects, arm/floating)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from core.geometry import approach_line
+from core.grid import Grid
+from core.objects import ObjectMesh
+from core.observation import Outcome, Probe
+from sim.decompose import decompose
+from sim.probe import PhysicalProbe
+
+
+def swept_sphere_contact(mesh, start, direction, radius, length):
+    """Exact first contact of a sphere of ``radius`` whose centre moves from ``start``
+    along ``direction``: scan then bisect dist(centre, mesh) = radius.
+    Returns (contact point on the mesh, ray-mesh intersection of the centre line)."""
+    ts = np.arange(0.0, length, 2e-4)
+    c = start[None] + ts[:, None] * direction[None]
+    dist = np.abs(trimesh.proximity.signed_distance(mesh, c))
+    k = int(np.argmax(dist <= radius))
+    assert dist[k] <= radius, "reference sphere never touches"
+    lo, hi = ts[max(k - 1, 0)], ts[k]
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        dm = abs(trimesh.proximity.signed_distance(mesh, (start + mid * direction)[None])[0])
+        lo, hi = (mid, hi) if dm > radius else (lo, mid)
+    centre = start + hi * direction
+    cp, _, _ = trimesh.proximity.closest_point(mesh, centre[None])
+    hits, _, _ = mesh.ray.intersects_location([start], [direction])
+    ray_hit = hits[np.argmin(np.linalg.norm(hits - start, axis=1))] if len(hits) else None
+    return cp[0], ray_hit
+
+
+def _line(grid, target, approach):
+    entry, a = approach_line(grid.shape, target, approach)
+    return grid.from_voxel_coords(entry), a
+
+
+@pytest.fixture(scope="module")
+def box():
+    mesh = trimesh.creation.box((0.08, 0.06, 0.10))
+    obj = ObjectMesh.from_trimesh(mesh, name="box")
+    return obj, Grid.fit(mesh.bounds, 40, 32), decompose(mesh)
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.04)
+    obj = ObjectMesh.from_trimesh(mesh, name="sphere")
+    return obj, Grid.fit(mesh.bounds, 40, 32), decompose(mesh)
+
+
+BOX_LINES = [
+    ((20, 20, 36), (0, 0, -1)),  # top
+    ((36, 20, 20), (-1, 0, 0)),  # far side (may be unreachable for the arm)
+    ((3, 18, 24), (1, 0, 0)),  # near side, facing the arm
+    ((20, 3, 25), (0, 1, 0)),  # side
+    ((15, 36, 28), (0, -1, 0)),  # other side
+    ((24, 20, 36), (0.3, 0.2, -1.0)),  # oblique onto the top
+    ((26, 30, 31), (0.0, -1.0, -1.0)),  # onto the top edge (the sphere touches the edge)
+]
+
+
+@pytest.mark.parametrize("fingertip", ["floating", "arm"])
+def test_fixed_box_contact_points_within_1mm_of_exact(box, fingertip):
+    obj, grid, dec = box
+    probe = PhysicalProbe(obj, grid, fingertip=fingertip, decomposition=dec)
+    assert isinstance(probe, Probe) and probe.name == "physical"
+    errors = []
+    for target, approach in BOX_LINES:
+        a = np.asarray(approach, float) / np.linalg.norm(approach)
+        obs = probe.touch(np.array(target), a, None)
+        if fingertip == "arm" and obs.outcome == Outcome.UNREACHABLE:
+            continue
+        assert obs.outcome == Outcome.CONTACT, (target, obs.outcome, obs.extras.get("reason"))
+        start, d = _line(grid, target, a)
+        ref, ray_hit = swept_sphere_contact(obj.mesh, start - 0.03 * d, d, probe.tip_radius, 0.2)
+        cp = np.asarray(obs.extras["contact_point"])
+        errors.append(np.linalg.norm(cp - ref))
+        assert np.linalg.norm(cp - ref) < 1e-3, (target, cp, ref)
+        if abs(a).max() == 1.0:  # face-normal lines: the surface point is the ray hit itself
+            assert np.linalg.norm(cp - ray_hit) < 1e-3
+        assert 0.5 <= obs.extras["force"] < 3.0
+        np.testing.assert_array_equal(obs.contact_voxel, grid.points_to_indices(cp))
+        assert obs.extras["retract_ok"]
+    assert len(errors) >= 5
+    print(f"{fingertip} box contact errors mm: {np.round(1000 * np.array(errors), 3).tolist()}")
+
+
+@pytest.mark.parametrize("fingertip", ["floating", "arm"])
+def test_fixed_sphere_contact_points_within_1mm_of_exact(sphere, fingertip):
+    obj, grid, dec = sphere
+    probe = PhysicalProbe(obj, grid, fingertip=fingertip, decomposition=dec)
+    centre = np.array([19, 19, 19])
+    errs = []
+    for approach in [
+        (0, 0, -1),
+        (1, 0, 0),
+        (0, 1, 0),
+        (0, -1, 0),
+        (1, 1, -1),
+        (0.2, -0.5, -1),
+        (1, 0, -0.3),
+    ]:
+        a = np.asarray(approach, float) / np.linalg.norm(approach)
+        obs = probe.touch(centre, a, None)
+        assert obs.outcome == Outcome.CONTACT, (approach, obs.outcome, obs.extras.get("reason"))
+        start, d = _line(grid, centre, a)
+        ref, _ = swept_sphere_contact(obj.mesh, start - 0.03 * d, d, probe.tip_radius, 0.2)
+        cp = np.asarray(obs.extras["contact_point"])
+        errs.append(np.linalg.norm(cp - ref))
+        assert np.linalg.norm(cp - ref) < 1e-3
+        # the reported point is on the surface, not at the fingertip's centre
+        assert abs(np.linalg.norm(cp - obj.mesh.centroid) - 0.04) < 1e-3
+    print(f"{fingertip} sphere contact errors mm: {np.round(1000 * np.array(errs), 3).tolist()}")
+
+
+def test_path_voxels_are_empty_and_end_before_the_contact(box):
+    obj, grid, dec = box
+    from core.voxelize import ground_truth_voxels
+
+    gt = ground_truth_voxels(obj.mesh, grid)
+    probe = PhysicalProbe(obj, grid, fingertip="floating", decomposition=dec)
+    for target, approach in BOX_LINES:
+        obs = probe.touch(
+            np.array(target), np.asarray(approach, float) / np.linalg.norm(approach), None
+        )
+        assert obs.outcome == Outcome.CONTACT
+        pv = obs.path_voxels
+        assert len(pv) > 0
+        assert not gt[tuple(pv.T)].any()  # the fingertip passed through empty space only
+        assert not np.any(np.all(pv == obs.contact_voxel, axis=1))
+        assert gt[tuple(obs.contact_voxel)]  # the contact voxel is on the object
+    # a line that misses the object: a miss whose path crosses the whole grid
+    obs = probe.touch(np.array([0, 0, 39]), np.array([1.0, 0.0, 0.0]), None)
+    assert obs.outcome == Outcome.MISS and obs.contact_voxel is None
+    np.testing.assert_array_equal(obs.path_voxels[:, 0], np.arange(40))
+
+
+def test_arm_reaches_sides_and_top_and_not_from_under_the_table(box):
+    obj, grid, dec = box
+    probe = PhysicalProbe(obj, grid, fingertip="arm", decomposition=dec)
+    for target, approach in [
+        ((20, 20, 36), (0, 0, -1)),
+        ((3, 18, 24), (1, 0, 0)),
+        ((20, 3, 25), (0, 1, 0)),
+        ((15, 36, 28), (0, -1, 0)),
+    ]:
+        obs = probe.touch(np.array(target), np.array(approach, float), None)
+        assert obs.outcome == Outcome.CONTACT, (target, obs.extras)
+        assert obs.extras["ik_position_error_mm"] < 2.5
+    obs = probe.touch(np.array([20, 20, 3]), np.array([0.0, 0.0, 1.0]), None)
+    assert obs.outcome in (Outcome.UNREACHABLE, Outcome.OBSTRUCTED)
+    assert obs.contact_voxel is None and len(obs.path_voxels) == 0
+    assert obs.extras["reason"]
+    # the probe still works afterwards
+    assert (
+        probe.touch(np.array([20, 20, 36]), np.array([0.0, 0.0, -1.0]), None).outcome
+        == Outcome.CONTACT
+    )
+
+
+def test_low_side_target_is_obstructed_by_the_table_for_the_floating_tip(box):
+    obj, grid, dec = box
+    probe = PhysicalProbe(obj, grid, fingertip="floating", decomposition=dec)
+    # target voxel centre ~1.5 mm above the table: the 5 mm fingertip scrapes the table
+    z = int(grid.points_to_indices(np.array([0, 0, obj.mesh.bounds[0, 2] + 0.0015]))[2])
+    obs = probe.touch(np.array([3, 20, z]), np.array([1.0, 0.0, 0.0]), None)
+    assert obs.outcome == Outcome.OBSTRUCTED
+    assert "table" in obs.extras["reason"]
+
+
+@pytest.mark.parametrize("fingertip", ["floating", "arm"])
+def test_diverging_simulation_is_unstable_not_a_crash(box, fingertip):
+    obj, grid, dec = box
+    probe = PhysicalProbe(obj, grid, fingertip=fingertip, decomposition=dec)
+    saved = probe.model.opt.timestep
+    probe.model.opt.timestep = 5.0  # absurd: the servos / weld blow up
+    obs = probe.touch(np.array([20, 20, 36]), np.array([0.0, 0.0, -1.0]), None)
+    assert obs.outcome == Outcome.UNSTABLE
+    assert obs.contact_voxel is None and len(obs.path_voxels) == 0
+    probe.model.opt.timestep = saved
+    assert (
+        probe.touch(np.array([20, 20, 36]), np.array([0.0, 0.0, -1.0]), None).outcome
+        == Outcome.CONTACT
+    )
+
+
+def test_free_object_settles_is_pushed_and_reports_displacement():
+    mesh = trimesh.creation.box((0.05, 0.05, 0.05))
+    obj = ObjectMesh.from_trimesh(mesh, name="block", density=1000.0, friction=0.8)
+    grid = Grid.fit(mesh.bounds, 40, 32)
+    probe = PhysicalProbe(obj, grid, fingertip="floating", object_mode="free")
+    # settled on the table: bottom at z = 0 (within the contact softness)
+    assert abs(probe.grid_pose[2, 3] - obj.rest_pose[2, 3]) < 5e-4
+    assert probe.scene.info["object_mass_kg"] == pytest.approx(0.05**3 * 1000.0)
+    obs = probe.touch(np.array([3, 20, 20]), np.array([1.0, 0.0, 0.0]), None)
+    assert obs.outcome == Outcome.CONTACT  # 125 g at friction 0.8 resists the 0.5 N threshold
+    assert obs.extras["object_displacement_mm"] < 1.0
+    assert obs.extras["object_rotation_deg"] >= 0.0
+    # shove it far with a huge force threshold: the grid (not tracking) no longer matches
+    probe.force_threshold = 1e6
+    push = probe.touch(np.array([3, 20, 20]), np.array([1.0, 0.0, 0.0]), None)
+    assert push.extras["object_displacement_mm"] > 5.0
+    assert push.extras["object_drift_mm"] > 5.0
+    tracked = PhysicalProbe(obj, grid, fingertip="floating", object_mode="free", track_object=True)
+    assert tracked.track_object
+
+
+def test_snapshot_at_contact(box, tmp_path):
+    obj, grid, dec = box
+    from core.errors import ProbeError
+
+    try:
+        probe = PhysicalProbe(obj, grid, fingertip="arm", decomposition=dec, snapshot_dir=tmp_path)
+    except ProbeError as exc:
+        pytest.skip(f"no offscreen GL here: {exc}")
+    obs = probe.touch(np.array([20, 20, 36]), np.array([0.0, 0.0, -1.0]), None)
+    assert obs.outcome == Outcome.CONTACT
+    from PIL import Image
+
+    img = np.asarray(Image.open(obs.extras["snapshot"]))
+    assert img.shape == (480, 640, 3) and img.std() > 5
+    probe.close()
