@@ -7,6 +7,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from core.belief import Belief  # noqa: E402
 from core.errors import (  # noqa: E402
     ConfigError,
     GridError,
@@ -18,11 +19,51 @@ from core.errors import (  # noqa: E402
     TactileGlancesError,
     WeightError,
 )
+from core.explore import Exploration, TouchRecord, explore  # noqa: E402
+from core.geometry import (  # noqa: E402
+    approach_line,
+    approach_lines,
+    approach_vector,
+    approach_vectors,
+    start_voxel,
+    surface_voxels,
+    traverse,
+    traverse_many,
+)
 from core.grid import Grid  # noqa: E402
+from core.metrics import best_single, jaccard, oracle_weights, upper_bounds  # noqa: E402
 from core.observation import Observation, Outcome, Probe  # noqa: E402
+from core.optimise import soft_jaccard, soft_jaccard_grad, update_weights  # noqa: E402
+from core.probe import IdealProbe  # noqa: E402
+from core.strategies import STRATEGIES, Selection, make_strategy  # noqa: E402
+from core.truth import PartialTruth  # noqa: E402
 
 __all__ = [
     "__version__",
+    "STRATEGIES",
+    "Belief",
+    "Exploration",
+    "IdealProbe",
+    "PartialTruth",
+    "Selection",
+    "TouchRecord",
+    "approach_line",
+    "approach_lines",
+    "approach_vector",
+    "approach_vectors",
+    "best_single",
+    "explore",
+    "jaccard",
+    "make_strategy",
+    "oracle_weights",
+    "soft_jaccard",
+    "soft_jaccard_grad",
+    "start_voxel",
+    "surface_voxels",
+    "traverse",
+    "traverse_many",
+    "update_weights",
+    "upper_bounds",
     "ConfigError",
     "Grid",
     "GridError",

@@ -1,0 +1,265 @@
+"""The belief: N voxel hypotheses and their weights (thesis section 3.1).
+
+Combined shape ``c(v) = sum_i w_i S_i(v)`` in both weight modes (DESIGN: eq. 7
+as printed divides by ``sum w``, which would make the modes identical; the
+thesis's own union example only holds without the division):
+
+* ``"normalized"``: ``w_i`` in [0, 1] and ``sum w = 1`` (weights passed in are
+  rescaled to sum 1);
+* ``"unnormalized"``: each ``w_i`` in [0, 1], no constraint on the sum.
+
+The per-voxel metrics treat the weights as frequency weights,
+``p_i = w_i / sum w``: weighted mean and variance (eq. 9) and the binned entropy
+(eqs. 11-12) with three bins ``[0, 1/3)``, ``[1/3, 2/3)``, ``[2/3, 1]`` in bits.
+
+Everything is vectorised over a ``(N, V)`` view of the hypotheses (``V`` voxels):
+a metric is a couple of matrix-vector products, never a loop over voxels.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from core.errors import ConfigError, HypothesisError, WeightError
+
+MODES = ("normalized", "unnormalized")
+
+_ACCEPTED_DTYPES = (np.float16, np.float32, np.float64, np.bool_)
+
+# bin edges of the binned entropy (thesis: "empty", "uncertain", "full")
+BIN_EDGES = (1.0 / 3.0, 2.0 / 3.0)
+
+
+def _check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise ConfigError(f"weight mode {mode!r} is unknown, expected one of {MODES}")
+    return mode
+
+
+def validate_hypotheses(hypotheses: ArrayLike) -> NDArray[np.float32]:
+    """Check an ``(N, R, R, R)`` hypothesis array and return it as float32.
+
+    Raises:
+        HypothesisError: wrong number of dimensions, an empty axis, a dtype other
+            than float16/32/64 or bool, NaN/inf, or values outside [0, 1].
+    """
+    h = np.asarray(hypotheses)
+    if h.ndim != 4:
+        raise HypothesisError(f"hypotheses must be a 4-d array (N, R, R, R), got shape {h.shape}")
+    if min(h.shape) < 1:
+        raise HypothesisError(f"hypotheses must have no empty axis, got shape {h.shape}")
+    if h.dtype.type not in _ACCEPTED_DTYPES:
+        raise HypothesisError(
+            f"hypotheses have dtype {h.dtype}, expected float16, float32, float64 or bool"
+        )
+    h = h.astype(np.float32, copy=False)
+    if not np.all(np.isfinite(h)):
+        bad = int(np.count_nonzero(~np.isfinite(h)))
+        raise HypothesisError(f"hypotheses contain {bad} NaN/inf values, expected values in [0, 1]")
+    lo, hi = float(h.min()), float(h.max())
+    if lo < 0.0 or hi > 1.0:
+        raise HypothesisError(f"hypotheses range over [{lo:g}, {hi:g}], expected values in [0, 1]")
+    return h
+
+
+def validate_weights(weights: ArrayLike, n: int, mode: str) -> NDArray[np.float64]:
+    """Check an ``(N,)`` weight vector; in normalized mode rescale it to sum 1.
+
+    Raises:
+        WeightError: wrong shape, NaN/inf, values outside [0, 1], or all zero.
+    """
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (n,):
+        raise WeightError(f"weights have shape {w.shape}, expected ({n},) for {n} hypotheses")
+    if not np.all(np.isfinite(w)):
+        raise WeightError(
+            f"weights contain NaN/inf ({w[~np.isfinite(w)][:3].tolist()}...), expected values in [0, 1]"
+        )
+    lo, hi = float(w.min()), float(w.max())
+    if lo < 0.0 or hi > 1.0:
+        raise WeightError(f"weights range over [{lo:g}, {hi:g}], expected values in [0, 1]")
+    total = float(w.sum())
+    if total <= 0.0:
+        raise WeightError("weights are all zero, expected at least one positive weight")
+    if mode == "normalized":
+        w = w / total
+    return w
+
+
+class Belief:
+    """Hypotheses ``(N, R, R, R)`` float32 in [0, 1] plus weights ``(N,)``.
+
+    A belief is immutable in use: :meth:`with_weights` returns a new belief that
+    shares the hypothesis array (and the cached entropy tables) with this one.
+
+    Args:
+        hypotheses: ``(N, R, R, R)`` float16/32/64 or bool in [0, 1].
+        weights: ``(N,)`` in [0, 1]; default ``1/N`` each.
+        mode: ``"normalized"`` or ``"unnormalized"`` (see module docstring).
+    """
+
+    def __init__(
+        self,
+        hypotheses: ArrayLike,
+        weights: ArrayLike | None = None,
+        mode: str = "normalized",
+    ) -> None:
+        self.mode = _check_mode(mode)
+        self.hypotheses = validate_hypotheses(hypotheses)
+        n = self.hypotheses.shape[0]
+        self.weights = validate_weights(
+            np.full(n, 1.0 / n) if weights is None else weights, n, mode
+        )
+        self._cache: dict[str, Any] = {}
+
+    # ------------------------------------------------------------------ construction
+    def with_weights(self, weights: ArrayLike) -> Belief:
+        """A new belief with the same hypotheses (shared, not copied) and new weights."""
+        new = object.__new__(Belief)
+        new.mode = self.mode
+        new.hypotheses = self.hypotheses
+        new.weights = validate_weights(weights, self.n, self.mode)
+        new._cache = self._cache  # weight-independent tables only
+        return new
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def n(self) -> int:
+        """Number of hypotheses."""
+        return int(self.hypotheses.shape[0])
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Voxel shape of the grid."""
+        return tuple(int(s) for s in self.hypotheses.shape[1:])  # type: ignore[return-value]
+
+    @property
+    def size(self) -> int:
+        """Number of voxels V."""
+        return int(np.prod(self.shape))
+
+    @property
+    def flat_hypotheses(self) -> NDArray[np.float32]:
+        """A ``(N, V)`` view of the hypotheses (C-order flat voxel index)."""
+        return self.hypotheses.reshape(self.n, -1)
+
+    @property
+    def p(self) -> NDArray[np.float64]:
+        """Frequency weights ``p = w / sum w`` (N,)."""
+        return self.weights / self.weights.sum()
+
+    # ------------------------------------------------------------------ shapes
+    def combined(self) -> NDArray[np.float64]:
+        """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64."""
+        return (self.weights @ self.flat_hypotheses).reshape(self.shape)
+
+    def projected(self) -> NDArray[np.bool_]:
+        """Projected shape ``P = c >= 0.5`` (R, R, R), bool."""
+        return self.combined() >= 0.5
+
+    # ------------------------------------------------------------------ metrics
+    def mean(self) -> NDArray[np.float64]:
+        """Weighted mean ``m = sum_i p_i S_i`` (R, R, R)."""
+        return (self.p @ self.flat_hypotheses).reshape(self.shape)
+
+    def variance(self) -> NDArray[np.float64]:
+        """Weighted variance ``sum_i p_i (S_i - m)^2`` (eq. 9), (R, R, R)."""
+        s = self.flat_hypotheses
+        p = self.p
+        m = p @ s
+        var = p @ np.square(s, dtype=np.float64) - m * m
+        return np.maximum(var, 0.0).reshape(self.shape)
+
+    def entropy_tables(self) -> EntropyTables:
+        """Weight-independent bin tables for the entropy (computed once, shared)."""
+        tables = self._cache.get("entropy")
+        if tables is None:
+            tables = EntropyTables.build(self.flat_hypotheses)
+            self._cache["entropy"] = tables
+        return tables
+
+    def null_voxels(self) -> NDArray[np.bool_]:
+        """Flat bool (V,): voxels where every hypothesis is exactly 0 (cached, shared)."""
+        null = self._cache.get("null")
+        if null is None:
+            null = self.flat_hypotheses.max(axis=0) == 0.0
+            self._cache["null"] = null
+        return null
+
+    def entropy(self) -> NDArray[np.float64]:
+        """Binned entropy H(v) in bits (eqs. 11-12), (R, R, R)."""
+        t = self.entropy_tables()
+        h = np.zeros(self.size)
+        h[t.voxels] = t.entropy(self.p[None, :])[0]
+        return h.reshape(self.shape)
+
+    def global_entropy(self) -> float:
+        """Global entropy ``H_all = sum_v H(v)`` in bits (eq. 13)."""
+        return float(self.entropy_tables().global_entropy(self.p[None, :])[0])
+
+    def __repr__(self) -> str:
+        return f"Belief(n={self.n}, shape={self.shape}, mode={self.mode!r})"
+
+
+class EntropyTables:
+    """Bin-membership tables restricted to the voxels where hypotheses disagree.
+
+    A voxel whose hypotheses all fall in one bin has ``H = 0`` for every weight
+    vector, so only the ``V'`` "disagreement" voxels are kept (usually a small
+    part of the grid). ``in1``/``in2`` are ``(N, V')`` float32 indicators of bins
+    ``[1/3, 2/3)`` and ``[2/3, 1]``; bin 0's mass is ``1 - B1 - B2``.
+    """
+
+    def __init__(
+        self, voxels: NDArray[np.int64], in1: NDArray[np.float32], in2: NDArray[np.float32]
+    ):
+        self.voxels = voxels
+        self.in1 = in1
+        self.in2 = in2
+
+    @classmethod
+    def build(cls, flat: NDArray[np.float32]) -> EntropyTables:
+        b = (flat >= BIN_EDGES[0]).astype(np.int8) + (flat >= BIN_EDGES[1]).astype(np.int8)
+        voxels = np.flatnonzero(b.min(axis=0) != b.max(axis=0)).astype(np.int64)
+        sub = b[:, voxels]
+        return cls(voxels, (sub == 1).astype(np.float32), (sub == 2).astype(np.float32))
+
+    def entropy(self, p: NDArray[np.float64]) -> NDArray[np.float32]:
+        """Per-voxel entropy in bits (C, V') for frequency weights ``p`` (C, N), rows summing to 1.
+
+        Computed in float32 (bin masses to ~1e-7): a few SIMD passes over (C, V').
+        """
+        p32 = np.asarray(p, dtype=np.float32)
+        b1 = p32 @ self.in1
+        b2 = p32 @ self.in2
+        b0 = 1.0 - b1
+        b0 -= b2
+        h = _neg_b_log2_b(b0)
+        h += _neg_b_log2_b(b1)
+        h += _neg_b_log2_b(b2)
+        return h
+
+    def global_entropy(self, p: NDArray[np.float64], chunk: int = 256) -> NDArray[np.float64]:
+        """``H_all`` (C,) for frequency weights ``p`` (C, N), in chunks of rows."""
+        p = np.atleast_2d(p)
+        out = np.empty(p.shape[0])
+        for i in range(0, p.shape[0], chunk):
+            out[i : i + chunk] = self.entropy(p[i : i + chunk]).sum(axis=1, dtype=np.float64)
+        return out
+
+
+def _neg_b_log2_b(b: NDArray[np.float32]) -> NDArray[np.float32]:
+    """``-b log2 b`` with ``0 log 0 = 0``; round-off outside [0, 1] is clipped."""
+    np.clip(b, 0.0, 1.0, out=b)
+    return -b * np.log2(np.maximum(b, np.float32(1e-30)))
+
+
+def frequency_weights(weights: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rows of ``weights`` (C, N) divided by their sums (rows summing to 0 give uniform)."""
+    w = np.atleast_2d(np.asarray(weights, dtype=float))
+    s = w.sum(axis=1, keepdims=True)
+    n = w.shape[1]
+    return np.where(s > 0, w / np.where(s > 0, s, 1.0), 1.0 / n)

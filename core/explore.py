@@ -1,0 +1,181 @@
+"""The exploration loop: select, touch, add to the partial truth, re-weight, evaluate."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from core.belief import Belief
+from core.errors import ConfigError, GridError
+from core.metrics import jaccard
+from core.observation import Observation, Outcome, Probe
+from core.optimise import check_step_size, update_weights
+from core.probe import validate_ground_truth
+from core.strategies import Strategy
+from core.truth import PartialTruth
+
+
+@dataclass
+class TouchRecord:
+    """One touch of an exploration (times in seconds, voxel indices of the run's grid)."""
+
+    touch: int  # 1-based
+    strategy: str
+    probe: str
+    outcome: str
+    target: list[int]
+    approach: list[float]
+    start: list[int]
+    contact_voxel: list[int] | None
+    n_path_voxels: int
+    jaccard: float  # after this touch's update
+    global_entropy: float  # bits, after this touch's update
+    select_s: float
+    probe_s: float
+    update_s: float
+    retries: int  # re-selections after unreachable targets
+    conflicts: int  # new conflicts this touch added to the partial truth
+    score: float = float("nan")  # the strategy's criterion at the target
+    extras: dict[str, Any] = field(default_factory=dict)
+    observation: Observation | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable fields (everything but the observation itself)."""
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "observation"}
+        d["extras"] = _jsonable(self.extras)
+        return d
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+@dataclass
+class Exploration:
+    """The result of :func:`explore`.
+
+    ``jaccard`` and ``global_entropy`` have ``touches + 1`` entries, index 0
+    before any touch. ``weights_history`` holds the weights after each touch
+    (index 0 = initial).
+    """
+
+    records: list[TouchRecord]
+    jaccard: list[float]
+    global_entropy: list[float]
+    belief: Belief
+    truth: PartialTruth
+    outcomes: dict[str, int]
+    weights_history: list[NDArray[np.float64]] = field(default_factory=list)
+
+
+def explore(
+    belief: Belief,
+    ground_truth: ArrayLike,
+    probe: Probe,
+    strategy: Strategy,
+    touches: int = 10,
+    seed: int = 0,
+    step_size: float = 1.0,
+    max_retries: int = 3,
+    on_touch: Callable[[TouchRecord, Exploration], None] | None = None,
+) -> Exploration:
+    """Run ``touches`` touches and record each one.
+
+    Per touch: ``strategy.select`` (with ``rng = numpy.random.default_rng(seed)``
+    shared across touches), ``probe.touch``; an ``unreachable`` outcome excludes
+    that target and re-selects, up to ``max_retries`` times; the observation is
+    added to the partial truth; the weights are updated (skipped when the
+    observation adds nothing); the projected shape is scored against the ground
+    truth. ``on_touch(record, exploration_so_far)`` is called after each touch.
+    The same seed gives the same records (timings aside).
+    """
+    g = validate_ground_truth(ground_truth)
+    if g.shape != belief.shape:
+        raise GridError(
+            f"ground truth has shape {g.shape}, expected the belief's grid {belief.shape}"
+        )
+    if int(touches) < 0:
+        raise ConfigError(f"touches must be a non-negative integer, got {touches!r}")
+    if int(max_retries) < 0:
+        raise ConfigError(f"max_retries must be a non-negative integer, got {max_retries!r}")
+    step = check_step_size(step_size)
+    rng = np.random.default_rng(seed)
+    truth = PartialTruth(belief.shape)
+    ex = Exploration(
+        records=[],
+        jaccard=[jaccard(belief.projected(), g)],
+        global_entropy=[belief.global_entropy()],
+        belief=belief,
+        truth=truth,
+        outcomes={},
+        weights_history=[belief.weights.copy()],
+    )
+    for n in range(1, int(touches) + 1):
+        exclude: set[int] = set()
+        retries = 0
+        select_s = probe_s = 0.0
+        while True:
+            t0 = time.perf_counter()
+            sel = strategy.select(ex.belief, truth, rng, exclude=frozenset(exclude), ground_truth=g)
+            t1 = time.perf_counter()
+            obs = probe.touch(sel.target, sel.approach, sel.start)
+            t2 = time.perf_counter()
+            select_s += t1 - t0
+            probe_s += t2 - t1
+            if obs.outcome != Outcome.UNREACHABLE or retries >= int(max_retries):
+                break
+            exclude.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
+            retries += 1
+        before = len(truth)
+        conflicts = truth.add(obs)
+        changed = len(truth) != before or conflicts > 0  # new voxels or flipped values
+        t3 = time.perf_counter()
+        if changed:
+            ex.belief = update_weights(ex.belief, truth, step_size=step)
+        update_s = time.perf_counter() - t3
+        j = jaccard(ex.belief.projected(), g)
+        h = ex.belief.global_entropy()
+        rec = TouchRecord(
+            touch=n,
+            strategy=getattr(strategy, "name", type(strategy).__name__),
+            probe=getattr(probe, "name", type(probe).__name__),
+            outcome=str(obs.outcome),
+            target=[int(x) for x in sel.target],
+            approach=[float(x) for x in sel.approach],
+            start=[int(x) for x in sel.start],
+            contact_voxel=None
+            if obs.contact_voxel is None
+            else [int(x) for x in obs.contact_voxel],
+            n_path_voxels=obs.n_path_voxels,
+            jaccard=j,
+            global_entropy=h,
+            select_s=select_s,
+            probe_s=probe_s,
+            update_s=update_s,
+            retries=retries,
+            conflicts=conflicts,
+            score=float(sel.score),
+            extras=dict(obs.extras),
+            observation=obs,
+        )
+        ex.records.append(rec)
+        ex.jaccard.append(j)
+        ex.global_entropy.append(h)
+        ex.outcomes[rec.outcome] = ex.outcomes.get(rec.outcome, 0) + 1
+        ex.weights_history.append(ex.belief.weights.copy())
+        if on_touch is not None:
+            on_touch(rec, ex)
+    return ex

@@ -1,0 +1,247 @@
+"""Voxel geometry: surface voxels, approach vectors, the touch line, 3-D DDA.
+
+Coordinates: integer voxel indices ``(i, j, k)``; continuous voxel coordinates
+``u`` in which voxel ``i`` spans ``[i, i + 1)`` (its centre is ``i + 0.5``) and the
+grid box is ``[0, R]^3``. Directions are unit vectors in voxel coordinates (the
+object frame's axes, the grid being axis-aligned and isotropic).
+
+The touch line (shared by the ideal and the physical probe, so that both
+measure the same line): it passes through the **centre** of the target voxel
+with direction ``a``; the probe enters it where the half-line
+``target_centre - t a`` (t >= 0) leaves the box ``[0, R]^3`` and moves along
+``+a`` (:func:`approach_line`). That entry point lies in the start voxel.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from core.errors import ConfigError, GridError
+
+#: Neighbourhood radius (Chebyshev) of the approach vector (thesis section 3.3.1).
+APPROACH_RADIUS = 2
+
+#: Direction used when the approach vector and both fallbacks vanish (a single
+#: voxel at the exact grid centre): straight down, -z, as from above the table.
+DEFAULT_APPROACH = np.array([0.0, 0.0, -1.0])
+
+_SNAP = 1e-9  # coordinates this close to an integer are treated as on the plane
+_TIE = 1e-9  # boundary crossings closer than this (in voxel lengths) are simultaneous
+
+_OFFSETS = np.stack(
+    np.meshgrid(*[np.arange(-APPROACH_RADIUS, APPROACH_RADIUS + 1)] * 3, indexing="ij"), axis=-1
+).reshape(-1, 3)
+
+
+def _check_grid(projected: ArrayLike, name: str = "projected") -> NDArray[np.bool_]:
+    p = np.asarray(projected)
+    if p.ndim != 3:
+        raise GridError(f"{name} must be a 3-d voxel array (R, R, R), got shape {p.shape}")
+    return p.astype(bool, copy=False)
+
+
+def _shape3(shape: ArrayLike) -> NDArray[np.int64]:
+    s = np.asarray(shape, dtype=np.int64).reshape(-1)
+    if s.shape != (3,) or np.any(s < 1):
+        raise GridError(f"grid shape must be three positive integers, got {shape!r}")
+    return s
+
+
+def _unit(v: ArrayLike, name: str = "direction") -> NDArray[np.float64]:
+    d = np.asarray(v, dtype=float).reshape(-1, 3)
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    if not np.all(np.isfinite(d)) or np.any(n < 1e-12):
+        raise ConfigError(f"{name} must be finite and non-zero, got {np.asarray(v).tolist()}")
+    return d / n
+
+
+# ---------------------------------------------------------------------- surface
+def surface_voxels(projected: ArrayLike) -> NDArray[np.bool_]:
+    """Voxels with ``P = 1`` and at least one 6-neighbour ``P = 0`` (outside counts 0)."""
+    p = _check_grid(projected)
+    q = np.pad(p, 1, constant_values=False)
+    interior = (
+        q[:-2, 1:-1, 1:-1]
+        & q[2:, 1:-1, 1:-1]
+        & q[1:-1, :-2, 1:-1]
+        & q[1:-1, 2:, 1:-1]
+        & q[1:-1, 1:-1, :-2]
+        & q[1:-1, 1:-1, 2:]
+    )
+    return p & ~interior
+
+
+# ---------------------------------------------------------------------- approach
+def approach_vectors(projected: ArrayLike, targets: ArrayLike) -> NDArray[np.float64]:
+    """Unit approach vectors (M, 3) for targets (M, 3) on the projected shape.
+
+    ``a = sum over voxels v with P(v) = 1, |v - v_t|_inf <= 2, of (v - v_t)``: it
+    points from the target into the occupied mass, so the probe moves along
+    ``+a``. Fallbacks when ``a = 0``: the direction from ``v_t`` to the centroid of
+    ``P``; then to the grid centre; then :data:`DEFAULT_APPROACH` (-z).
+    """
+    p = _check_grid(projected)
+    shape = np.asarray(p.shape)
+    t = np.asarray(targets, dtype=np.int64).reshape(-1, 3)
+    q = t[:, None, :] + _OFFSETS[None, :, :]  # (M, 125, 3)
+    inside = np.all((q >= 0) & (q < shape), axis=-1)
+    qc = np.clip(q, 0, shape - 1)
+    occ = p[qc[..., 0], qc[..., 1], qc[..., 2]] & inside
+    a = occ.astype(float) @ _OFFSETS.astype(float)  # (M, 3), exact integers
+    zero = ~np.any(a != 0.0, axis=1)
+    if np.any(zero) and p.any():
+        centroid = np.argwhere(p).mean(axis=0)
+        fb = centroid[None, :] - t[zero]
+        ok = np.linalg.norm(fb, axis=1) > 1e-9
+        idx = np.flatnonzero(zero)
+        a[idx[ok]] = fb[ok]
+        zero[idx[ok]] = False
+    if np.any(zero):
+        centre = 0.5 * (shape - 1)
+        fb = centre[None, :] - t[zero]
+        ok = np.linalg.norm(fb, axis=1) > 1e-9
+        idx = np.flatnonzero(zero)
+        a[idx[ok]] = fb[ok]
+        zero[idx[ok]] = False
+    a[zero] = DEFAULT_APPROACH
+    return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+def approach_vector(projected: ArrayLike, target: ArrayLike) -> NDArray[np.float64]:
+    """Unit approach vector (3,) at one target voxel (see :func:`approach_vectors`)."""
+    return approach_vectors(projected, np.asarray(target).reshape(1, 3))[0]
+
+
+# ---------------------------------------------------------------------- the touch line
+def approach_lines(
+    shape: ArrayLike, targets: ArrayLike, approaches: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Entry points (M, 3) and unit directions (M, 3) of the touch lines.
+
+    The line passes through the target voxel's centre ``v_t + 0.5`` with
+    direction ``a``; the entry point is where ``v_t + 0.5 - t a`` (t >= 0) leaves
+    the box ``[0, R]^3``, in continuous voxel coordinates.
+    """
+    s = _shape3(shape).astype(float)
+    t = np.asarray(targets, dtype=float).reshape(-1, 3)
+    a = _unit(np.asarray(approaches, dtype=float).reshape(-1, 3), "approach")
+    c = t + 0.5
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # moving along -a: axis i reaches face 0 if a_i > 0, face R if a_i < 0
+        ti = np.where(a > 0, c / a, np.where(a < 0, (c - s) / a, np.inf))
+    tt = ti.min(axis=1)
+    entry = np.clip(c - tt[:, None] * a, 0.0, s)
+    return entry, a
+
+
+def approach_line(
+    shape: ArrayLike, target: ArrayLike, approach: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Entry point (3,) and unit direction (3,) of one touch line (:func:`approach_lines`)."""
+    e, a = approach_lines(
+        shape, np.asarray(target).reshape(1, 3), np.asarray(approach).reshape(1, 3)
+    )
+    return e[0], a[0]
+
+
+def start_voxel(shape: ArrayLike, target: ArrayLike, approach: ArrayLike) -> NDArray[np.int64]:
+    """Start voxel v_s (3,): where the half-line ``v_t - t a`` leaves the grid.
+
+    It is the voxel containing the touch line's entry point (the first voxel the
+    probe enters moving along ``+a``).
+    """
+    entry, a = approach_line(shape, target, approach)
+    return _entry_voxels(entry[None], a[None], _shape3(shape))[0]
+
+
+def start_voxels(shape: ArrayLike, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.int64]:
+    """Start voxels (M, 3) for many targets (see :func:`start_voxel`)."""
+    entry, a = approach_lines(shape, targets, approaches)
+    return _entry_voxels(entry, a, _shape3(shape))
+
+
+# ---------------------------------------------------------------------- DDA
+def _entry_voxels(
+    p: NDArray[np.float64], d: NDArray[np.float64], shape: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """The voxel a line at point ``p`` moving along ``d`` is in (points on a plane
+    belong to the voxel on the side the line moves to), clipped to the grid."""
+    r = np.round(p)
+    p = np.where(np.abs(p - r) < _SNAP, r, p)
+    idx = np.floor(p)
+    idx = np.where((d < 0) & (p == idx), idx - 1, idx)
+    return np.clip(idx, 0, shape - 1).astype(np.int64)
+
+
+def traverse_many(
+    starts: ArrayLike, directions: ArrayLike, shape: ArrayLike
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Amanatides-Woo traversal of many lines at once.
+
+    Args:
+        starts: (M, 3) points in continuous voxel coordinates (inside the box,
+            on its surface, or outside: the line is clipped to ``[0, R]^3``).
+        directions: (M, 3) directions (normalised here).
+        shape: grid shape.
+
+    Returns:
+        ``voxels`` (M, K, 3) int64 padded with -1 and ``counts`` (M,): line ``m``
+        enters ``voxels[m, :counts[m]]`` in order, every voxel it passes through
+        with positive length, from the start point along ``+d`` until it leaves
+        the grid. Where the line crosses several voxel planes at once (through
+        an edge or a corner) all those axes step together, so voxels the line
+        only touches in a point or an edge are not listed (matching dense
+        sampling of the line). The loop is over steps (at most ``sum(shape)``),
+        vectorised over lines.
+    """
+    s = _shape3(shape)
+    sf = s.astype(float)
+    p0 = np.asarray(starts, dtype=float).reshape(-1, 3)
+    d = _unit(np.asarray(directions, dtype=float).reshape(-1, 3))
+    m = p0.shape[0]
+    zero = d == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (0.0 - p0) / d
+        t2 = (sf - p0) / d
+    inside0 = (p0 >= 0.0) & (p0 < sf)
+    tlo = np.where(zero, np.where(inside0, -np.inf, np.inf), np.minimum(t1, t2))
+    thi = np.where(zero, np.where(inside0, np.inf, -np.inf), np.maximum(t1, t2))
+    t_enter = np.maximum(tlo.max(axis=1), 0.0)
+    t_exit = thi.min(axis=1)
+    active = t_exit > t_enter + _TIE
+    cur = _entry_voxels(p0 + np.where(np.isfinite(t_enter), t_enter, 0.0)[:, None] * d, d, s)
+    step = np.sign(d).astype(np.int64)
+    out = [np.where(active[:, None], cur, -1)]
+    valid = [active.copy()]
+    max_steps = int(s.sum()) + 3
+    for _ in range(max_steps):
+        if not active.any():
+            break
+        nb = np.where(d > 0, cur + 1, cur).astype(float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = np.where(zero, np.inf, (nb - p0) / d)
+        tmin = tn.min(axis=1)
+        active &= tmin < t_exit - _TIE
+        axes = (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) & active[:, None]
+        cur = cur + np.where(axes, step, 0)
+        active &= np.all((cur >= 0) & (cur < s), axis=1)
+        out.append(np.where(active[:, None], cur, -1))
+        valid.append(active.copy())
+    vox = np.stack(out, axis=1)  # (M, K, 3)
+    counts = np.stack(valid, axis=1).sum(axis=1).astype(np.int64)
+    k = max(int(counts.max()) if m else 0, 0)
+    return vox[:, :k], counts
+
+
+def traverse(start_coords: ArrayLike, direction: ArrayLike, shape: ArrayLike) -> NDArray[np.int64]:
+    """Voxels (K, 3) one line enters, in order (Amanatides-Woo 3-D DDA).
+
+    ``start_coords`` is a point in continuous voxel coordinates (typically the
+    entry point from :func:`approach_line`), ``direction`` the direction of
+    travel. See :func:`traverse_many` for the exact rules.
+    """
+    vox, counts = traverse_many(
+        np.asarray(start_coords).reshape(1, 3), np.asarray(direction).reshape(1, 3), shape
+    )
+    return vox[0, : counts[0]]

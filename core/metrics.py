@@ -1,0 +1,90 @@
+"""Evaluation: Jaccard index and the upper bounds the hypotheses allow (thesis 5.6)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from core.belief import Belief, _check_mode
+from core.errors import GridError
+from core.optimise import K_END, K_START, STAGES, optimise_weights
+from core.probe import validate_ground_truth
+
+
+def jaccard(a: ArrayLike, b: ArrayLike) -> float:
+    """Jaccard index ``|A n B| / |A u B|`` of two bool voxel arrays (both empty -> 1.0)."""
+    x = np.asarray(a, dtype=bool)
+    y = np.asarray(b, dtype=bool)
+    if x.shape != y.shape:
+        raise GridError(
+            f"Jaccard of arrays with shapes {x.shape} and {y.shape}, expected equal shapes"
+        )
+    union = int(np.count_nonzero(x | y))
+    if union == 0:
+        return 1.0
+    return int(np.count_nonzero(x & y)) / union
+
+
+def _check_pair(belief: Belief, ground_truth: ArrayLike) -> NDArray[np.bool_]:
+    g = validate_ground_truth(ground_truth)
+    if g.shape != belief.shape:
+        raise GridError(
+            f"ground truth has shape {g.shape}, expected the belief's grid {belief.shape}"
+        )
+    return g
+
+
+def best_single(belief: Belief, ground_truth: ArrayLike) -> tuple[int, float]:
+    """The best single hypothesis (thresholded at 0.5): ``(index, jaccard)``."""
+    g = _check_pair(belief, ground_truth).reshape(-1)
+    s = belief.flat_hypotheses >= 0.5  # (N, V)
+    inter = s[:, g].sum(axis=1)
+    union = s.sum(axis=1) + g.sum() - inter
+    j = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+    i = int(np.argmax(j))
+    return i, float(j[i])
+
+
+def oracle_weights(
+    belief: Belief,
+    ground_truth: ArrayLike,
+    mode: str | None = None,
+    stages: int = STAGES,
+    k_start: float = K_START,
+    k_end: float = K_END,
+) -> tuple[NDArray[np.float64], float]:
+    """Weights optimised against the full ground truth (every voxel observed).
+
+    The same annealed soft-Jaccard SLSQP as :func:`core.optimise.update_weights`,
+    started from the belief's weights, in ``mode`` (default: the belief's).
+    Voxels where every hypothesis is 0 and the ground truth is empty enter
+    as a constant of the objective (exactly), not as columns. Returns the
+    weights and the hard Jaccard of their projected shape.
+    """
+    g = _check_pair(belief, ground_truth).reshape(-1)
+    mode = _check_mode(mode or belief.mode)
+    flat = belief.flat_hypotheses
+    trivial = (flat.max(axis=0) == 0.0) & ~g
+    cols = np.flatnonzero(~trivial)
+    s_obs = flat[:, cols].astype(np.float64)
+    w0 = belief.weights if mode == belief.mode else np.full(belief.n, 1.0 / belief.n)
+    w = optimise_weights(
+        w0,
+        s_obs,
+        g[cols].astype(np.float64),
+        mode,
+        stages,
+        k_start,
+        k_end,
+        empty_const=int(trivial.sum()),
+    )
+    proj = (w @ flat) >= 0.5
+    return w, jaccard(proj, g)
+
+
+def upper_bounds(belief: Belief, ground_truth: ArrayLike) -> dict[str, float]:
+    """``{"best_single": J, "oracle_weights": J}`` for this belief and ground truth."""
+    return {
+        "best_single": best_single(belief, ground_truth)[1],
+        "oracle_weights": oracle_weights(belief, ground_truth)[1],
+    }

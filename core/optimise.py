@@ -1,0 +1,326 @@
+"""Weight update: maximise a soft Jaccard over the partial truth (thesis 3.4, 4.2-4.3).
+
+Over the observed voxels ``v`` (values ``o(v)`` in {0, 1}) and the combined
+shape ``c(v) = sum_i w_i S_i(v)``:
+
+    r(v) = sigmoid(k (c(v) - 0.5))
+    J_soft = sum r o / sum (r + o - r o) = A / B,   A = sum_{o=1} r,  B = n_1 + sum_{o=0} r
+
+with gradient ``dJ/dw_i = sum_v S_i(v) k r (1 - r) (o B - (1 - o) A) / B^2``.
+The steepness ``k`` is annealed geometrically over ``stages`` (default 40) from
+``k_start = 10`` to ``k_end = 7500``, each stage warm-started from the last
+(the first from the current weights), with scipy's SLSQP, bounds [0, 1] and, in
+normalized mode, the equality ``sum w = 1``. The result ``w_p`` is blended with
+the old weights: ``w_new = w_old + step_size (w_p - w_old)``.
+
+Without an occupied observed voxel ``A = 0`` identically, so the soft Jaccard
+carries no information and the weights stay as they are.
+
+:func:`lookahead_weights` runs the same annealed objective for many simulated
+partial truths at once (the global-entropy strategies' look-ahead) with a
+batched projected-gradient method instead of SLSQP; see its docstring.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize
+from scipy.special import expit
+
+from core.belief import Belief, _check_mode
+from core.errors import ConfigError, WeightError
+from core.truth import PartialTruth
+
+STAGES = 40
+K_START = 10.0
+K_END = 7500.0
+STEP_SIZES = (1.0, 0.9, 0.8, 0.6, 0.4)  # the thesis's step sizes (others in (0, 1] work too)
+
+
+def anneal_schedule(
+    stages: int = STAGES, k_start: float = K_START, k_end: float = K_END
+) -> NDArray[np.float64]:
+    """Geometric steepness schedule ``k_1 = k_start ... k_stages = k_end``."""
+    if int(stages) < 1:
+        raise ConfigError(f"stages must be a positive integer, got {stages!r}")
+    if not (k_start > 0 and k_end > 0):
+        raise ConfigError(f"steepness must be positive, got k_start={k_start!r}, k_end={k_end!r}")
+    return np.geomspace(float(k_start), float(k_end), int(stages))
+
+
+def check_step_size(step_size: float) -> float:
+    s = float(step_size)
+    if not (0.0 < s <= 1.0):
+        raise ConfigError(f"step size {step_size!r} is out of range, expected a value in (0, 1]")
+    return s
+
+
+# ---------------------------------------------------------------------- objective
+_Z_MAX = 40.0  # sigmoid(-40) = 4e-18: clipping the argument avoids subnormal arithmetic
+
+
+def _sigmoid(k: float, c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sigmoid(k (c - 0.5))`` with the argument clipped to +-40 (changes r by < 5e-18)."""
+    return expit(np.clip(k * (c - 0.5), -_Z_MAX, _Z_MAX))
+
+
+def _value_and_grad(
+    w: NDArray[np.float64],
+    s_obs: NDArray[np.float64],
+    observed: NDArray[np.float64],
+    k: float,
+    empty_const: int = 0,
+) -> tuple[float, NDArray[np.float64]]:
+    """Soft Jaccard and its gradient; ``empty_const`` extra observed-empty voxels
+    where every hypothesis is 0 (their ``r = sigmoid(-k/2)`` is a constant in B)."""
+    c = w @ s_obs
+    r = _sigmoid(k, c)
+    a = float(r @ observed)
+    n1 = float(observed.sum())
+    b = n1 + float(r @ (1.0 - observed)) + empty_const * float(_sigmoid(k, np.zeros(1))[0])
+    if b <= 0.0:
+        return 0.0, np.zeros_like(w)
+    g = k * r * (1.0 - r) * (observed * b - (1.0 - observed) * a) / (b * b)
+    return a / b, s_obs @ g
+
+
+def _prepare(weights: ArrayLike, s_obs: ArrayLike, observed: ArrayLike):
+    w = np.asarray(weights, dtype=float)
+    s = np.asarray(s_obs, dtype=float)
+    o = np.asarray(observed, dtype=float)
+    if s.ndim != 2 or w.shape != (s.shape[0],) or o.shape != (s.shape[1],):
+        raise WeightError(
+            f"soft Jaccard needs weights (N,), s_obs (N, M), observed (M,); got {w.shape}, {s.shape}, {o.shape}"
+        )
+    return w, s, o
+
+
+def soft_jaccard(
+    weights: ArrayLike, s_obs: ArrayLike, observed: ArrayLike, k: float, mode: str | None = None
+) -> float:
+    """Soft Jaccard of the combined shape against observed values.
+
+    Args:
+        weights: (N,) weights.
+        s_obs: (N, M) hypothesis values at the M observed voxels.
+        observed: (M,) observed values, 0 or 1.
+        k: sigmoid steepness.
+        mode: weight mode; both modes combine without division, so it does not
+            change the value (the modes differ in the optimiser's constraints).
+    """
+    if mode is not None:
+        _check_mode(mode)
+    return _value_and_grad(*_prepare(weights, s_obs, observed), float(k))[0]
+
+
+def soft_jaccard_grad(
+    weights: ArrayLike, s_obs: ArrayLike, observed: ArrayLike, k: float, mode: str | None = None
+) -> NDArray[np.float64]:
+    """Analytic gradient (N,) of :func:`soft_jaccard` with respect to the weights."""
+    if mode is not None:
+        _check_mode(mode)
+    return _value_and_grad(*_prepare(weights, s_obs, observed), float(k))[1]
+
+
+# ---------------------------------------------------------------------- SLSQP
+def optimise_weights(
+    w0: ArrayLike,
+    s_obs: NDArray[np.float64],
+    observed: NDArray[np.float64],
+    mode: str,
+    stages: int = STAGES,
+    k_start: float = K_START,
+    k_end: float = K_END,
+    gradient: str = "analytic",
+    empty_const: int = 0,
+    maxiter: int = 100,
+) -> NDArray[np.float64]:
+    """Annealed SLSQP maximisation of the soft Jaccard from ``w0``; returns ``w_p``.
+
+    ``gradient="finite-difference"`` makes SLSQP estimate the gradient itself
+    (the straightforward port of the thesis's fmincon call; used by the
+    benchmark as the reference).
+    """
+    _check_mode(mode)
+    w = np.clip(np.asarray(w0, dtype=float).copy(), 0.0, 1.0)
+    if observed.sum() == 0:
+        return w
+    n = w.shape[0]
+    bounds = [(0.0, 1.0)] * n
+    cons = []
+    if mode == "normalized":
+        ones = np.ones(n)
+        cons = [{"type": "eq", "fun": lambda x: x.sum() - 1.0, "jac": lambda x: ones}]
+    for k in anneal_schedule(stages, k_start, k_end):
+        if gradient == "analytic":
+
+            def fun(x, k=k):
+                v, g = _value_and_grad(x, s_obs, observed, k, empty_const)
+                return -v, -g
+
+            jac = True
+        elif gradient == "finite-difference":
+
+            def fun(x, k=k):
+                return -_value_and_grad(x, s_obs, observed, k, empty_const)[0]
+
+            jac = None
+        else:
+            raise ConfigError(
+                f"gradient {gradient!r} is unknown, expected 'analytic' or 'finite-difference'"
+            )
+        res = minimize(
+            fun,
+            w,
+            jac=jac,
+            method="SLSQP",
+            bounds=bounds,
+            constraints=cons,
+            options={"maxiter": maxiter, "ftol": 1e-9},
+        )
+        w = np.clip(res.x, 0.0, 1.0)
+    if mode == "normalized":
+        s = w.sum()
+        w = w / s if s > 0 else np.asarray(w0, dtype=float)
+    return w
+
+
+def update_weights(
+    belief: Belief,
+    truth: PartialTruth,
+    step_size: float = 1.0,
+    stages: int = STAGES,
+    k_start: float = K_START,
+    k_end: float = K_END,
+) -> Belief:
+    """New belief whose weights maximise the soft Jaccard on the partial truth.
+
+    ``w_new = w_old + step_size (w_p - w_old)``, ``w_p`` from the annealed SLSQP
+    (module docstring). An empty partial truth, or one without an occupied
+    voxel, leaves the weights unchanged.
+    """
+    step = check_step_size(step_size)
+    if tuple(truth.shape) != tuple(belief.shape):
+        from core.errors import GridError
+
+        raise GridError(
+            f"partial truth has shape {truth.shape}, expected the belief's {belief.shape}"
+        )
+    if len(truth) == 0:
+        return belief.with_weights(belief.weights)
+    s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64)
+    observed = truth.values
+    w_old = belief.weights
+    w_p = optimise_weights(w_old, s_obs, observed, belief.mode, stages, k_start, k_end)
+    w_new = np.clip(w_old + step * (w_p - w_old), 0.0, 1.0)
+    if w_new.sum() <= 0:  # cannot happen with a contact observed; keep the belief valid
+        w_new = w_old
+    return belief.with_weights(w_new)
+
+
+# ---------------------------------------------------------------------- batched look-ahead
+def project_simplex(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euclidean projection of each row of ``v`` (C, N) onto the probability simplex."""
+    n = v.shape[1]
+    u = -np.sort(-v, axis=1)
+    css = np.cumsum(u, axis=1) - 1.0
+    ind = np.arange(1, n + 1)
+    cond = u - css / ind > 0
+    rho = n - 1 - np.argmax(cond[:, ::-1], axis=1)
+    theta = css[np.arange(v.shape[0]), rho] / (rho + 1)
+    return np.maximum(v - theta[:, None], 0.0)
+
+
+class LookaheadProblem:
+    """Many simulated partial truths sharing one real partial truth.
+
+    Scenario ``c`` observes the shared voxels (``s_shared`` (N, M), values
+    ``o_shared`` (M,)) except those it re-observes (``keep[c]`` False), plus its
+    own voxels: ``s_extra[c]`` (L, N) hypothesis values, ``o_extra[c]`` (L,)
+    values, ``valid[c]`` (L,) padding mask. ``null0[c]`` / ``null1[c]`` count
+    further observed-empty / observed-occupied voxels at which every hypothesis
+    is 0: there ``c = 0`` for any weights, so each adds the constant
+    ``r0 = sigmoid(-k/2)`` to the sums (exactly as if they were columns).
+    """
+
+    def __init__(self, s_shared, o_shared, keep, s_extra, o_extra, valid, null0=None, null1=None):
+        c = s_extra.shape[0]
+        self.s_shared = s_shared  # (N, M)
+        self.s_shared_t = np.ascontiguousarray(s_shared.T)  # (M, N)
+        self.s_extra = s_extra  # (C, L, N)
+        kf = keep.astype(float)
+        self.t1 = kf * o_shared[None, :]  # (C, M)
+        self.t0 = kf * (1.0 - o_shared[None, :])
+        vf = valid.astype(float)
+        self.e1 = vf * o_extra
+        self.e0 = vf * (1.0 - o_extra)
+        self.null0 = np.zeros(c) if null0 is None else np.asarray(null0, dtype=float)
+        self.null1 = np.zeros(c) if null1 is None else np.asarray(null1, dtype=float)
+        self.n1 = self.t1.sum(axis=1) + self.e1.sum(axis=1) + self.null1
+
+    def value_and_grad(self, w: NDArray[np.float64], k: float):
+        """Soft Jaccard (C,) and gradient (C, N) for weight rows ``w`` (C, N)."""
+        r0 = float(_sigmoid(k, np.zeros(1))[0])
+        rt = _sigmoid(k, w @ self.s_shared)
+        re = _sigmoid(k, np.einsum("cln,cn->cl", self.s_extra, w))
+        a = (rt * self.t1).sum(axis=1) + (re * self.e1).sum(axis=1) + r0 * self.null1
+        b = self.n1 + (rt * self.t0).sum(axis=1) + (re * self.e0).sum(axis=1) + r0 * self.null0
+        b = np.maximum(b, 1e-300)
+        j = a / b
+        inv = 1.0 / (b * b)
+        gt = k * rt * (1.0 - rt) * (self.t1 * b[:, None] - self.t0 * a[:, None]) * inv[:, None]
+        ge = k * re * (1.0 - re) * (self.e1 * b[:, None] - self.e0 * a[:, None]) * inv[:, None]
+        g = gt @ self.s_shared_t + np.einsum("cl,cln->cn", ge, self.s_extra)
+        return j, g
+
+
+def lookahead_weights(
+    w0: NDArray[np.float64],
+    problem: LookaheadProblem,
+    mode: str,
+    step_size: float = 1.0,
+    stages: int = STAGES,
+    k_start: float = K_START,
+    k_end: float = K_END,
+    iters: int = 4,
+    eta0: float = 0.05,
+    first_iters: int | None = None,
+) -> NDArray[np.float64]:
+    """Look-ahead weight update for every scenario of ``problem`` at once, (C, N).
+
+    The look-ahead update (precisely): rows start at ``w0``; for each steepness
+    ``k`` of the same geometric schedule as :func:`update_weights`, ``iters``
+    (``first_iters`` in the first stage, if given) steps of projected gradient ascent on the soft Jaccard, per row:
+    direction ``d = g / max|g|`` (in normalized mode ``g`` minus its mean first),
+    trial ``w' = proj(w + eta d)`` (box [0, 1], or the simplex in normalized
+    mode), accepted if ``J(w') >= J(w)``; ``eta`` (start ``eta0``) grows x1.5 on
+    acceptance and halves on rejection, carried across stages. Finally
+    ``w_new = w0 + step_size (w - w0)``, as a real touch blends.
+
+    Rows are independent, so running one row at a time gives the same answer.
+    """
+    c = problem.s_extra.shape[0]
+    w = np.repeat(np.asarray(w0, dtype=float)[None, :], c, axis=0)
+    eta = np.full(c, float(eta0))
+    norm = mode == "normalized"
+    active = problem.n1 > 0  # without an occupied voxel J == 0: nothing to do
+    if not active.any():
+        return w
+    for stage, k in enumerate(anneal_schedule(stages, k_start, k_end)):
+        j, g = problem.value_and_grad(w, k)
+        n_it = iters if (stage > 0 or first_iters is None) else int(first_iters)
+        for _ in range(n_it):
+            d = g - g.mean(axis=1, keepdims=True) if norm else g
+            scale = np.abs(d).max(axis=1)
+            d = d / np.where(scale > 0, scale, 1.0)[:, None]
+            trial = w + eta[:, None] * d
+            trial = project_simplex(trial) if norm else np.clip(trial, 0.0, 1.0)
+            jt, gt = problem.value_and_grad(trial, k)
+            acc = (jt >= j) & active & (scale > 0)
+            w = np.where(acc[:, None], trial, w)
+            j = np.where(acc, jt, j)
+            g = np.where(acc[:, None], gt, g)
+            eta = np.clip(np.where(acc, eta * 1.5, eta * 0.5), 1e-6, 1.0)
+    w_new = np.clip(w0[None, :] + float(step_size) * (w - w0[None, :]), 0.0, 1.0)
+    return w_new
