@@ -142,10 +142,11 @@ def explore(
         before = len(truth)
         conflicts = truth.add(obs)
         changed = len(truth) != before or conflicts > 0  # new voxels or flipped values
-        t3 = time.perf_counter()
+        update_s = 0.0
         if changed:
+            t3 = time.perf_counter()
             ex.belief = update_weights(ex.belief, truth, step_size=step)
-        update_s = time.perf_counter() - t3
+            update_s = time.perf_counter() - t3
         j = jaccard(ex.belief.projected(), g)
         h = ex.belief.global_entropy()
         rec = TouchRecord(

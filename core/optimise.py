@@ -294,7 +294,7 @@ def lookahead_weights(
     (``first_iters`` in the first stage, if given) steps of projected gradient ascent on the soft Jaccard, per row:
     direction ``d = g / max|g|`` (in normalized mode ``g`` minus its mean first),
     trial ``w' = proj(w + eta d)`` (box [0, 1], or the simplex in normalized
-    mode), accepted if ``J(w') >= J(w)``; ``eta`` (start ``eta0``) grows x1.5 on
+    mode), accepted if ``J(w') >= J(w) - 1e-12``; ``eta`` (start ``eta0``) grows x1.5 on
     acceptance and halves on rejection, carried across stages. Finally
     ``w_new = w0 + step_size (w - w0)``, as a real touch blends.
 
@@ -317,7 +317,8 @@ def lookahead_weights(
             trial = w + eta[:, None] * d
             trial = project_simplex(trial) if norm else np.clip(trial, 0.0, 1.0)
             jt, gt = problem.value_and_grad(trial, k)
-            acc = (jt >= j) & active & (scale > 0)
+            # accept ties within round-off, so one row alone and in a batch agree
+            acc = (jt >= j - 1e-12 * np.maximum(1.0, np.abs(j))) & active & (scale > 0)
             w = np.where(acc[:, None], trial, w)
             j = np.where(acc, jt, j)
             g = np.where(acc[:, None], gt, g)

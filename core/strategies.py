@@ -3,8 +3,10 @@
 Every strategy has a ``name`` and
 ``select(belief, truth, rng, exclude=frozenset(), ground_truth=None) -> Selection``.
 Candidates are the surface voxels of the projected shape ``P`` (if ``P`` is
-empty: the surface of ``c >= max(c) / 2``), minus ``exclude`` (flat indices of
-targets already found unreachable this touch). Ties break by lowest flat index.
+empty: the surface of ``c >= max(c) / 2``) not yet in the partial truth
+(re-touching an observed voxel tells nothing new; if every surface voxel is
+observed, all are candidates), minus ``exclude`` (flat indices of targets
+already found unreachable this touch). Ties break by lowest flat index.
 
 * ``variance`` / ``entropy``: argmax of the weighted variance / binned entropy.
 * ``global-entropy``: for each candidate, simulate the touch with ``P`` as the
@@ -99,14 +101,22 @@ class Strategy(Protocol):
 
 # ---------------------------------------------------------------------- candidates
 def candidate_targets(
-    belief: Belief, exclude: frozenset[int] = frozenset()
+    belief: Belief, exclude: frozenset[int] = frozenset(), truth: PartialTruth | None = None
 ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
-    """The shape used for targets (``P``, or the fallback) and candidate flat indices (ascending)."""
+    """The shape used for targets (``P``, or the fallback) and candidate flat indices (ascending).
+
+    Voxels already in ``truth`` are left out (touching them again tells nothing
+    new), unless that would leave no candidate.
+    """
     c = belief.combined()
     shape = c >= 0.5
     if not shape.any():
         shape = c >= 0.5 * float(c.max()) if c.max() > 0 else np.ones_like(shape)
     cand = np.flatnonzero(surface_voxels(shape))
+    if truth is not None and len(truth):
+        fresh = cand[truth.state[cand] < 0]
+        if fresh.size:
+            cand = fresh
     if exclude:
         cand = cand[~np.isin(cand, np.fromiter(exclude, dtype=np.int64))]
     if cand.size == 0:
@@ -135,7 +145,7 @@ class _MetricStrategy:
         raise NotImplementedError
 
     def select(self, belief, truth, rng, exclude=frozenset(), ground_truth=None) -> Selection:
-        p, cand = candidate_targets(belief, exclude)
+        p, cand = candidate_targets(belief, exclude, truth)
         m = self._metric(belief).reshape(-1)[cand]
         i = int(np.argmax(m))  # first maximum = lowest flat index
         return _selection(p, p, cand[i], m[i])
@@ -427,7 +437,7 @@ class GlobalEntropyStrategy:
         return out
 
     def select(self, belief, truth, rng, exclude=frozenset(), ground_truth=None) -> Selection:
-        p, cand = candidate_targets(belief, exclude)
+        p, cand = candidate_targets(belief, exclude, truth)
         h = self.scores(belief, truth, p, cand)
         i = int(np.argmin(h))  # first minimum = lowest flat index
         return _selection(p, p, cand[i], h[i])

@@ -1,0 +1,115 @@
+"""Belief: combined shape, metrics with known answers, bad input."""
+
+import numpy as np
+import pytest
+
+from core import Belief, ConfigError, HypothesisError, WeightError
+
+
+def two_voxel(a, b):
+    """Two hypotheses over a 1x1x2 grid with values a and b (per voxel)."""
+    return np.array([a, b], dtype=np.float32).reshape(2, 1, 1, 2)
+
+
+def test_thesis_two_voxel_entropy_example():
+    # both hypotheses 0.5 at a voxel -> both in the middle bin -> H = 0
+    # one says 0, the other 1 -> two bins with mass 1/2 -> H = 1 bit
+    b = Belief(two_voxel([0.5, 0.0], [0.5, 1.0]))
+    h = b.entropy().reshape(-1)
+    assert h[0] == pytest.approx(0.0, abs=1e-6)
+    assert h[1] == pytest.approx(1.0, abs=1e-6)
+    assert b.global_entropy() == pytest.approx(1.0, abs=1e-6)
+
+
+def test_entropy_bins_and_weights():
+    # three hypotheses with values in bins 0, 1, 2, weights 0.5, 0.25, 0.25
+    h = np.array([0.1, 0.5, 0.9], dtype=np.float32).reshape(3, 1, 1, 1)
+    b = Belief(h, weights=[0.5, 0.25, 0.25])
+    expected = -(0.5 * np.log2(0.5) + 2 * 0.25 * np.log2(0.25))
+    assert b.entropy().item() == pytest.approx(expected, abs=1e-6)
+    # bin edges: 1/3 belongs to the middle bin, 2/3 to the top bin
+    e = Belief(np.array([1 / 3, 2 / 3], dtype=np.float64).reshape(2, 1, 1, 1))
+    assert e.entropy().item() == pytest.approx(1.0, abs=1e-6)
+
+
+def test_weighted_mean_and_variance_by_hand():
+    h = np.array([0.0, 1.0, 0.5], dtype=np.float32).reshape(3, 1, 1, 1)
+    w = np.array([0.2, 0.6, 0.2])
+    b = Belief(h, weights=w, mode="unnormalized")
+    p = w / w.sum()
+    m = 0.0 * p[0] + 1.0 * p[1] + 0.5 * p[2]  # 0.7
+    var = (
+        p[0] * (0 - m) ** 2 + p[1] * (1 - m) ** 2 + p[2] * (0.5 - m) ** 2
+    )  # 0.2*0.49 + 0.6*0.09 + 0.2*0.04 = 0.16
+    assert m == pytest.approx(0.7)
+    assert b.mean().item() == pytest.approx(m)
+    assert b.variance().item() == pytest.approx(var)
+    assert var == pytest.approx(0.16)
+
+
+def test_combined_modes():
+    # the thesis's union example: three disjoint hypotheses at weight 1 give their union
+    h = np.zeros((3, 1, 1, 3), dtype=np.float32)
+    for i in range(3):
+        h[i, 0, 0, i] = 1.0
+    u = Belief(h, weights=[1.0, 1.0, 1.0], mode="unnormalized")
+    assert np.array_equal(u.projected().reshape(-1), [True, True, True])
+    n = Belief(h, weights=[1.0, 1.0, 1.0], mode="normalized")  # rescaled to 1/3 each
+    assert n.weights.sum() == pytest.approx(1.0)
+    assert not n.projected().any()
+    # at the start both modes give the plain mean (eq. 6)
+    a = Belief(h)
+    b = Belief(h, mode="unnormalized")
+    assert np.allclose(a.combined(), h.mean(axis=0))
+    assert np.allclose(b.combined(), h.mean(axis=0))
+
+
+def test_with_weights_shares_hypotheses():
+    h = np.random.default_rng(0).random((4, 3, 3, 3)).astype(np.float32)
+    b = Belief(h)
+    c = b.with_weights([0.1, 0.2, 0.3, 0.4])
+    assert c.hypotheses is b.hypotheses
+    assert np.allclose(c.weights, [0.1, 0.2, 0.3, 0.4])
+    assert np.allclose(b.weights, 0.25)
+
+
+def test_bool_and_float64_accepted():
+    h = np.zeros((2, 2, 2, 2), dtype=bool)
+    assert Belief(h).hypotheses.dtype == np.float32
+    assert Belief(h.astype(np.float64)).hypotheses.dtype == np.float32
+
+
+@pytest.mark.parametrize(
+    "array, match",
+    [
+        (np.zeros((2, 3, 3), np.float32), r"shape \(2, 3, 3\)"),
+        (np.zeros((2, 3, 3, 3), np.int64), "dtype int64"),
+        (np.full((2, 3, 3, 3), np.nan, np.float32), "NaN"),
+        (np.full((2, 3, 3, 3), 1.5, np.float32), r"\[1.5, 1.5\]"),
+        (np.full((2, 3, 3, 3), -0.1, np.float32), r"\[-0.1"),
+    ],
+)
+def test_bad_hypotheses(array, match):
+    with pytest.raises(HypothesisError, match=match):
+        Belief(array)
+
+
+@pytest.mark.parametrize(
+    "weights, match",
+    [
+        ([0.5, 0.5, 0.0], r"shape \(3,\), expected \(2,\)"),
+        ([0.5, 1.5], r"\[0.5, 1.5\]"),
+        ([np.nan, 0.5], "NaN"),
+        ([0.0, 0.0], "all zero"),
+        ([-0.1, 0.5], r"\[-0.1"),
+    ],
+)
+def test_bad_weights(weights, match):
+    h = np.zeros((2, 2, 2, 2), np.float32)
+    with pytest.raises(WeightError, match=match):
+        Belief(h, weights=weights)
+
+
+def test_bad_mode():
+    with pytest.raises(ConfigError, match="'softmax'"):
+        Belief(np.zeros((1, 2, 2, 2), np.float32), mode="softmax")

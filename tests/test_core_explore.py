@@ -1,0 +1,174 @@
+"""The exploration loop end to end with the ideal probe, and the metrics."""
+
+import json
+
+import numpy as np
+import pytest
+
+from core import (
+    Belief,
+    GridError,
+    GroundTruthError,
+    IdealProbe,
+    Observation,
+    best_single,
+    explore,
+    jaccard,
+    make_strategy,
+    oracle_weights,
+    upper_bounds,
+)
+
+R = 16
+
+
+def grid():
+    return np.stack(np.meshgrid(*[np.arange(R) + 0.5] * 3, indexing="ij"), -1)
+
+
+def box(lo, hi):
+    g = grid()
+    return np.all((g >= lo) & (g < hi), axis=-1)
+
+
+def truth_among_distractors(n=16, seed=3):
+    """Ground truth = a box; one hypothesis equals it, the others are shifted /
+    resized boxes and spheres. Returns (hypotheses, ground truth, true index)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array([4, 5, 3]), np.array([12, 11, 10])
+    gt = box(lo, hi)
+    hyps = [gt.astype(np.float32)]
+    for i in range(n - 1):
+        if i % 3:
+            h = box(lo + rng.integers(-2, 3, 3), hi + rng.integers(-2, 3, 3))
+        else:
+            h = np.linalg.norm(grid() - (8 + rng.normal(0, 1, 3)), axis=-1) <= rng.uniform(3, 5)
+        hyps.append(h.astype(np.float32))
+    perm = rng.permutation(n)
+    return np.array(hyps)[perm], gt, int(np.argmax(perm == 0))
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_entropy_touches_find_the_true_hypothesis(mode):
+    h, gt, true_i = truth_among_distractors()
+    b = Belief(h, mode=mode)
+    ex = explore(b, gt, IdealProbe(gt), make_strategy("entropy"), touches=10, seed=0)
+    assert len(ex.records) == 10 and len(ex.jaccard) == 11 and len(ex.global_entropy) == 11
+    assert ex.jaccard[0] < 0.9
+    assert ex.jaccard[-1] > ex.jaccard[0] + 0.25
+    w = ex.belief.weights
+    assert w[true_i] == pytest.approx(w.max())
+    if mode == "normalized":
+        assert w[true_i] > 0.5 and ex.jaccard[-1] == pytest.approx(1.0)
+    else:  # independent weights: the true one goes to 1, a few others may stay on
+        assert w[true_i] > 0.9 and np.sum(w > 0.5) <= 3
+    assert ex.global_entropy[-1] < ex.global_entropy[0]
+    assert sum(ex.outcomes.values()) == 10
+
+
+def test_records_fields_and_determinism():
+    h, gt, _ = truth_among_distractors(n=10)
+    b = Belief(h)
+    seen = []
+    runs = [
+        explore(
+            b,
+            gt,
+            IdealProbe(gt),
+            make_strategy("random"),
+            touches=4,
+            seed=11,
+            on_touch=lambda r, e: seen.append(r.touch),
+        )
+        for _ in range(2)
+    ]
+    assert seen == [1, 2, 3, 4, 1, 2, 3, 4]
+    skip = {"select_s", "probe_s", "update_s", "observation", "extras"}
+    for r1, r2 in zip(runs[0].records, runs[1].records, strict=True):
+        d1, d2 = r1.to_dict(), r2.to_dict()
+        same = [k for k in d1 if k not in skip]
+        assert json.dumps([d1[k] for k in same]) == json.dumps([d2[k] for k in same])
+    r = runs[0].records[0]
+    assert r.touch == 1 and r.strategy == "random" and r.probe == "ideal" and r.outcome == "contact"
+    assert (
+        len(r.target) == 3
+        and len(r.approach) == 3
+        and len(r.start) == 3
+        and len(r.contact_voxel) == 3
+    )
+    assert r.n_path_voxels == r.observation.n_path_voxels and r.retries == 0 and r.conflicts == 0
+    assert r.select_s >= 0 and r.probe_s >= 0 and r.update_s >= 0
+    assert np.array_equal(runs[0].belief.weights, runs[1].belief.weights)
+    # a different seed gives a different random run
+    other = explore(b, gt, IdealProbe(gt), make_strategy("random"), touches=4, seed=12)
+    assert [x.target for x in other.records] != [x.target for x in runs[0].records]
+
+
+class UnreachableFirst:
+    """A probe that refuses its first two touches (as a physical arm might)."""
+
+    name = "flaky"
+
+    def __init__(self, gt):
+        self.inner = IdealProbe(gt)
+        self.calls = 0
+
+    def touch(self, target, approach, start):
+        self.calls += 1
+        if self.calls <= 2:
+            return Observation(np.zeros((0, 3)), None, "unreachable")
+        return self.inner.touch(target, approach, start)
+
+
+def test_unreachable_targets_are_excluded_and_retried():
+    h, gt, _ = truth_among_distractors(n=8)
+    b = Belief(h)
+    ex = explore(b, gt, UnreachableFirst(gt), make_strategy("entropy"), touches=2, seed=0)
+    assert ex.records[0].retries == 2 and ex.records[0].outcome == "contact"
+    first = explore(b, gt, IdealProbe(gt), make_strategy("entropy"), touches=1, seed=0)
+    assert ex.records[0].target != first.records[0].target  # the refused targets were excluded
+    # with no retries left the unreachable outcome is recorded and the run goes on
+    ex2 = explore(
+        b, gt, UnreachableFirst(gt), make_strategy("entropy"), touches=3, seed=0, max_retries=0
+    )
+    assert [r.outcome for r in ex2.records] == ["unreachable", "unreachable", "contact"]
+    assert ex2.outcomes == {"unreachable": 2, "contact": 1}
+    assert ex2.records[0].update_s == 0.0 and ex2.jaccard[1] == ex2.jaccard[0]
+
+
+def test_explore_bad_inputs():
+    h, gt, _ = truth_among_distractors(n=4)
+    b = Belief(h)
+    with pytest.raises(GridError, match=r"\(8, 8, 8\).*\(16, 16, 16\)"):
+        explore(b, np.ones((8, 8, 8), bool), IdealProbe(gt), make_strategy("entropy"), touches=1)
+    with pytest.raises(GroundTruthError, match="empty"):
+        explore(b, np.zeros_like(gt), IdealProbe(gt), make_strategy("entropy"), touches=1)
+
+
+def test_jaccard_by_hand():
+    a = np.zeros((2, 2, 2), bool)
+    b = np.zeros((2, 2, 2), bool)
+    assert jaccard(a, b) == 1.0
+    a[0, 0, :] = True  # 2 voxels
+    b[0, :, 0] = True  # 2 voxels, 1 shared
+    assert jaccard(a, b) == pytest.approx(1 / 3)
+    with pytest.raises(GridError, match=r"\(2, 2, 2\) and \(2, 2\)"):
+        jaccard(a, np.zeros((2, 2), bool))
+
+
+def test_upper_bounds():
+    h, gt, true_i = truth_among_distractors(n=10)
+    b = Belief(h)
+    i, j = best_single(b, gt)
+    assert i == true_i and j == 1.0
+    w, jo = oracle_weights(b, gt)
+    assert jo == pytest.approx(1.0) and w.sum() == pytest.approx(1.0)
+    # without the true hypothesis: the oracle weights do at least as well as the best single
+    others = np.delete(h, true_i, axis=0)
+    b2 = Belief(others, mode="unnormalized")
+    ub = upper_bounds(b2, gt)
+    assert set(ub) == {"best_single", "oracle_weights"}
+    assert ub["best_single"] < 1.0
+    assert ub["oracle_weights"] >= ub["best_single"] - 0.02
+    with pytest.raises(GridError):
+        best_single(b, np.ones((8, 8, 8), bool))
