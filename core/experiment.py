@@ -338,10 +338,36 @@ def _say(quiet: bool, msg: str) -> None:
 
 
 def _upper_bounds(belief: Any, gt: NDArray[np.bool_]) -> dict[str, float]:
+    """``core.metrics.upper_bounds``, cached on disk by (hypotheses, ground truth, mode).
+
+    The oracle-weights bound optimises the weights against the full ground
+    truth (seconds at N = 100, R = 40); every run of a sweep on the same
+    object and weight mode shares it.
+    """
+    import json
+
+    from core.io import atomic_write_json, cache_dir, content_key
     from core.metrics import upper_bounds
 
+    key = content_key(
+        "upper_bounds-v1",
+        np.ascontiguousarray(belief.hypotheses),
+        np.ascontiguousarray(gt, dtype=bool),
+        str(belief.mode),
+    )
+    path = cache_dir() / "upper_bounds" / f"{key}.json"
+    try:
+        cached = json.loads(path.read_text())
+        return {
+            "best_single": float(cached["best_single"]),
+            "oracle_weights": float(cached["oracle_weights"]),
+        }
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
     ub = upper_bounds(belief, gt)
-    return {"best_single": float(ub["best_single"]), "oracle_weights": float(ub["oracle_weights"])}
+    out = {"best_single": float(ub["best_single"]), "oracle_weights": float(ub["oracle_weights"])}
+    atomic_write_json(path, out)
+    return out
 
 
 def run_loop(
