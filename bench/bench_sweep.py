@@ -64,7 +64,7 @@ def main() -> None:
 
     # cold: everything from scratch (hypotheses, ground truth, upper bounds, runs)
     t0 = time.perf_counter()
-    cold = run_sweep(spec, tmp / "cold", workers=workers, progress=False)
+    run_sweep(spec, tmp / "cold", workers=workers, progress=False)
     cold_s = time.perf_counter() - t0
     print(f"cold sweep (6 runs, incl. preparation): {cold_s:7.1f} s")
 
