@@ -72,6 +72,10 @@ class RunConfig:
     seed: int = 0
     hypotheses_seed: int | None = None
     max_retries: int = 3
+    force_threshold: float = 0.5
+    coacd_threshold: float = 0.05
+    coacd_max_hulls: int = -1
+    coacd_timeout: float = 120.0
     snapshots: bool = False
     plots: bool = True
 
@@ -97,6 +101,12 @@ class RunConfig:
             raise ConfigError(f"--resolution must be >= 8 voxels, got {self.resolution}")
         if int(self.max_retries) < 0:
             raise ConfigError(f"--max-retries must be >= 0, got {self.max_retries}")
+        if not float(self.force_threshold) > 0:
+            raise ConfigError(f"--force-threshold must be > 0 N, got {self.force_threshold}")
+        if not 0.0 < float(self.coacd_threshold) <= 1.0:
+            raise ConfigError(f"--coacd-threshold must be in (0, 1], got {self.coacd_threshold}")
+        if not float(self.coacd_timeout) > 0:
+            raise ConfigError(f"--coacd-timeout must be > 0 s, got {self.coacd_timeout}")
         if int(self.seed) < 0:
             raise ConfigError(f"--seed must be >= 0, got {self.seed}")
         return self
@@ -265,6 +275,12 @@ def make_probe(config: RunConfig, inputs: Inputs, snapshot_dir: Path | None = No
         "object_mode": config.object_mode,
         "tip_radius": float(config.tip_radius),
         "track_object": bool(config.track_object),
+        "force_threshold": float(config.force_threshold),
+        "coacd": {
+            "threshold": float(config.coacd_threshold),
+            "max_convex_hull": int(config.coacd_max_hulls),
+            "timeout_s": float(config.coacd_timeout),
+        },
     }
     if snapshot_dir is not None:
         kwargs["snapshot_dir"] = snapshot_dir

@@ -358,8 +358,11 @@ def _run_pool(
                 for fut in finished:
                     _finish(root, configs, done, futures[fut], fut.result(), bar)
         except BaseException:
-            for fut in futures:
-                fut.cancel()
+            # Ctrl-C or a failed run: drop queued runs, stop the workers now
+            # (finished run folders are complete; unfinished ones are redone on restart)
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                proc.terminate()
             raise
 
 
@@ -382,10 +385,17 @@ def _run_ray(
     started = False
     if not ray.is_initialized():
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False}
-        if address == "local":
-            ray.init(num_cpus=workers or default_workers(), **kwargs)
-        else:
-            ray.init(address=address, **kwargs)
+        try:
+            if address == "local":
+                ray.init(num_cpus=workers or default_workers(), **kwargs)
+            else:
+                ray.init(address=address, **kwargs)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ConfigError(
+                f"--ray {address}: cannot connect to a Ray cluster ({first}); "
+                "use --ray local to start one on this machine"
+            ) from exc
         started = True
     try:
         remote = ray.remote(num_cpus=1)(_run_one)

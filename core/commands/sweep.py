@@ -96,6 +96,10 @@ def main(args: argparse.Namespace) -> int:
             "hypotheses_seed",
             "max_retries",
             "plots",
+            "force_threshold",
+            "coacd_threshold",
+            "coacd_max_hulls",
+            "coacd_timeout",
         )
     }
     spec = SweepSpec(
