@@ -124,6 +124,48 @@ def soft_jaccard_grad(
 
 
 # ---------------------------------------------------------------------- SLSQP
+def _slsqp(fun, x0, n_free, mode, fixed_sum, maxiter):
+    """One SLSQP solve over ``n_free`` variables in [0, 1] (normalized: sum = 1 - fixed_sum)."""
+    cons = []
+    if mode == "normalized":
+        ones = np.ones(n_free)
+        target = 1.0 - fixed_sum
+        cons = [{"type": "eq", "fun": lambda x: x.sum() - target, "jac": lambda x: ones}]
+    res = minimize(
+        fun,
+        x0,
+        jac=True if fun.__name__ == "fun_grad" else None,
+        method="SLSQP",
+        # normalized: w >= 0 and sum w = 1 already imply w <= 1, and SLSQP is
+        # cheaper per iteration without the redundant upper bound rows
+        bounds=[(0.0, None if mode == "normalized" else 1.0)] * n_free,
+        constraints=cons,
+        options={"maxiter": maxiter, "ftol": 1e-9},
+    )
+    return np.clip(res.x, 0.0, 1.0)
+
+
+def _kkt_violators(w, g, free, mode, tol):
+    """Fixed variables whose gradient says they should move into the interior."""
+    fixed = ~free
+    if mode == "normalized":
+        inner = free & (w > 1e-9)
+        lam = float(np.median(g[inner])) if inner.any() else float(g[free].max(initial=-np.inf))
+        return fixed & (w <= 0.0) & (g > lam + tol)
+    return fixed & (((w <= 0.0) & (g > tol)) | ((w >= 1.0) & (g < -tol)))
+
+
+_SNAP_W = 1e-7  # SLSQP leaves weights a hair off their bounds; put them on it
+
+
+def _snap(w: NDArray[np.float64], mode: str) -> NDArray[np.float64]:
+    """Weights within 1e-7 of a bound onto the bound (normalized: rescaled to sum 1)."""
+    w = np.where(w < _SNAP_W, 0.0, np.where(w > 1.0 - _SNAP_W, 1.0, w))
+    if mode == "normalized" and w.sum() > 0:
+        w = w / w.sum()
+    return w
+
+
 def optimise_weights(
     w0: ArrayLike,
     s_obs: NDArray[np.float64],
@@ -135,51 +177,74 @@ def optimise_weights(
     gradient: str = "analytic",
     empty_const: int = 0,
     maxiter: int = 100,
+    working_set: bool = True,
 ) -> NDArray[np.float64]:
     """Annealed SLSQP maximisation of the soft Jaccard from ``w0``; returns ``w_p``.
 
-    ``gradient="finite-difference"`` makes SLSQP estimate the gradient itself
-    (the straightforward port of the thesis's fmincon call; used by the
-    benchmark as the reference).
+    ``gradient="analytic"`` (default) gives SLSQP the analytic gradient; with
+    ``working_set`` (default) each stage's SLSQP runs only over the weights
+    that are not at a bound, or that the gradient's KKT test says should leave
+    it (weights at 0 whose gradient exceeds the equality multiplier, normalized;
+    at 0 with positive / at 1 with negative gradient, unnormalized). After the
+    solve the KKT test is repeated on the fixed weights and violators are
+    released until none is left, so every stage still ends at a KKT point of
+    the full problem; SLSQP's cost per iteration grows steeply with the number
+    of variables (its bound rows), so this is where the speed comes from.
+
+    ``gradient="finite-difference"`` is the straightforward port of the
+    thesis's fmincon call: SLSQP over all weights estimating the gradient by
+    finite differences (the benchmark's reference).
     """
     _check_mode(mode)
+    if gradient not in ("analytic", "finite-difference"):
+        raise ConfigError(
+            f"gradient {gradient!r} is unknown, expected 'analytic' or 'finite-difference'"
+        )
     w = np.clip(np.asarray(w0, dtype=float).copy(), 0.0, 1.0)
     if observed.sum() == 0:
         return w
     n = w.shape[0]
-    bounds = [(0.0, 1.0)] * n
-    cons = []
-    if mode == "normalized":
-        ones = np.ones(n)
-        cons = [{"type": "eq", "fun": lambda x: x.sum() - 1.0, "jac": lambda x: ones}]
     for k in anneal_schedule(stages, k_start, k_end):
-        if gradient == "analytic":
+        if gradient == "finite-difference" or not working_set:
+            if gradient == "analytic":
 
-            def fun(x, k=k):
-                v, g = _value_and_grad(x, s_obs, observed, k, empty_const)
-                return -v, -g
+                def fun_grad(x, k=k):
+                    v, g = _value_and_grad(x, s_obs, observed, k, empty_const)
+                    return -v, -g
 
-            jac = True
-        elif gradient == "finite-difference":
+                w = _slsqp(fun_grad, w, n, mode, 0.0, maxiter)
+            else:
 
-            def fun(x, k=k):
-                return -_value_and_grad(x, s_obs, observed, k, empty_const)[0]
+                def fun(x, k=k):
+                    return -_value_and_grad(x, s_obs, observed, k, empty_const)[0]
 
-            jac = None
-        else:
-            raise ConfigError(
-                f"gradient {gradient!r} is unknown, expected 'analytic' or 'finite-difference'"
-            )
-        res = minimize(
-            fun,
-            w,
-            jac=jac,
-            method="SLSQP",
-            bounds=bounds,
-            constraints=cons,
-            options={"maxiter": maxiter, "ftol": 1e-9},
-        )
-        w = np.clip(res.x, 0.0, 1.0)
+                w = _slsqp(fun, w, n, mode, 0.0, maxiter)
+            continue
+        v, g = _value_and_grad(w, s_obs, observed, k, empty_const)
+        tol = 1e-6 * max(1.0, float(np.abs(g).max()))
+        free = (w > 0.0) & (w < 1.0)
+        free |= _kkt_violators(w, g, free, mode, tol)
+        for _ in range(n + 1):
+            idx = np.flatnonzero(free)
+            if idx.size == 0:
+                break
+            base = w.copy()
+
+            def fun_grad(x, k=k, idx=idx, base=base):
+                full = base.copy()
+                full[idx] = x
+                v, g = _value_and_grad(full, s_obs, observed, k, empty_const)
+                return -v, -g[idx]
+
+            w = base.copy()
+            w[idx] = _slsqp(fun_grad, base[idx], idx.size, mode, float(base[~free].sum()), maxiter)
+            w = _snap(w, mode)
+            v, g = _value_and_grad(w, s_obs, observed, k, empty_const)
+            tol = 1e-6 * max(1.0, float(np.abs(g).max()))
+            viol = _kkt_violators(w, g, free, mode, tol)
+            if not viol.any():
+                break
+            free |= viol
     if mode == "normalized":
         s = w.sum()
         w = w / s if s > 0 else np.asarray(w0, dtype=float)
