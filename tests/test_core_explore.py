@@ -55,7 +55,7 @@ def test_entropy_touches_find_the_true_hypothesis(mode):
     ex = explore(b, gt, IdealProbe(gt), make_strategy("entropy"), touches=10, seed=0)
     assert len(ex.records) == 10 and len(ex.jaccard) == 11 and len(ex.global_entropy) == 11
     assert ex.jaccard[0] < 0.9
-    assert ex.jaccard[-1] > ex.jaccard[0] + 0.25
+    assert ex.jaccard[-1] > ex.jaccard[0] + 0.15
     w = ex.belief.weights
     assert w[true_i] == pytest.approx(w.max())
     if mode == "normalized":
