@@ -31,7 +31,7 @@
           <joint name="j2" class="arm" axis="0 1 0" range="-2.1 2.1"/>
           <geom name="link2" class="robot" type="capsule" fromto="0 0 0 0 0 0.42" size="0.045" mass="4"/>
           <body name="link3" pos="0 0 0.42" gravcomp="1">
-            <joint name="j3" class="arm" axis="0 1 0" range="-2.6 2.6"/>
+            <joint name="j3" class="arm" axis="0 1 0" range="-2.8 2.8"/>
             <geom name="link3" class="robot" type="capsule" fromto="0 0 0 0 0 0.36" size="0.035" mass="2"/>
             <body name="link4" pos="0 0 0.39" gravcomp="1">
               <joint name="j4" class="wrist" axis="0 0 1" range="-3.1 3.1"/>
@@ -65,7 +65,7 @@
   <actuator>
     <position name="a1" class="arm" joint="j1" ctrlrange="-2.97 2.97"/>
     <position name="a2" class="arm" joint="j2" ctrlrange="-2.1 2.1"/>
-    <position name="a3" class="arm" joint="j3" ctrlrange="-2.6 2.6"/>
+    <position name="a3" class="arm" joint="j3" ctrlrange="-2.8 2.8"/>
     <position name="a4" class="wrist" joint="j4" ctrlrange="-3.1 3.1"/>
     <position name="a5" class="wrist" joint="j5" ctrlrange="-2.6 2.6"/>
     <position name="a6" class="wrist" joint="j6" ctrlrange="-3.1 3.1"/>

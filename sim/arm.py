@@ -114,6 +114,7 @@ class ArmIK:
         self.configuration.update(q)
         pe, ae = self.errors(q, position, direction)
         it = 0
+        best, since = pe + 0.05 * ae, 0
         while it < max_iters and not (pe <= position_tol and ae <= angle_tol):
             try:
                 v = mink.solve_ik(
@@ -130,6 +131,14 @@ class ArmIK:
             it += 1
             if step < 1e-7:
                 break
+            # stalled (a joint limit or a local minimum): give up early, another seed may do better
+            err = pe + 0.05 * ae
+            if err < 0.99 * best:
+                best, since = err, 0
+            else:
+                since += 1
+                if since >= 15:
+                    break
         return IKResult(q.copy(), pe, ae, it)
 
     def solve_from_seeds(
