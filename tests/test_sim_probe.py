@@ -226,3 +226,53 @@ def test_snapshot_at_contact(box, tmp_path):
     img = np.asarray(Image.open(obs.extras["snapshot"]))
     assert img.shape == (480, 640, 3) and img.std() > 5
     probe.close()
+
+
+def test_rotated_rest_pose_contacts_are_in_the_object_frame():
+    """The grid is in the object frame: a rest pose rotated about z (and shifted)
+    must not change the contact points measured in the object frame."""
+    mesh = trimesh.creation.box((0.08, 0.05, 0.06))
+    pose = trimesh.transformations.rotation_matrix(np.radians(30.0), [0, 0, 1])
+    pose[:3, 3] = [0.01, -0.02, -mesh.bounds[0, 2]]
+    obj = ObjectMesh.from_trimesh(mesh, name="turned", rest_pose=pose)
+    grid = Grid.fit(mesh.bounds, 40, 32)
+    probe = PhysicalProbe(obj, grid, fingertip="floating")
+    for target, approach in [
+        ((20, 20, 36), (0, 0, -1)),
+        ((3, 20, 20), (1, 0, 0)),
+        ((20, 36, 22), (0, -1, 0)),
+    ]:
+        a = np.asarray(approach, float)
+        obs = probe.touch(np.array(target), a, None)
+        assert obs.outcome == Outcome.CONTACT, obs.extras
+        start, d = _line(grid, target, a)
+        ref, _ = swept_sphere_contact(obj.mesh, start - 0.03 * d, d, probe.tip_radius, 0.2)
+        assert np.linalg.norm(np.asarray(obs.extras["contact_point"]) - ref) < 1e-3
+        world = pose[:3, :3] @ ref + pose[:3, 3]
+        assert np.linalg.norm(np.asarray(obs.extras["contact_point_world"]) - world) < 1e-3
+
+
+def test_pushed_object_shows_up_as_error_unless_tracked():
+    mesh = trimesh.creation.box((0.05, 0.05, 0.05))
+    obj = ObjectMesh.from_trimesh(mesh, name="block", density=1000.0, friction=0.8)
+    grid = Grid.fit(mesh.bounds, 40, 32)
+    probe = PhysicalProbe(obj, grid, fingertip="floating", object_mode="free")
+    side = (np.array([3, 20, 20]), np.array([1.0, 0.0, 0.0]))
+    before = probe.touch(*side, None)
+    assert before.outcome == Outcome.CONTACT
+    probe.force_threshold = 8.0  # press hard: the block slides along +x
+    probe.touch(np.array([3, 24, 20]), np.array([1.0, 0.0, 0.0]), None)
+    probe.force_threshold = 0.5
+    drift = probe.touch(*side, None)
+    assert drift.outcome == Outcome.CONTACT
+    moved_mm = drift.extras["object_drift_mm"]
+    assert moved_mm > 2 * 1000 * grid.pitch
+    # not tracking: the contact appears shifted in the (stale) grid by the drift
+    shift = drift.extras["contact_point"][0] - before.extras["contact_point"][0]
+    assert shift == pytest.approx(moved_mm / 1000, abs=1.5e-3)
+    assert drift.contact_voxel[0] > before.contact_voxel[0]
+    # tracking: the grid follows the object and the contact voxel is the old one again
+    probe.track_object = True
+    tracked = probe.touch(*side, None)
+    assert tracked.outcome == Outcome.CONTACT
+    assert np.abs(tracked.contact_voxel - before.contact_voxel).max() <= 1
