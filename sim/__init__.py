@@ -1,4 +1,29 @@
 """tactile-glances sim: the MuJoCo side (coacd decomposition, scene, arm + mink IK, physical probe).
 
-The only package that imports mujoco or mink.
+The only package that imports mujoco or mink. The public names are loaded
+lazily (``sim.PhysicalProbe``, ``sim.decompose``, ``sim.build_scene``, ...), so
+``import sim`` alone stays cheap (the coacd child process imports this package).
 """
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+_EXPORTS = {
+    "Decomposition": "sim.decompose",
+    "decompose": "sim.decompose",
+    "Scene": "sim.scene",
+    "build_scene": "sim.scene",
+    "ArmIK": "sim.arm",
+    "PhysicalProbe": "sim.probe",
+    "path_voxels": "sim.voxels",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'sim' has no attribute {name!r}")
