@@ -1,0 +1,579 @@
+"""Shape hypotheses: a view-conditioned generator, hypothesis files, and the cached pipeline.
+
+The generator stands in for the thesis's shape-completion network: it gets one
+:class:`core.view.DepthView` (the seen surface, the free space in front of it and
+the camera; never the mesh) and samples N completions of the hidden side from a
+mixture of priors that shape-completion work uses:
+
+* ``extrude``: the seen surface extruded along the viewing rays by a sampled,
+  smoothly varying thickness (log-uniform from about one voxel, a shell, to the
+  seen width, a solid);
+* ``mirror``: mirror symmetry about a vertical plane behind the seen points (the
+  solid is what lies behind the seen surface *and* behind its mirror image);
+* ``revolve``: rotational symmetry about a vertical axis behind the seen points
+  (what lies behind the seen surface from the camera rotated about the axis to
+  8 angles with a random phase);
+* ``ellipsoid``: a blob fitted to the seen extents with a sampled depth, cut to
+  the region behind the seen surface.
+
+Each sample is also bounded below by a support plane a sampled distance under the
+lowest seen point (the camera's up vector gives the vertical), perturbed by a
+smooth random field (a squared-exponential Gaussian random field with a
+random length scale and amplitude, filtered white noise), and softened with a logistic of a random
+temperature into [0, 1]. Finally the view is imposed: every hypothesis is exactly
+1 on ``view_occupied`` and exactly 0 on ``view_free``, so the seen side is the
+same in all of them and only the hidden side differs.
+
+Signed fields are in voxel units (positive inside). Everything is vectorised over
+voxels and hypotheses (hypotheses in chunks to bound memory).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.errors import GridError, HypothesisError
+from core.grid import Grid
+from core.view import Camera, DepthView
+
+GENERATOR_VERSION = 1
+FAMILIES = ("extrude", "mirror", "revolve", "ellipsoid", "column")
+FAMILY_WEIGHTS = (0.2, 0.25, 0.2, 0.15, 0.2)
+_OUT = -1.0e3  # signed value (voxels) of "certainly outside"
+_REVOLVE_ANGLES = 8
+_CHUNK = 25
+
+# Sampling ranges of the priors (documented in the module docstring; part of the cache key).
+PARAMS = {
+    "family_weights": dict(zip(FAMILIES, FAMILY_WEIGHTS, strict=True)),
+    "thickness_voxels_min": 1.5,
+    "thickness_of_width": (0.15, 1.1),  # extrude: max thickness as a fraction of the seen width
+    "mirror_offset_of_width": (-0.1, 0.45),
+    "mirror_tilt_deg": 12.0,
+    "axis_offset_of_width": (-0.05, 0.35),
+    "column_reach_of_width": (0.0, 0.8),
+    "ellipsoid_depth_of_width": (0.3, 1.1),
+    "floor_drop_of_height": (0.0, 0.25),
+    "noise_amplitude_voxels": (0.5, 2.0),
+    "noise_ramp_voxels": 4.0,  # noise grows from 25 % at the seen surface to full at this depth
+    "noise_length_voxels": (2.5, 8.0),
+    "temperature_voxels": (0.25, 0.7),
+}
+
+
+# ----------------------------------------------------------------------------- generator
+def generate_hypotheses(
+    view: DepthView,
+    grid: Grid,
+    n: int = 100,
+    seed: int | np.random.Generator = 0,
+    families: tuple[str, ...] | None = None,
+) -> NDArray[np.float32]:
+    """Sample ``n`` hypotheses (n, R, R, R) float32 in [0, 1] from one depth view.
+
+    Args:
+        view: The depth view (its masks must be on ``grid``).
+        grid: The run's grid.
+        n: Number of hypotheses.
+        seed: Seed or ``numpy.random.Generator``; the same seed gives the same set.
+        families: Restrict the prior mixture to these families (default: all, see
+            :data:`FAMILIES`); useful for tests and ablations.
+
+    Raises:
+        HypothesisError: ``n < 1``, an empty view (nothing seen), or unknown family.
+    """
+    if int(n) < 1:
+        raise HypothesisError(f"number of hypotheses must be at least 1, got {n}")
+    grid.check_array(view.view_occupied, "view_occupied")
+    grid.check_array(view.view_free, "view_free")
+    if len(view.points) == 0 or not view.view_occupied.any():
+        raise HypothesisError("the depth view saw nothing of the object inside the grid")
+    fams = tuple(families) if families is not None else FAMILIES
+    bad = [f for f in fams if f not in FAMILIES]
+    if bad:
+        raise HypothesisError(f"unknown hypothesis family {bad[0]!r}; expected some of {FAMILIES}")
+    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+    n = int(n)
+    ctx = _Context(view, grid)
+    weights = np.array([PARAMS["family_weights"][f] for f in fams], dtype=float)
+    choice = rng.choice(len(fams), size=n, p=weights / weights.sum())
+    out = np.empty((n, ctx.m), dtype=np.float32)
+    noise = _smooth_fields(grid.shape, n, rng)  # (n, M), voxels
+    temp = rng.uniform(*PARAMS["temperature_voxels"], size=n)
+    floor = ctx.floor_field(rng.uniform(*PARAMS["floor_drop_of_height"], size=n))  # (n, M)
+    for fam_index, fam in enumerate(fams):
+        rows = np.nonzero(choice == fam_index)[0]
+        for s in range(0, len(rows), _CHUNK):
+            r = rows[s : s + _CHUNK]
+            g = getattr(ctx, f"field_{fam}")(len(r), rng)  # (k, M)
+            g = np.minimum(g, floor[r]) + noise[r] * ctx.noise_ramp[None, :]
+            out[r] = _sigmoid(g / temp[r, None]).astype(np.float32)
+    occ = view.view_occupied.reshape(-1)
+    free = view.view_free.reshape(-1)
+    out[:, occ] = 1.0
+    out[:, free] = 0.0
+    return out.reshape((n, *grid.shape))
+
+
+class _Context:
+    """What every family needs from the view: the voxel centres and a 'behind the surface' test."""
+
+    def __init__(self, view: DepthView, grid: Grid) -> None:
+        self.view, self.grid, self.cam = view, grid, view.camera
+        self.centres = grid.voxel_centres().reshape(-1, 3)
+        self.coords = (self.centres - grid.origin_array) / grid.pitch  # voxel units, (M, 3)
+        self.m = len(self.centres)
+        f, _, _ = self.cam.basis
+        up = np.asarray(self.cam.up, dtype=float)
+        self.up = up / np.linalg.norm(up)
+        fh = f - (f @ self.up) * self.up
+        self.fh = fh / np.linalg.norm(fh)  # horizontal viewing direction
+        self.side = np.cross(self.fh, self.up)
+        pts = np.asarray(view.points, dtype=float)
+        self.centroid = pts.mean(axis=0)
+        self.width = float(np.ptp(pts @ self.side))
+        along = pts @ self.fh
+        lo, hi = np.percentile(along, [2, 98])
+        self.depth_spread = float(hi - lo)
+        # a point half-way through the seen depth range, at the seen centroid's side/height
+        self.middle = self.centroid + (0.5 * (lo + hi) - float(self.centroid @ self.fh)) * self.fh
+        heights = pts @ self.up
+        self.z_low, self.z_high = float(heights.min()), float(heights.max())
+        self.height = max(self.z_high - self.z_low, grid.pitch)
+        self.size = max(self.width, self.depth_spread, grid.pitch)
+        self.depth_img = np.asarray(view.depth, dtype=float)
+        self.s0 = self.behind(self.centres)  # (M,) signed depth behind the seen surface
+        ramp = PARAMS["noise_ramp_voxels"]
+        self.noise_ramp = np.clip(self.s0 / ramp, 0.25, 1.0)
+        self._heights = None
+
+    # -- the seen surface: signed depth behind it, voxels (positive behind, _OUT off the object)
+    def behind(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        pix, z = self.cam.project(points)
+        row = np.floor(pix[..., 0]).astype(np.int64)
+        col = np.floor(pix[..., 1]).astype(np.int64)
+        h, w = self.depth_img.shape
+        ok = (row >= 0) & (row < h) & (col >= 0) & (col < w) & (z > 0)
+        front = np.full(z.shape, np.nan)
+        front[ok] = self.depth_img[row[ok], col[ok]]
+        s = (z - front) / self.grid.pitch
+        return np.where(np.isfinite(s), s, _OUT)
+
+    def floor_field(self, drop_of_height: NDArray[np.float64]) -> NDArray[np.float64]:
+        z = self.centres @ self.up
+        z_floor = self.z_low - drop_of_height * self.height
+        return (z[None, :] - z_floor[:, None]) / self.grid.pitch
+
+    def _reflect(self, normals: NDArray, points_on: NDArray) -> NDArray:
+        """Reflect all voxel centres about k planes -> (k, M, 3)."""
+        x = self.centres[None]
+        d = np.einsum("kmd,kd->km", x - points_on[:, None, :], normals)
+        return x - 2 * d[..., None] * normals[:, None, :]
+
+    def _rotate_about_up(self, k: int, rng: np.random.Generator):
+        tilt = np.deg2rad(PARAMS["mirror_tilt_deg"]) * rng.standard_normal(k)
+        c, s = np.cos(tilt), np.sin(tilt)
+        return c[:, None] * self.fh[None] + s[:, None] * self.side[None]
+
+    # -- families: each returns (k, M) signed fields in voxels
+    def field_extrude(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        lo = PARAMS["thickness_voxels_min"]
+        frac = rng.uniform(*PARAMS["thickness_of_width"], size=k)
+        hi = np.maximum(frac * self.size / self.grid.pitch, lo * 1.01)
+        thick = np.exp(rng.uniform(np.log(lo), np.log(hi)))
+        s = self.s0[None, :]
+        return np.minimum(s, thick[:, None] - s)
+
+    def field_mirror(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        normals = self._rotate_about_up(k, rng)
+        offset = rng.uniform(*PARAMS["mirror_offset_of_width"], size=k) * self.size
+        on = self.middle[None] + offset[:, None] * self.fh[None]
+        mirrored = self._reflect(normals, on)
+        s = self.s0[None, :]
+        return np.minimum(s, self.behind(mirrored))
+
+    def field_revolve(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        offset = rng.uniform(*PARAMS["axis_offset_of_width"], size=k) * self.size
+        axis = self.middle[None] + offset[:, None] * self.fh[None]  # (k, 3) point on the axis
+        phase = rng.uniform(0, 2 * np.pi, size=k)
+        g = np.full((k, self.m), np.inf)
+        rel = self.centres[None] - axis[:, None, :]  # (k, M, 3)
+        a = rel @ self.fh
+        b = rel @ self.side
+        h = rel @ self.up
+        for j in range(_REVOLVE_ANGLES):  # 8 rotations, each vectorised over k x M
+            t = phase + 2 * np.pi * j / _REVOLVE_ANGLES
+            c, s = np.cos(t)[:, None], np.sin(t)[:, None]
+            ra, rb = c * a - s * b, s * a + c * b
+            p = (
+                axis[:, None, :]
+                + ra[..., None] * self.fh
+                + rb[..., None] * self.side
+                + h[..., None] * self.up
+            )
+            g = np.minimum(g, self.behind(p))
+        return g
+
+    def field_ellipsoid(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        depth = rng.uniform(*PARAMS["ellipsoid_depth_of_width"], size=k) * self.size
+        offset = rng.uniform(0.0, 0.5, size=k) * depth
+        half_w = 0.5 * self.width * rng.uniform(0.9, 1.3, size=k)
+        z_mid = 0.5 * (self.z_low + self.z_high)
+        half_h = 0.5 * self.height * rng.uniform(1.0, 1.3, size=k)
+        c0 = self.middle - ((self.middle @ self.up) - z_mid) * self.up
+        centre = c0[None] + offset[:, None] * self.fh[None]
+        rel = self.centres[None] - centre[:, None, :]
+        q = np.sqrt(
+            ((rel @ self.fh) / (0.5 * depth[:, None] + 1e-9)) ** 2
+            + ((rel @ self.side) / (half_w[:, None] + 1e-9)) ** 2
+            + ((rel @ self.up) / (half_h[:, None] + 1e-9)) ** 2
+        )
+        scale = np.minimum(np.minimum(0.5 * depth, half_w), half_h) / self.grid.pitch
+        s = self.s0[None, :]
+        return np.minimum(s, (1.0 - q) * scale[:, None])
+
+    def field_column(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
+        """A 2.5-D completion: every seen point's column is solid from the support up to the
+        highest seen point in it, and the footprint reaches a sampled distance further
+        back along the horizontal viewing direction (the top's height carried along)."""
+        tops = self._swept_tops()  # (T, M) top height (voxels) after sweeping t voxels back
+        reach = rng.uniform(*PARAMS["column_reach_of_width"], size=k) * self.size / self.grid.pitch
+        t = np.clip(np.rint(reach).astype(np.int64), 0, len(tops) - 1)
+        z = (self.centres @ self.up) / self.grid.pitch
+        return np.minimum(self.s0[None, :], tops[t] + 0.5 - z[None, :])
+
+    def _swept_tops(self) -> NDArray[np.float64]:
+        """Height maps of the seen points (top per vertical voxel column, voxels above the
+        frame's origin), swept back by 0..T voxels; computed once per view, (T+1, M)."""
+        if self._heights is not None:
+            return self._heights
+        g = self.grid
+        pts = np.asarray(self.view.points, dtype=float)
+        # columns are indexed on the grid's axes orthogonal to the up axis (z-up grids: x, y)
+        ax = int(np.argmax(np.abs(self.up)))
+        keep = [d for d in range(3) if d != ax]
+        idx = g.points_to_indices(pts)
+        inside = g.contains(idx)
+        idx, hz = idx[inside], (pts[inside] @ self.up) / g.pitch
+        shape2 = (g.shape[keep[0]], g.shape[keep[1]])
+        top = np.full(shape2, -np.inf)
+        np.maximum.at(top, (idx[:, keep[0]], idx[:, keep[1]]), hz)
+        step = self.fh[keep]
+        steps = int(np.ceil(PARAMS["column_reach_of_width"][1] * self.size / g.pitch)) + 1
+        ii, jj = np.meshgrid(np.arange(shape2[0]), np.arange(shape2[1]), indexing="ij")
+        swept = np.empty((steps + 1, *shape2))
+        swept[0] = top
+        for t in range(1, steps + 1):  # one 2-D gather per voxel of reach (independent of N)
+            si = np.rint(ii - t * step[0]).astype(np.int64)
+            sj = np.rint(jj - t * step[1]).astype(np.int64)
+            ok = (si >= 0) & (si < shape2[0]) & (sj >= 0) & (sj < shape2[1])
+            shifted = np.full(shape2, -np.inf)
+            shifted[ok] = top[si[ok], sj[ok]]
+            swept[t] = np.maximum(swept[t - 1], shifted)
+        cols = np.stack(np.unravel_index(np.arange(g.size), g.shape), axis=1)
+        per_voxel = swept[:, cols[:, keep[0]], cols[:, keep[1]]]
+        self._heights = np.where(np.isfinite(per_voxel), per_voxel, _OUT)
+        return self._heights
+
+
+def _smooth_fields(
+    shape: tuple[int, int, int], n: int, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """n smooth random fields on the grid (n, M), voxels.
+
+    Stationary Gaussian random fields with a squared-exponential covariance, each
+    with its own length scale and amplitude: white noise filtered in the Fourier
+    domain on a grid padded by twice the longest length scale (so opposite faces
+    are not correlated), cropped, and scaled to unit standard deviation.
+    """
+    lo, hi = PARAMS["noise_length_voxels"]
+    length = np.exp(rng.uniform(np.log(lo), np.log(hi), size=n))
+    amp = rng.uniform(*PARAMS["noise_amplitude_voxels"], size=n)
+    pad = int(np.ceil(2 * hi))
+    full = tuple(int(s) + pad for s in shape)
+    k2 = sum(
+        np.meshgrid(
+            *(
+                np.fft.fftfreq(f) ** 2 if d < 2 else np.fft.rfftfreq(f) ** 2
+                for d, f in enumerate(full)
+            ),
+            indexing="ij",
+        )
+    )
+    out = np.empty((n, int(np.prod(shape))))
+    for i in range(0, n, _CHUNK):  # chunks of hypotheses, each chunk one vectorised FFT
+        ls = length[i : i + _CHUNK]
+        white = rng.standard_normal((len(ls), *full))
+        filt = np.exp(-2.0 * np.pi**2 * ls[:, None, None, None] ** 2 * k2[None])
+        field = np.fft.irfftn(np.fft.rfftn(white, axes=(1, 2, 3)) * filt, s=full, axes=(1, 2, 3))
+        field = field[:, : shape[0], : shape[1], : shape[2]].reshape(len(ls), -1)
+        field -= field.mean(axis=1, keepdims=True)
+        field /= field.std(axis=1, keepdims=True) + 1e-12
+        out[i : i + _CHUNK] = field
+    return out * amp[:, None]
+
+
+def _sigmoid(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))
+
+
+# ----------------------------------------------------------------------------- files
+@dataclass
+class HypothesisSet:
+    """Hypotheses loaded from a file, with the grid they live on.
+
+    Attributes:
+        hypotheses: (N, R, R, R) float32 in [0, 1].
+        grid: Their grid (object frame of the mesh file).
+        view_occupied, view_free: (R, R, R) bool masks if the file has them, else None.
+        path: The file they came from.
+    """
+
+    hypotheses: NDArray[np.float32]
+    grid: Grid
+    view_occupied: NDArray[np.bool_] | None = None
+    view_free: NDArray[np.bool_] | None = None
+    path: Path | None = None
+
+    @property
+    def n(self) -> int:
+        return int(self.hypotheses.shape[0])
+
+
+def save_hypotheses(
+    path: str | os.PathLike, hypotheses: NDArray, grid: Grid, view: DepthView | None = None
+) -> Path:
+    """Write hypotheses (N, R, R, R) in [0, 1] to an ``.npz`` atomically; returns the path.
+
+    Keys: ``hypotheses`` (float32), ``origin`` (3,: centre of voxel (0,0,0), metres),
+    ``pitch`` (metres), and with a view also ``view_occupied`` / ``view_free`` (bool)
+    and ``camera`` (JSON text).
+    """
+    import json
+
+    from core.io import atomic_save_npz
+
+    h = _validate(np.asarray(hypotheses), "hypotheses", grid)
+    arrays = {
+        "hypotheses": h.astype(np.float32),
+        "origin": np.asarray(grid.origin, dtype=np.float64),
+        "pitch": np.float64(grid.pitch),
+    }
+    if view is not None:
+        grid.check_array(view.view_occupied, "view_occupied")
+        arrays["view_occupied"] = np.asarray(view.view_occupied, dtype=bool)
+        arrays["view_free"] = np.asarray(view.view_free, dtype=bool)
+        arrays["camera"] = np.array(json.dumps(view.camera.to_dict()))
+    p = Path(path)
+    if p.suffix != ".npz":
+        p = p.with_name(p.name + ".npz")
+    atomic_save_npz(p, **arrays)
+    return p
+
+
+def load_hypotheses(path: str | os.PathLike, grid: Grid | None = None) -> HypothesisSet:
+    """Read and validate a hypothesis file.
+
+    ``.npz`` files carry their grid (``origin``, ``pitch``); if ``grid`` is given it
+    must match (within 1e-6 of the pitch). ``.npy`` files hold only the array
+    (N, R, R, R), so ``grid`` is required for them.
+
+    Raises:
+        HypothesisError: missing/unreadable file, missing keys, wrong shape or dtype,
+            values outside [0, 1] or NaN (the message names the file).
+        GridError: the file's grid differs from ``grid``, or ``.npy`` without a grid.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise HypothesisError(f"{p}: no such hypothesis file")
+    try:
+        data = np.load(p, allow_pickle=False)
+    except Exception as exc:
+        raise HypothesisError(
+            f"{p}: unreadable as .npz/.npy ({type(exc).__name__}: {exc})"
+        ) from exc
+    occ = free = None
+    if isinstance(data, np.ndarray):
+        if grid is None:
+            raise GridError(
+                f"{p}: a .npy file holds no grid; give the grid (origin, pitch) it lives on"
+            )
+        h = data
+        file_grid = grid
+    else:
+        with data:
+            missing = [k for k in ("hypotheses", "origin", "pitch") if k not in data.files]
+            if missing:
+                raise HypothesisError(
+                    f"{p}: missing key(s) {', '.join(missing)} (has {', '.join(data.files)})"
+                )
+            h = data["hypotheses"]
+            origin = np.asarray(data["origin"], dtype=float).reshape(-1)
+            pitch = np.asarray(data["pitch"], dtype=float).reshape(-1)
+            if origin.shape != (3,) or pitch.shape != (1,):
+                raise HypothesisError(
+                    f"{p}: origin must have 3 values and pitch 1, got {origin.shape}, {pitch.shape}"
+                )
+            if h.ndim != 4:
+                raise HypothesisError(f"{p}: hypotheses must be (N, R, R, R), got shape {h.shape}")
+            try:
+                file_grid = Grid(tuple(h.shape[1:]), tuple(origin), float(pitch[0]))
+            except GridError as exc:
+                raise GridError(f"{p}: {exc}") from exc
+            if "view_occupied" in data.files:
+                occ = np.asarray(data["view_occupied"], dtype=bool)
+            if "view_free" in data.files:
+                free = np.asarray(data["view_free"], dtype=bool)
+        if grid is not None and not file_grid.is_close(grid):
+            raise GridError(
+                f"{p}: hypotheses live on grid shape {file_grid.shape} origin "
+                f"{np.round(file_grid.origin, 6).tolist()} pitch {file_grid.pitch:.6g}, expected shape "
+                f"{grid.shape} origin {np.round(grid.origin, 6).tolist()} pitch {grid.pitch:.6g}"
+            )
+    h = _validate(h, str(p), file_grid)
+    for name, mask in (("view_occupied", occ), ("view_free", free)):
+        if mask is not None and mask.shape != file_grid.shape:
+            raise HypothesisError(f"{p}: {name} has shape {mask.shape}, expected {file_grid.shape}")
+    return HypothesisSet(h.astype(np.float32, copy=False), file_grid, occ, free, p)
+
+
+def _validate(h: np.ndarray, label: str, grid: Grid) -> NDArray[np.float32]:
+    if h.ndim != 4 or h.shape[0] < 1:
+        raise HypothesisError(
+            f"{label}: hypotheses must be (N, R, R, R) with N >= 1, got shape {h.shape}"
+        )
+    if tuple(h.shape[1:]) != grid.shape:
+        raise GridError(
+            f"{label}: hypotheses have voxel shape {tuple(h.shape[1:])}, expected the grid's {grid.shape}"
+        )
+    if not (
+        np.issubdtype(h.dtype, np.floating) or h.dtype == bool or np.issubdtype(h.dtype, np.integer)
+    ):
+        raise HypothesisError(f"{label}: hypotheses must be floats in [0, 1], got dtype {h.dtype}")
+    h = h.astype(np.float32, copy=False)
+    if np.isnan(h).any():
+        raise HypothesisError(f"{label}: hypotheses contain NaN")
+    lo, hi = float(h.min()), float(h.max())
+    if lo < 0.0 or hi > 1.0:
+        raise HypothesisError(
+            f"{label}: hypothesis values must lie in [0, 1], got range [{lo:.3g}, {hi:.3g}]"
+        )
+    return h
+
+
+# ----------------------------------------------------------------------------- pipeline
+@dataclass
+class Prepared:
+    """Everything a run needs before the first touch.
+
+    Attributes:
+        grid: Grid.fit(mesh bounds, resolution, span) in the mesh's own frame.
+        ground_truth: (R, R, R) bool.
+        view: The depth view the hypotheses were conditioned on.
+        hypotheses: (N, R, R, R) float32.
+        seconds: Wall time of this call (computing, or loading from the cache).
+        cache_hit: Whether it came from the on-disk cache.
+        timings: Seconds per stage when computed (ground_truth, view, hypotheses).
+        key: The cache key.
+    """
+
+    grid: Grid
+    ground_truth: NDArray[np.bool_]
+    view: DepthView
+    hypotheses: NDArray[np.float32]
+    seconds: float
+    cache_hit: bool = False
+    timings: dict[str, float] = field(default_factory=dict)
+    key: str = ""
+
+
+def prepare(
+    obj,
+    resolution: int = 40,
+    n: int = 100,
+    seed: int = 0,
+    camera: Camera | None = None,
+    span: int = 32,
+    use_cache: bool = True,
+) -> Prepared:
+    """Grid, ground truth, depth view and hypotheses for an :class:`core.objects.ObjectMesh`.
+
+    Cached under ``core.io.cache_dir()/prepared/`` keyed by the mesh content
+    (``obj.sha256``), the grid, the camera, the generator version and parameters,
+    ``n`` and ``seed``.
+    """
+    import json
+
+    from core.io import atomic_save_npz, cache_dir, content_key
+    from core.view import default_camera, render_depth_view
+    from core.voxelize import ground_truth_voxels
+
+    t0 = time.perf_counter()
+    grid = Grid.fit(obj.mesh.bounds, resolution=resolution, span=span)
+    cam = camera if camera is not None else default_camera(obj.mesh.bounds)
+    key = content_key(
+        "prepare",
+        GENERATOR_VERSION,
+        PARAMS,
+        obj.sha256,
+        grid.to_dict(),
+        cam.to_dict(),
+        int(n),
+        int(seed),
+    )
+    path = cache_dir() / "prepared" / f"{key[:32]}.npz"
+    if use_cache and path.is_file():
+        try:
+            with np.load(path, allow_pickle=False) as d:
+                view = DepthView(
+                    Camera.from_dict(json.loads(str(d["camera"]))),
+                    d["depth"],
+                    d["points"],
+                    d["view_occupied"],
+                    d["view_free"],
+                    d["pixels"],
+                )
+                out = Prepared(
+                    grid,
+                    d["ground_truth"],
+                    view,
+                    d["hypotheses"],
+                    0.0,
+                    True,
+                    json.loads(str(d["timings"])),
+                    key,
+                )
+            out.seconds = time.perf_counter() - t0
+            return out
+        except Exception:  # a corrupt cache entry is recomputed, never fatal
+            pass
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    gt = ground_truth_voxels(obj.mesh, grid)
+    timings["ground_truth"] = time.perf_counter() - t
+    t = time.perf_counter()
+    view = render_depth_view(obj.mesh, grid, cam)
+    timings["view"] = time.perf_counter() - t
+    t = time.perf_counter()
+    hyps = generate_hypotheses(view, grid, n=n, seed=seed)
+    timings["hypotheses"] = time.perf_counter() - t
+    if use_cache:
+        atomic_save_npz(
+            path,
+            ground_truth=gt,
+            hypotheses=hyps,
+            depth=view.depth,
+            points=view.points,
+            view_occupied=view.view_occupied,
+            view_free=view.view_free,
+            pixels=view.pixels,
+            camera=np.array(json.dumps(cam.to_dict())),
+            timings=np.array(json.dumps(timings)),
+        )
+    return Prepared(grid, gt, view, hyps, time.perf_counter() - t0, False, timings, key)
