@@ -325,6 +325,28 @@ class PhysicalProbe:
             path = np.zeros((0, 3), dtype=np.int64)
         return Observation(path, contact, outcome, extras)
 
+    def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
+        """Cheap geometric pre-check for many touches: False where the pre-approach point
+        lies under the table top (such a touch always comes back ``obstructed``).
+
+        Args:
+            targets: (M, 3) target voxel indices; approaches: (M, 3) unit approach vectors.
+
+        Returns:
+            (M,) bool. True does not promise the arm can reach (that needs the IK).
+        """
+        from core.geometry import approach_lines
+
+        t = np.asarray(targets).reshape(-1, 3)
+        entry_u, a = approach_lines(
+            self.grid.shape, t, np.asarray(approaches, dtype=float).reshape(-1, 3)
+        )
+        pose = self.scene.object_pose() if self.track_object else self.grid_pose
+        p = self.grid.from_voxel_coords(entry_u) @ pose[:3, :3].T + pose[:3, 3]
+        d = a @ pose[:3, :3].T
+        pre = p - self.standoff * d
+        return pre[:, 2] >= self.tip_radius
+
     def _line_world(
         self, target: ArrayLike, approach: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, NDArray[np.float64]]:
@@ -361,6 +383,14 @@ class PhysicalProbe:
         info: dict[str, Any] = {}
         arm = s.fingertip == "arm"
         dt = float(m.opt.timestep)
+        if pre[2] < self.tip_radius:
+            # approached from under the table: the fingertip cannot even be put there
+            return (
+                Outcome.OBSTRUCTED,
+                None,
+                None,
+                {"reason": "pre-approach point under the table top"},
+            )
 
         if arm:
             assert self.ik is not None

@@ -155,6 +155,10 @@ def test_arm_reaches_sides_and_top_and_not_from_under_the_table(box):
         assert obs.extras["ik_position_error_mm"] < 2.5
     obs = probe.touch(np.array([20, 20, 3]), np.array([0.0, 0.0, 1.0]), None)
     assert obs.outcome in (Outcome.UNREACHABLE, Outcome.OBSTRUCTED)
+    ok = probe.feasible(
+        np.array([[20, 20, 3], [20, 20, 36]]), np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    )
+    np.testing.assert_array_equal(ok, [False, True])
     assert obs.contact_voxel is None and len(obs.path_voxels) == 0
     assert obs.extras["reason"]
     # the probe still works afterwards
