@@ -499,14 +499,16 @@ def prepare(
     n: int = 100,
     seed: int = 0,
     camera: Camera | None = None,
-    span: int = 32,
+    span: int | None = None,
     use_cache: bool = True,
 ) -> Prepared:
     """Grid, ground truth, depth view and hypotheses for an :class:`core.objects.ObjectMesh`.
 
     Cached under ``core.io.cache_dir()/prepared/`` keyed by the mesh content
     (``obj.sha256``), the grid, the camera, the generator version and parameters,
-    ``n`` and ``seed``.
+    ``n`` and ``seed``. ``span`` (voxels spanned by the largest extent) defaults to
+    ``round(0.8 * resolution)``: 32 for the default 40, a 4-voxel margin.
+    ``camera`` defaults to :func:`core.view.default_camera` of the mesh bounds.
     """
     import json
 
@@ -515,6 +517,7 @@ def prepare(
     from core.voxelize import ground_truth_voxels
 
     t0 = time.perf_counter()
+    span = int(round(0.8 * resolution)) if span is None else int(span)
     grid = Grid.fit(obj.mesh.bounds, resolution=resolution, span=span)
     cam = camera if camera is not None else default_camera(obj.mesh.bounds)
     key = content_key(

@@ -1,0 +1,53 @@
+"""``tactile-glances hypotheses``: sample N hypotheses from one depth view and save them."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "render one depth view of an object, sample N shape hypotheses from it, save them (.npz)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument(
+        "--object", metavar="NAME", help="a bundled object (see `tactile-glances objects`)"
+    )
+    src.add_argument(
+        "--mesh", metavar="PATH", help="any mesh file (obj, stl, ply, glb, off), metres"
+    )
+    parser.add_argument("--n", type=int, default=100, help="number of hypotheses (default: 100)")
+    parser.add_argument(
+        "--resolution", type=int, default=40, help="voxels per grid side (default: 40)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
+    parser.add_argument(
+        "--out", required=True, metavar="FILE.npz", help="output file (overwritten atomically)"
+    )
+    parser.add_argument(
+        "--no-cache", action="store_true", help="do not read or write the on-disk cache"
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    from core.errors import ConfigError
+    from core.hypotheses import prepare, save_hypotheses
+    from core.metrics import jaccard
+    from core.objects import resolve_object
+
+    if args.n < 1:
+        raise ConfigError(f"--n must be at least 1, got {args.n}")
+    if args.resolution < 8:
+        raise ConfigError(f"--resolution must be at least 8 voxels, got {args.resolution}")
+    obj = resolve_object(object=args.object, mesh=args.mesh)
+    prep = prepare(
+        obj, resolution=args.resolution, n=args.n, seed=args.seed, use_cache=not args.no_cache
+    )
+    path = save_hypotheses(args.out, prep.hypotheses, prep.grid, prep.view)
+    mean_j = jaccard(prep.hypotheses.mean(axis=0) >= 0.5, prep.ground_truth)
+    g = prep.grid
+    print(
+        f"{obj.name}: {args.n} hypotheses on a {g.resolution}^3 grid (pitch {g.pitch * 1000:.2f} mm) "
+        f"-> {path}; mean shape Jaccard {mean_j:.3f}; "
+        f"{'cached' if prep.cache_hit else 'computed'} in {prep.seconds:.1f} s"
+    )
+    return 0
