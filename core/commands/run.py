@@ -80,6 +80,32 @@ def add_shared_options(p: argparse.ArgumentParser, lists: bool = False) -> None:
         help="physical probe: re-attach the grid to the object's pose before each touch",
     )
     p.add_argument(
+        "--force-threshold",
+        type=float,
+        default=0.5,
+        metavar="N",
+        help="physical probe: contact force that stops the fingertip, newtons (default: 0.5)",
+    )
+    p.add_argument(
+        "--coacd-threshold",
+        type=float,
+        default=0.05,
+        help="physical probe: coacd concavity threshold (default: 0.05)",
+    )
+    p.add_argument(
+        "--coacd-max-hulls",
+        type=int,
+        default=-1,
+        help="physical probe: coacd maximum number of convex parts (default: -1, no limit)",
+    )
+    p.add_argument(
+        "--coacd-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="physical probe: seconds before coacd falls back to the convex hull (default: 120)",
+    )
+    p.add_argument(
         "--n", type=int, default=100, help="number of generated hypotheses (default: 100)"
     )
     p.add_argument(
