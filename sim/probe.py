@@ -12,10 +12,14 @@ A touch (``touch(target, approach, start)``):
    the target voxel with unit direction ``approach`` (object axes), entering
    the grid box at the entry point; the probe moves along ``+approach``.
 2. Pre-approach pose ``standoff_m`` behind the entry point, outside the grid,
-   with the stylus along the approach. Arm: mink IK from a few seeds; no
-   solution within ``position_tol`` / ``angle_tol`` -> ``unreachable``. The
-   arm is placed there (the free-space transfer between touches is not
-   simulated: a planner is assumed); if it is in collision -> ``obstructed``.
+   with the stylus along the approach. Under the table top -> ``unreachable``
+   at once. Arm: mink IK from a few seeds; no solution within
+   ``position_tol`` / ``angle_tol`` -> ``unreachable``. The arm is placed
+   there (the free-space transfer between touches is not simulated: a
+   planner is assumed); if that pose is in collision (a link or the
+   fingertip in the table or the object) -> ``unreachable`` too, since the
+   fingertip cannot be put on the line. ``obstructed`` is for what happens on
+   the way in.
 3. The fingertip target advances along the line in ``step_m`` steps (faster
    ``fast_step_m`` until the fingertip is about to enter the grid box); each
    waypoint is an IK solution (warm-started from the last) whose joint angles
@@ -327,7 +331,7 @@ class PhysicalProbe:
 
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
         """Cheap geometric pre-check for many touches: False where the pre-approach point
-        lies under the table top (such a touch always comes back ``obstructed``).
+        lies under the table top (such a touch always comes back ``unreachable``).
 
         Args:
             targets: (M, 3) target voxel indices; approaches: (M, 3) unit approach vectors.
@@ -386,7 +390,7 @@ class PhysicalProbe:
         if pre[2] < self.tip_radius:
             # approached from under the table: the fingertip cannot even be put there
             return (
-                Outcome.OBSTRUCTED,
+                Outcome.UNREACHABLE,
                 None,
                 None,
                 {"reason": "pre-approach point under the table top"},
@@ -412,9 +416,14 @@ class PhysicalProbe:
             q_prev = pre.copy()
             self._place_tip(pre)
         hit = self._penetrating()
-        if hit:
+        if hit:  # the pose exists but is not collision-free: the fingertip cannot be put there
             self._park()
-            return Outcome.OBSTRUCTED, None, None, {**info, "reason": f"pre-approach pose: {hit}"}
+            return (
+                Outcome.UNREACHABLE,
+                None,
+                None,
+                {**info, "reason": f"pre-approach pose in collision: {hit}"},
+            )
 
         # waypoints (arc length from the pre-approach point)
         s_fine = max(self.standoff - self.tip_radius - 0.002, 0.0)

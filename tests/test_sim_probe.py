@@ -168,14 +168,22 @@ def test_arm_reaches_sides_and_top_and_not_from_under_the_table(box):
     )
 
 
-def test_low_side_target_is_obstructed_by_the_table_for_the_floating_tip(box):
+@pytest.mark.parametrize("fingertip", ["floating", "arm"])
+def test_table_in_the_way(box, fingertip):
     obj, grid, dec = box
-    probe = PhysicalProbe(obj, grid, fingertip="floating", decomposition=dec)
-    # target voxel centre ~1.5 mm above the table: the 5 mm fingertip scrapes the table
+    probe = PhysicalProbe(obj, grid, fingertip=fingertip, decomposition=dec)
+    # a horizontal line ~1.5 mm above the table: the fingertip cannot be put on it
     z = int(grid.points_to_indices(np.array([0, 0, obj.mesh.bounds[0, 2] + 0.0015]))[2])
     obs = probe.touch(np.array([3, 20, z]), np.array([1.0, 0.0, 0.0]), None)
-    assert obs.outcome == Outcome.OBSTRUCTED
+    assert obs.outcome == Outcome.UNREACHABLE
     assert "table" in obs.extras["reason"]
+    # a line descending onto the table just in front of the object: the fingertip
+    # gets there, and on the way in touches the table first
+    a = np.array([1.0, 0.0, -0.5]) / np.linalg.norm([1.0, 0.0, -0.5])
+    obs = probe.touch(np.array([6, 20, 4]), a, None)
+    assert obs.outcome == Outcome.OBSTRUCTED
+    assert obs.extras["reason"] == "tip touched table"
+    assert obs.contact_voxel is None and len(obs.path_voxels) == 0
 
 
 @pytest.mark.parametrize("fingertip", ["floating", "arm"])
