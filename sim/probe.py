@@ -71,6 +71,16 @@ from sim.scene import Scene, build_scene, default_home_guess
 from sim.voxels import path_voxels
 
 _BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+#: Warnings that make a touch's result untrustworthy (checked once per waypoint).
+_OTHER_WARNINGS = tuple(
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_CONTACTFULL,
+        mujoco.mjtWarning.mjWARN_CNSTRFULL,
+    )
+)
 _MAX_QVEL = 1e3  # rad/s or m/s: anything above is a diverging simulation
 
 
@@ -99,6 +109,7 @@ class PhysicalProbe:
         snapshot_dir: If set, an offscreen render at each contact is written there (EGL).
         coacd: Options for :func:`sim.decompose.decompose` (threshold, max_convex_hull, seed, timeout_s).
         base_distance: Arm base distance from the object centre, metres.
+        base_yaw: Where the base stands around the object (rad, 0 = on the -x side).
     """
 
     name = "physical"
@@ -123,6 +134,7 @@ class PhysicalProbe:
         snapshot_dir: str | os.PathLike | None = None,
         coacd: dict[str, Any] | None = None,
         base_distance: float = 0.5,
+        base_yaw: float = 0.0,
     ) -> None:
         if not force_threshold > 0:
             raise ConfigError(
@@ -153,7 +165,13 @@ class PhysicalProbe:
             decomposition = decompose(obj.mesh, **(coacd or {}))
         self.decomposition = decomposition
         self.scene: Scene = build_scene(
-            obj, decomposition, fingertip, object_mode, tip_radius, base_distance=base_distance
+            obj,
+            decomposition,
+            fingertip,
+            object_mode,
+            tip_radius,
+            base_distance=base_distance,
+            base_yaw=base_yaw,
         )
         s = self.scene
         self.model, self.data = s.model, s.data
@@ -287,6 +305,13 @@ class PhysicalProbe:
         v = d.qvel
         if not np.all(np.isfinite(v)) or (v.size and np.max(np.abs(v)) > _MAX_QVEL):
             raise _Unstable("velocities diverged")
+
+    def _warning_count(self) -> int:
+        return int(sum(self.data.warning[w].number for w in _OTHER_WARNINGS))
+
+    def _check_warnings(self, before: int) -> None:
+        if self._warning_count() != before:
+            raise _Unstable("MuJoCo warned (bad qpos/qvel, or contact/constraint buffer full)")
 
     # ------------------------------------------------------------------ the touch
     def touch(
@@ -441,6 +466,7 @@ class PhysicalProbe:
         s_prev = 0.0
         result: tuple[Outcome, dict[str, Any]] | None = None
         max_f = 0.0
+        warn0 = self._warning_count()
         for s_k in wps:
             p_k = pre + s_k * D
             if arm:
@@ -477,6 +503,7 @@ class PhysicalProbe:
                 if tip_f > self.force_threshold:
                     result = (Outcome.CONTACT, {"force": tip_f, "cp": cp, "cn": cn})
                     break
+            self._check_warnings(warn0)
             waypoint_q.append(q_k if result is None else cmd)
             q_prev = q_k
             s_prev = s_k
