@@ -166,6 +166,15 @@ def test_arm_reaches_sides_and_top_and_not_from_under_the_table(box):
         probe.touch(np.array([20, 20, 36]), np.array([0.0, 0.0, -1.0]), None).outcome
         == Outcome.CONTACT
     )
+    # the far side, horizontally towards the base, needs the wrist folded back 180 degrees:
+    # unreachable from this base; with the base on the other side it is reachable (and the
+    # near side is not)
+    far = (np.array([36, 20, 20]), np.array([-1.0, 0.0, 0.0]))
+    assert probe.touch(*far, None).outcome == Outcome.UNREACHABLE
+    other = PhysicalProbe(obj, grid, fingertip="arm", decomposition=dec, base_yaw=np.pi)
+    assert other.touch(*far, None).outcome == Outcome.CONTACT
+    near = (np.array([3, 18, 24]), np.array([1.0, 0.0, 0.0]))
+    assert other.touch(*near, None).outcome == Outcome.UNREACHABLE
 
 
 @pytest.mark.parametrize("fingertip", ["floating", "arm"])
