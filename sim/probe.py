@@ -60,7 +60,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core.errors import ConfigError, ProbeError
+from core.errors import ConfigError, ProbeError, TactileGlancesError
 from core.geometry import approach_line
 from core.grid import Grid
 from core.objects import ObjectMesh
@@ -323,8 +323,12 @@ class PhysicalProbe:
         state0 = self._get_state()
         pose_before = self.scene.object_pose()
         extras: dict[str, Any] = {"fingertip": self.fingertip}
+        # bad input (a zero approach, a malformed target) is the caller's error: raise it here
+        approach_line(self.grid.shape, np.asarray(target), np.asarray(approach, dtype=float))
         try:
             outcome, path, contact, more = self._touch(target, approach)
+        except TactileGlancesError:
+            raise
         except _Unstable as exc:
             self._set_state(state0)
             self._park()

@@ -297,3 +297,20 @@ def test_pushed_object_shows_up_as_error_unless_tracked():
     tracked = probe.touch(*side, None)
     assert tracked.outcome == Outcome.CONTACT
     assert np.abs(tracked.contact_voxel - before.contact_voxel).max() <= 1
+
+
+def test_bad_configuration_and_input_raise(box):
+    from core.errors import TactileGlancesError
+
+    obj, grid, dec = box
+    with pytest.raises(TactileGlancesError, match="fingertip"):
+        PhysicalProbe(obj, grid, fingertip="hand", decomposition=dec)
+    with pytest.raises(TactileGlancesError, match="object_mode"):
+        PhysicalProbe(obj, grid, object_mode="glued", decomposition=dec)
+    with pytest.raises(TactileGlancesError, match="tip_radius"):
+        PhysicalProbe(obj, grid, tip_radius=0.5, decomposition=dec)
+    with pytest.raises(TactileGlancesError, match="force_threshold"):
+        PhysicalProbe(obj, grid, force_threshold=0.0, decomposition=dec)
+    probe = PhysicalProbe(obj, grid, fingertip="floating", decomposition=dec)
+    with pytest.raises(TactileGlancesError):
+        probe.touch(np.array([20, 20, 20]), np.zeros(3), None)
