@@ -28,14 +28,14 @@ def _pyplot() -> Any:
     return plt
 
 
-def _save(fig: Any, path: str | Path, dpi: int = 100) -> None:
-    """Save a figure atomically as PNG and close it."""
+def _save(fig: Any, path: str | Path, dpi: int = 100, tight: bool = True) -> None:
+    """Save a figure atomically as PNG and close it (``tight`` costs a second draw)."""
     import io
 
     from core.io import atomic_write_bytes
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     _pyplot().close(fig)
     atomic_write_bytes(path, buf.getvalue())
 
@@ -145,7 +145,9 @@ def shape_pictures(
 
     Rows: ground truth, combined shape (soft, colour = value), projected
     shape (combined >= 0.5). Columns: 3-D scatter of surface voxels, then
-    depth maps seen from -x, -y and from above (+z looking down).
+    depth maps seen from -x, -y and from above (+z looking down); for the
+    combined shape an "X-ray" instead (values summed along the view, scaled
+    to [0, 1]), which shows where the hypotheses disagree.
 
     Args:
         ground_truth: (R,R,R) bool.
@@ -209,6 +211,12 @@ def shape_pictures(
         ax.set_ylim(0, shape[1])
         ax.set_zlim(0, shape[2])
         ax.set_box_aspect((1, 1, 1))
+        for setter, n in (
+            (ax.set_xticks, shape[0]),
+            (ax.set_yticks, shape[1]),
+            (ax.set_zticks, shape[2]),
+        ):
+            setter([0, n // 2, n])
         ax.set_title(
             f"{name} ({int(np.count_nonzero(occ if values is None else comb >= 0.5))} vox)",
             fontsize=9,
@@ -223,8 +231,10 @@ def shape_pictures(
                     img.T, origin="lower", cmap="magma", vmin=0, vmax=1, interpolation="nearest"
                 )
             else:
-                img = values.max(axis=axis)
-                img = np.where(img < 0.02, np.nan, img)
+                # X-ray: the soft occupancy summed along the view, scaled to [0, 1]
+                img = values.sum(axis=axis)
+                img = img / max(float(img.max()), 1e-12)
+                img = np.where(img < 0.01, np.nan, img)
                 ax2.imshow(
                     img.T, origin="lower", cmap="viridis", vmin=0, vmax=1, interpolation="nearest"
                 )
@@ -234,6 +244,8 @@ def shape_pictures(
             if contact.size:
                 c2 = _drop(contact, axis)
                 ax2.scatter(c2[:, 0], c2[:, 1], c="red", s=14, marker="x")
+            ax2.set_xticks(np.linspace(0, shape[keep[0]], 3).round())
+            ax2.set_yticks(np.linspace(0, shape[keep[1]], 3).round())
             ax2.set_xlim(-0.5, shape[keep[0]] - 0.5)
             ax2.set_ylim(-0.5, shape[keep[1]] - 0.5)
             ax2.set_xlabel(_AXES[keep[0]], fontsize=7)
@@ -243,7 +255,8 @@ def shape_pictures(
                 ax2.set_title(label, fontsize=9)
     if title:
         fig.suptitle(title, fontsize=11)
-    _save(fig, path, dpi=80)
+    fig.subplots_adjust(left=0.03, right=0.98, bottom=0.05, top=0.92, wspace=0.25, hspace=0.3)
+    _save(fig, path, dpi=80, tight=False)
 
 
 def report_plots(
