@@ -155,9 +155,10 @@ def test_bad_inputs_are_one_line_errors_with_exit_code_2(tmp_path, capsys):
 
 
 def test_help_builds_without_heavy_imports():
+    """Building the parser (``--help``) never imports the simulator or plotting."""
     code = (
         "import sys; from core.cli import build_parser; build_parser();"
-        "print(*(m in sys.modules for m in ('mujoco', 'matplotlib', 'trimesh', 'scipy')))"
+        "print(*(m in sys.modules for m in ('mujoco', 'mink', 'matplotlib', 'sim')))"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.split() == ["False"] * 4
