@@ -76,6 +76,8 @@ class RunConfig:
     coacd_threshold: float = 0.05
     coacd_max_hulls: int = -1
     coacd_timeout: float = 120.0
+    base_distance: float = 0.5
+    base_yaw: float = 0.0
     snapshots: bool = False
     plots: bool = True
 
@@ -107,6 +109,10 @@ class RunConfig:
             raise ConfigError(f"--coacd-threshold must be in (0, 1], got {self.coacd_threshold}")
         if not float(self.coacd_timeout) > 0:
             raise ConfigError(f"--coacd-timeout must be > 0 s, got {self.coacd_timeout}")
+        if not 0.1 <= float(self.base_distance) <= 2.0:
+            raise ConfigError(
+                f"--base-distance must be in [0.1, 2] metres, got {self.base_distance}"
+            )
         if int(self.seed) < 0:
             raise ConfigError(f"--seed must be >= 0, got {self.seed}")
         return self
@@ -276,6 +282,8 @@ def make_probe(config: RunConfig, inputs: Inputs, snapshot_dir: Path | None = No
         "tip_radius": float(config.tip_radius),
         "track_object": bool(config.track_object),
         "force_threshold": float(config.force_threshold),
+        "base_distance": float(config.base_distance),
+        "base_yaw": float(config.base_yaw),
         "coacd": {
             "threshold": float(config.coacd_threshold),
             "max_convex_hull": int(config.coacd_max_hulls),
@@ -436,8 +444,10 @@ def run_loop(
         on_touch=_on_touch,
     )
     explore_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
     if upper is None:
         upper = _upper_bounds(belief0, inputs.ground_truth)
+    upper_s = time.perf_counter() - t1
 
     records = list(exploration.records)
     timings = {
@@ -446,6 +456,7 @@ def run_loop(
         "select_s": float(sum(r.select_s for r in records)),
         "probe_s": float(sum(r.probe_s for r in records)),
         "update_s": float(sum(r.update_s for r in records)),
+        "upper_bounds_s": upper_s,
     }
     outcomes = {str(k): int(v) for k, v in dict(exploration.outcomes).items()}
     summary: dict[str, Any] = {

@@ -169,7 +169,8 @@ def test_run_physical_floating_fingertip(tmp_path):
     out = tmp_path / "phys"
     code = main(
         ["run", "--object", "box", "--probe", "physical", "--fingertip", "floating",
-         "--resolution", "16", "--n", "10", "--touches", "2", "--quiet", "--out", str(out)]
+         "--resolution", "16", "--n", "10", "--touches", "2", "--snapshots", "--quiet",
+         "--out", str(out)]
     )  # fmt: skip
     assert code == 0
     s = json.loads((out / "summary.json").read_text())
@@ -182,3 +183,5 @@ def test_run_physical_floating_fingertip(tmp_path):
         if r["outcome"] == "contact":
             assert parse_vector(r["contact_point"]).shape == (3,)
             assert float(r["force"]) > 0
+    contacts = sum(r["outcome"] == "contact" for r in rows)
+    assert len(list((out / "snapshots").glob("*.png"))) == contacts

@@ -106,6 +106,20 @@ def add_shared_options(p: argparse.ArgumentParser, lists: bool = False) -> None:
         help="physical probe: seconds before coacd falls back to the convex hull (default: 120)",
     )
     p.add_argument(
+        "--base-distance",
+        type=float,
+        default=0.5,
+        metavar="M",
+        help="physical probe, arm: distance of the arm's base from the object, metres (default: 0.5)",
+    )
+    p.add_argument(
+        "--base-yaw",
+        type=float,
+        default=0.0,
+        metavar="RAD",
+        help="physical probe, arm: where the base stands around the object, radians (0 = -x side)",
+    )
+    p.add_argument(
         "--n", type=int, default=100, help="number of generated hypotheses (default: 100)"
     )
     p.add_argument(

@@ -100,6 +100,8 @@ def main(args: argparse.Namespace) -> int:
             "coacd_threshold",
             "coacd_max_hulls",
             "coacd_timeout",
+            "base_distance",
+            "base_yaw",
         )
     }
     spec = SweepSpec(
