@@ -230,16 +230,19 @@ class EntropyTables:
     def entropy(self, p: NDArray[np.float64]) -> NDArray[np.float32]:
         """Per-voxel entropy in bits (C, V') for frequency weights ``p`` (C, N), rows summing to 1.
 
-        Computed in float32 (bin masses to ~1e-7): a few SIMD passes over (C, V').
+        Computed in float32 (bin masses to ~1e-7), in place: two matrix products
+        and three log2 passes over (C, V').
         """
         p32 = np.asarray(p, dtype=np.float32)
         b1 = p32 @ self.in1
         b2 = p32 @ self.in2
         b0 = 1.0 - b1
         b0 -= b2
-        h = _neg_b_log2_b(b0)
-        h += _neg_b_log2_b(b1)
-        h += _neg_b_log2_b(b2)
+        np.maximum(b0, 0.0, out=b0)  # round-off
+        h = _b_log2_b(b0)
+        h += _b_log2_b(b1)
+        h += _b_log2_b(b2)
+        np.negative(h, out=h)
         return h
 
     def global_entropy(self, p: NDArray[np.float64], chunk: int = 256) -> NDArray[np.float64]:
@@ -251,10 +254,15 @@ class EntropyTables:
         return out
 
 
-def _neg_b_log2_b(b: NDArray[np.float32]) -> NDArray[np.float32]:
-    """``-b log2 b`` with ``0 log 0 = 0``; round-off outside [0, 1] is clipped."""
-    np.clip(b, 0.0, 1.0, out=b)
-    return -b * np.log2(np.maximum(b, np.float32(1e-30)))
+_TINY32 = np.float32(1e-30)
+
+
+def _b_log2_b(b: NDArray[np.float32]) -> NDArray[np.float32]:
+    """``b log2 b`` with ``0 log 0 = 0`` (b >= 0), reusing ``b``'s memory."""
+    t = np.maximum(b, _TINY32)
+    np.log2(t, out=t)
+    t *= b
+    return t
 
 
 def frequency_weights(weights: NDArray[np.float64]) -> NDArray[np.float64]:

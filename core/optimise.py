@@ -328,7 +328,7 @@ class LookaheadProblem:
         """Soft Jaccard (C,) and gradient (C, N) for weight rows ``w`` (C, N)."""
         r0 = float(_sigmoid(k, np.zeros(1))[0])
         rt = _sigmoid(k, w @ self.s_shared)
-        re = _sigmoid(k, np.einsum("cln,cn->cl", self.s_extra, w))
+        re = _sigmoid(k, np.matmul(self.s_extra, w[:, :, None])[:, :, 0])
         a = (rt * self.t1).sum(axis=1) + (re * self.e1).sum(axis=1) + r0 * self.null1
         b = self.n1 + (rt * self.t0).sum(axis=1) + (re * self.e0).sum(axis=1) + r0 * self.null0
         b = np.maximum(b, 1e-300)
@@ -336,7 +336,7 @@ class LookaheadProblem:
         inv = 1.0 / (b * b)
         gt = k * rt * (1.0 - rt) * (self.t1 * b[:, None] - self.t0 * a[:, None]) * inv[:, None]
         ge = k * re * (1.0 - re) * (self.e1 * b[:, None] - self.e0 * a[:, None]) * inv[:, None]
-        g = gt @ self.s_shared_t + np.einsum("cl,cln->cn", ge, self.s_extra)
+        g = gt @ self.s_shared_t + np.matmul(ge[:, None, :], self.s_extra)[:, 0, :]
         return j, g
 
 

@@ -19,7 +19,7 @@ already found unreachable this touch). Ties break by lowest flat index.
   the first contact with probability ``pi_k = c_k prod_{j<k} (1 - c_j)``, the
   line misses with ``prod_j (1 - c_j)``; each outcome is simulated as above and
   the expected ``H_all`` is ``sum pi H / sum pi`` over the outcomes with
-  ``pi >= min_probability`` (default 1e-3; the rest are dropped and the kept
+  ``pi >= min_probability`` (default 0.01; the rest are dropped and the kept
   probabilities renormalised).
 * ``random``: a random border voxel and a random inward direction (seeded by
   ``rng``), redrawn until the ideal ray on the ground truth hits; the target is
@@ -449,7 +449,7 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
     name = "expected-global-entropy"
     LOOKAHEADS = ("batched", "loop")
 
-    def __init__(self, min_probability: float = 1e-3, **opts) -> None:
+    def __init__(self, min_probability: float = 1e-2, **opts) -> None:
         super().__init__(**opts)
         if not (0.0 <= float(min_probability) < 1.0):
             raise ConfigError(f"min_probability must be in [0, 1), got {min_probability!r}")
