@@ -1,0 +1,87 @@
+"""``core.report`` on hand-made run summaries: seed averaging, spread, side-by-side tables."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from core.errors import ResultsError
+from core.report import find_runs, group_rows, write_report
+from core.results import read_csv
+
+
+def _write(root, name, obj, probe, strategy, seed, jaccard, weights="normalized", step=1.0):
+    folder = root / name
+    folder.mkdir(parents=True)
+    cfg = {
+        "command": "run",
+        "object": obj,
+        "probe": probe,
+        "strategy": strategy,
+        "weights": weights,
+        "step_size": step,
+        "seed": seed,
+    }
+    summary = {
+        "config": cfg,
+        "seed": seed,
+        "jaccard": jaccard,
+        "upper_bounds": {"best_single": 0.8, "oracle_weights": 0.9},
+    }
+    (folder / "summary.json").write_text(json.dumps(summary))
+
+
+def test_groups_average_seeds_first_then_objects(tmp_path):
+    # object a: two seeds; object b: one seed -> per-object curves, then the mean over objects
+    _write(tmp_path, "a0", "a", "ideal", "entropy", 0, [0.2, 0.4, 0.5])
+    _write(tmp_path, "a1", "a", "ideal", "entropy", 1, [0.2, 0.2, 0.3])
+    _write(tmp_path, "b0", "b", "ideal", "entropy", 0, [0.5, 0.6, 0.9])
+    _write(tmp_path, "pa", "a", "physical", "entropy", 0, [0.2, 0.25, 0.3])
+    _write(tmp_path, "pb", "b", "physical", "entropy", 0, [0.5, 0.5, 0.5])
+    _write(tmp_path, "u", "a", "ideal", "variance", 0, [0.2, 0.1, 0.0], weights="unnormalized")
+    # a compare summary at the top is not a single run: ignored
+    (tmp_path / "summary.json").write_text(
+        json.dumps({"config": {"command": "compare"}, "jaccard": {"ideal": [0.1]}})
+    )
+    rows = group_rows(find_runs(tmp_path))
+    assert [(r.weights, r.strategy, r.probe) for r in rows] == [
+        ("normalized", "entropy", "ideal"),
+        ("normalized", "entropy", "physical"),
+        ("unnormalized", "variance", "ideal"),
+    ]
+    ideal = rows[0]
+    assert ideal.n_objects == 2 and ideal.n_runs == 3
+    # object a averaged over seeds: [0.2, 0.3, 0.4]; b: [0.5, 0.6, 0.9]
+    np.testing.assert_allclose(ideal.mean_jaccard, [0.35, 0.45, 0.65])
+    # improvements 0.2 (a) and 0.4 (b): mean 0.3, sample std 0.1414
+    assert ideal.improvement_mean == pytest.approx(0.3)
+    assert ideal.improvement_std == pytest.approx(np.sqrt(0.02))
+    phys = rows[1]
+    np.testing.assert_allclose(phys.mean_jaccard, [0.35, 0.375, 0.4])
+    assert phys.improvement_mean == pytest.approx(0.05)
+    assert rows[2].improvement_std == 0.0  # one object
+
+
+def test_report_files_side_by_side(tmp_path):
+    _write(tmp_path, "a0", "a", "ideal", "entropy", 0, [0.2, 0.4])
+    _write(tmp_path, "pa", "a", "physical", "entropy", 0, [0.2, 0.3])
+    rows, files = write_report(tmp_path)
+    md = (tmp_path / "report.md").read_text()
+    assert "| strategy | objects | ideal J_0 | ideal J_K | ideal Δ ± std | physical J_0 |" in md
+    assert "| entropy | 1 | 0.200 | 0.400 | +0.200 ± 0.000 | 0.200 | 0.300 | +0.100 ± 0.000 |" in md
+    csv = read_csv(tmp_path / "report.csv")
+    assert [(r["probe"], float(r["j_1"])) for r in csv] == [("ideal", 0.4), ("physical", 0.3)]
+    assert all(f.exists() for f in files)
+
+
+def test_report_errors_name_the_folder(tmp_path):
+    with pytest.raises(ResultsError, match="no finished runs"):
+        find_runs(tmp_path)
+    with pytest.raises(ResultsError, match="no such results folder"):
+        find_runs(tmp_path / "missing")
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "summary.json").write_text("{oops")
+    with pytest.raises(ResultsError, match=r"x/summary.json: not valid JSON"):
+        find_runs(tmp_path)
