@@ -3,7 +3,9 @@
 Every finished run below ``DIR`` (any folder with a ``summary.json`` whose
 config is a single run: sweep run folders, ``run`` outputs, the ``ideal/``
 and ``physical/`` halves of ``compare``) is grouped by probe, weight mode,
-step size and strategy, like the thesis's appendix tables.
+step size and strategy, like the thesis's appendix tables. Physical runs
+with a floating fingertip or a free object are labelled so
+(``physical (floating, free)``) and kept apart from the default set-up.
 
 Within a group, runs of the same object (several seeds) are averaged first;
 then for each touch t the table gives the mean over objects of the Jaccard
@@ -98,7 +100,7 @@ def find_runs(root: str | Path) -> list[RunSummary]:
             RunSummary(
                 folder=path.parent,
                 object=str(cfg.get("object")),
-                probe=str(cfg.get("probe")),
+                probe=probe_label(cfg),
                 weights=str(cfg.get("weights")),
                 step_size=float(cfg.get("step_size")),
                 strategy=str(cfg.get("strategy")),
@@ -110,6 +112,22 @@ def find_runs(root: str | Path) -> list[RunSummary]:
     if not runs:
         raise ResultsError(f"{root}: no finished runs (summary.json) found below it")
     return runs
+
+
+def probe_label(cfg: dict[str, Any]) -> str:
+    """``ideal``, ``physical``, or ``physical (floating, free)`` for non-default set-ups,
+    so physical runs with different fingertips or object modes are not averaged together."""
+    probe = str(cfg.get("probe"))
+    if probe != "physical":
+        return probe
+    extra = []
+    if cfg.get("fingertip", "arm") != "arm":
+        extra.append(str(cfg.get("fingertip")))
+    if cfg.get("object_mode", "fixed") != "fixed":
+        extra.append(str(cfg.get("object_mode")))
+        if cfg.get("track_object"):
+            extra.append("tracked")
+    return f"{probe} ({', '.join(extra)})" if extra else probe
 
 
 def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
