@@ -324,6 +324,14 @@ class LookaheadProblem:
         self.null1 = np.zeros(c) if null1 is None else np.asarray(null1, dtype=float)
         self.n1 = self.t1.sum(axis=1) + self.e1.sum(axis=1) + self.null1
 
+    def subset(self, rows: NDArray[np.int64]) -> LookaheadProblem:
+        """The scenarios ``rows`` only (shared arrays are shared, per-row ones copied)."""
+        new = object.__new__(LookaheadProblem)
+        new.s_shared, new.s_shared_t = self.s_shared, self.s_shared_t
+        for name in ("s_extra", "t1", "t0", "e1", "e0", "null0", "null1", "n1"):
+            setattr(new, name, getattr(self, name)[rows])
+        return new
+
     def value_and_grad(self, w: NDArray[np.float64], k: float):
         """Soft Jaccard (C,) and gradient (C, N) for weight rows ``w`` (C, N)."""
         r0 = float(_sigmoid(k, np.zeros(1))[0])
@@ -351,19 +359,24 @@ def lookahead_weights(
     iters: int = 4,
     eta0: float = 0.05,
     first_iters: int | None = None,
+    gtol: float = 1e-6,
 ) -> NDArray[np.float64]:
     """Look-ahead weight update for every scenario of ``problem`` at once, (C, N).
 
     The look-ahead update (precisely): rows start at ``w0``; for each steepness
     ``k`` of the same geometric schedule as :func:`update_weights`, ``iters``
-    (``first_iters`` in the first stage, if given) steps of projected gradient ascent on the soft Jaccard, per row:
-    direction ``d = g / max|g|`` (in normalized mode ``g`` minus its mean first),
-    trial ``w' = proj(w + eta d)`` (box [0, 1], or the simplex in normalized
-    mode), accepted if ``J(w') >= J(w) - 1e-12``; ``eta`` (start ``eta0``) grows x1.5 on
-    acceptance and halves on rejection, carried across stages. Finally
-    ``w_new = w0 + step_size (w - w0)``, as a real touch blends.
+    (``first_iters`` in the first stage, if given) steps of projected gradient
+    ascent on the soft Jaccard, per row: direction ``d = g / max|g|`` (in
+    normalized mode ``g`` minus its mean first), trial ``w' = proj(w + eta d)``
+    (box [0, 1], or the simplex in normalized mode), accepted if
+    ``J(w') >= J(w) - 1e-12``; ``eta`` (start ``eta0``) grows x1.5 on acceptance
+    and halves on rejection, carried across stages. A row whose ``max|d|`` is
+    below ``gtol`` has converged (a full step would change J by < ``gtol eta``)
+    and takes no step. Finally ``w_new = w0 + step_size (w - w0)``, as a real
+    touch blends.
 
-    Rows are independent, so running one row at a time gives the same answer.
+    Rows are independent, so running one row at a time gives the same answer
+    (up to round-off); converged rows are dropped from the arithmetic.
     """
     c = problem.s_extra.shape[0]
     w = np.repeat(np.asarray(w0, dtype=float)[None, :], c, axis=0)
@@ -372,21 +385,33 @@ def lookahead_weights(
     active = problem.n1 > 0  # without an occupied voxel J == 0: nothing to do
     if not active.any():
         return w
+
+    def direction(g):
+        d = g - g.mean(axis=1, keepdims=True) if norm else g
+        scale = np.abs(d).max(axis=1)
+        return d / np.where(scale > 0, scale, 1.0)[:, None], scale
+
     for stage, k in enumerate(anneal_schedule(stages, k_start, k_end)):
-        j, g = problem.value_and_grad(w, k)
+        j_all, g_all = problem.value_and_grad(w, k)
+        _, scale0 = direction(g_all)
+        live = np.flatnonzero(active & (scale0 >= gtol))
+        if live.size == 0:
+            continue
+        sub = problem if live.size == c else problem.subset(live)
+        ws, es, j, g = w[live], eta[live], j_all[live], g_all[live]
         n_it = iters if (stage > 0 or first_iters is None) else int(first_iters)
         for _ in range(n_it):
-            d = g - g.mean(axis=1, keepdims=True) if norm else g
-            scale = np.abs(d).max(axis=1)
-            d = d / np.where(scale > 0, scale, 1.0)[:, None]
-            trial = w + eta[:, None] * d
+            d, scale = direction(g)
+            trial = ws + es[:, None] * d
             trial = project_simplex(trial) if norm else np.clip(trial, 0.0, 1.0)
-            jt, gt = problem.value_and_grad(trial, k)
+            jt, gt = sub.value_and_grad(trial, k)
             # accept ties within round-off, so one row alone and in a batch agree
-            acc = (jt >= j - 1e-12 * np.maximum(1.0, np.abs(j))) & active & (scale > 0)
-            w = np.where(acc[:, None], trial, w)
+            acc = (jt >= j - 1e-12 * np.maximum(1.0, np.abs(j))) & (scale >= gtol)
+            ws = np.where(acc[:, None], trial, ws)
             j = np.where(acc, jt, j)
             g = np.where(acc[:, None], gt, g)
-            eta = np.clip(np.where(acc, eta * 1.5, eta * 0.5), 1e-6, 1.0)
+            es = np.clip(np.where(acc, es * 1.5, es * 0.5), 1e-6, 1.0)
+        w[live] = ws
+        eta[live] = es
     w_new = np.clip(w0[None, :] + float(step_size) * (w - w0[None, :]), 0.0, 1.0)
     return w_new
