@@ -12,12 +12,13 @@ mixture of priors that shape-completion work uses:
   solid is what lies behind the seen surface *and* behind its mirror image);
 * ``revolve``: rotational symmetry about a vertical axis behind the seen points
   (what lies behind the seen surface from the camera rotated about the axis to
-  8 angles with a random phase);
+  6 angles with a random phase);
 * ``ellipsoid``: a blob fitted to the seen extents with a sampled depth, cut to
   the region behind the seen surface.
 
 Each sample is also bounded below by a support plane a sampled distance under the
-lowest seen point (the camera's up vector gives the vertical), perturbed by a
+lowest seen point (the camera's up vector gives the vertical), hollowed into a
+shell of 1.5-3.5 voxels with probability 0.2 (cups, bowls and boxes are), perturbed by a
 smooth random field (a squared-exponential Gaussian random field with a
 random length scale and amplitude, filtered white noise), and softened with a logistic of a random
 temperature into [0, 1]. Finally the view is imposed: every hypothesis is exactly
@@ -46,7 +47,7 @@ GENERATOR_VERSION = 1
 FAMILIES = ("extrude", "mirror", "revolve", "ellipsoid", "column")
 FAMILY_WEIGHTS = (0.2, 0.25, 0.2, 0.15, 0.2)
 _OUT = -1.0e3  # signed value (voxels) of "certainly outside"
-_REVOLVE_ANGLES = 8
+_REVOLVE_ANGLES = 6
 _CHUNK = 25
 
 # Sampling ranges of the priors (documented in the module docstring; part of the cache key).
@@ -59,11 +60,13 @@ PARAMS = {
     "axis_offset_of_width": (-0.05, 0.35),
     "column_reach_of_width": (0.0, 0.8),
     "ellipsoid_depth_of_width": (0.3, 1.1),
-    "floor_drop_of_height": (0.0, 0.25),
-    "noise_amplitude_voxels": (0.5, 2.0),
+    "floor_drop_of_height": (0.0, 0.4),
+    "noise_amplitude_voxels": (0.8, 2.2),
     "noise_ramp_voxels": 4.0,  # noise grows from 25 % at the seen surface to full at this depth
     "noise_length_voxels": (2.5, 8.0),
     "temperature_voxels": (0.25, 0.7),
+    "hollow_probability": 0.2,  # any family's solid may be a shell (mugs, bowls, boxes)
+    "wall_voxels": (1.5, 3.5),
 }
 
 
@@ -107,12 +110,16 @@ def generate_hypotheses(
     noise = _smooth_fields(grid.shape, n, rng)  # (n, M), voxels
     temp = rng.uniform(*PARAMS["temperature_voxels"], size=n)
     floor = ctx.floor_field(rng.uniform(*PARAMS["floor_drop_of_height"], size=n))  # (n, M)
+    hollow = rng.random(n) < PARAMS["hollow_probability"]
+    wall = np.where(hollow, rng.uniform(*PARAMS["wall_voxels"], size=n), np.inf)
     for fam_index, fam in enumerate(fams):
         rows = np.nonzero(choice == fam_index)[0]
         for s in range(0, len(rows), _CHUNK):
             r = rows[s : s + _CHUNK]
             g = getattr(ctx, f"field_{fam}")(len(r), rng)  # (k, M)
-            g = np.minimum(g, floor[r]) + noise[r] * ctx.noise_ramp[None, :]
+            g = np.minimum(g, floor[r])
+            g = np.minimum(g, wall[r, None] - g)  # a shell of the given wall where hollow
+            g = g + noise[r] * ctx.noise_ramp[None, :]
             out[r] = _sigmoid(g / temp[r, None]).astype(np.float32)
     occ = view.view_occupied.reshape(-1)
     free = view.view_free.reshape(-1)
@@ -147,7 +154,9 @@ class _Context:
         self.z_low, self.z_high = float(heights.min()), float(heights.max())
         self.height = max(self.z_high - self.z_low, grid.pitch)
         self.size = max(self.width, self.depth_spread, grid.pitch)
-        self.depth_img = np.asarray(view.depth, dtype=float)
+        self.depth_img = np.asarray(view.depth, dtype=np.float32)
+        self.cam_f, self.cam_r, self.cam_u = (v.astype(np.float32) for v in self.cam.basis)
+        self.tan_x, self.tan_y = self.cam.tan_half
         self.s0 = self.behind(self.centres)  # (M,) signed depth behind the seen surface
         ramp = PARAMS["noise_ramp_voxels"]
         self.noise_ramp = np.clip(self.s0 / ramp, 0.25, 1.0)
@@ -155,14 +164,19 @@ class _Context:
 
     # -- the seen surface: signed depth behind it, voxels (positive behind, _OUT off the object)
     def behind(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
-        pix, z = self.cam.project(points)
-        row = np.floor(pix[..., 0]).astype(np.int64)
-        col = np.floor(pix[..., 1]).astype(np.int64)
+        p = np.asarray(points) - np.asarray(self.cam.position, dtype=np.asarray(points).dtype)
+        return self.behind_camera(p @ self.cam_r, p @ self.cam_u, p @ self.cam_f)
+
+    def behind_camera(self, xr, yu, zf) -> NDArray[np.float64]:
+        """Same, from camera-frame coordinates (right, up, forward), metres."""
         h, w = self.depth_img.shape
-        ok = (row >= 0) & (row < h) & (col >= 0) & (col < w) & (z > 0)
-        front = np.full(z.shape, np.nan)
+        zs = np.where(zf > 1e-12, zf, 1e-12)
+        col = np.floor((xr / zs / self.tan_x + 1) * (0.5 * w)).astype(np.int64)
+        row = np.floor((1 - yu / zs / self.tan_y) * (0.5 * h)).astype(np.int64)
+        ok = (row >= 0) & (row < h) & (col >= 0) & (col < w) & (zf > 0)
+        front = np.full(zf.shape, np.nan, dtype=np.float32)
         front[ok] = self.depth_img[row[ok], col[ok]]
-        s = (z - front) / self.grid.pitch
+        s = (zf - front) * (1.0 / self.grid.pitch)
         return np.where(np.isfinite(s), s, _OUT)
 
     def floor_field(self, drop_of_height: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -202,22 +216,26 @@ class _Context:
         offset = rng.uniform(*PARAMS["axis_offset_of_width"], size=k) * self.size
         axis = self.middle[None] + offset[:, None] * self.fh[None]  # (k, 3) point on the axis
         phase = rng.uniform(0, 2 * np.pi, size=k)
-        g = np.full((k, self.m), np.inf)
-        rel = self.centres[None] - axis[:, None, :]  # (k, M, 3)
-        a = rel @ self.fh
-        b = rel @ self.side
-        h = rel @ self.up
-        for j in range(_REVOLVE_ANGLES):  # 8 rotations, each vectorised over k x M
+        g = np.full((k, self.m), np.inf, dtype=np.float32)
+        rel = (self.centres[None] - axis[:, None, :]).astype(np.float32)  # (k, M, 3)
+        a, b, h = (
+            rel @ self.fh.astype(np.float32),
+            rel @ self.side.astype(np.float32),
+            rel @ self.up.astype(np.float32),
+        )
+        # camera coordinates are linear in (rotated a, rotated b, h): rows = camera r, u, f
+        basis = np.stack([self.fh, self.side, self.up])  # (3, 3) object-frame axes of (a, b, h)
+        cam = np.stack([self.cam_r, self.cam_u, self.cam_f]).astype(np.float64)  # (3, 3)
+        lin = (cam @ basis.T).astype(np.float32)  # (3 camera, 3 local)
+        off = ((axis - np.asarray(self.cam.position)) @ cam.T).astype(np.float32)  # (k, 3)
+        for j in range(_REVOLVE_ANGLES):  # rotations, each vectorised over k x M
             t = phase + 2 * np.pi * j / _REVOLVE_ANGLES
-            c, s = np.cos(t)[:, None], np.sin(t)[:, None]
+            c, s = np.cos(t).astype(np.float32)[:, None], np.sin(t).astype(np.float32)[:, None]
             ra, rb = c * a - s * b, s * a + c * b
-            p = (
-                axis[:, None, :]
-                + ra[..., None] * self.fh
-                + rb[..., None] * self.side
-                + h[..., None] * self.up
+            xr, yu, zf = (
+                off[:, i, None] + lin[i, 0] * ra + lin[i, 1] * rb + lin[i, 2] * h for i in range(3)
             )
-            g = np.minimum(g, self.behind(p))
+            g = np.minimum(g, self.behind_camera(xr, yu, zf))
         return g
 
     def field_ellipsoid(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -289,14 +307,15 @@ def _smooth_fields(
 
     Stationary Gaussian random fields with a squared-exponential covariance, each
     with its own length scale and amplitude: white noise filtered in the Fourier
-    domain on a grid padded by twice the longest length scale (so opposite faces
-    are not correlated), cropped, and scaled to unit standard deviation.
+    domain on a grid padded by 1.5 times the longest length scale (so opposite
+    faces are barely correlated), cropped, and scaled to unit standard deviation.
     """
     lo, hi = PARAMS["noise_length_voxels"]
     length = np.exp(rng.uniform(np.log(lo), np.log(hi), size=n))
     amp = rng.uniform(*PARAMS["noise_amplitude_voxels"], size=n)
-    pad = int(np.ceil(2 * hi))
-    full = tuple(int(s) + pad for s in shape)
+    from scipy import fft as sfft
+
+    full = tuple(sfft.next_fast_len(int(s) + int(np.ceil(1.5 * hi)), real=True) for s in shape)
     k2 = sum(
         np.meshgrid(
             *(
@@ -309,9 +328,9 @@ def _smooth_fields(
     out = np.empty((n, int(np.prod(shape))))
     for i in range(0, n, _CHUNK):  # chunks of hypotheses, each chunk one vectorised FFT
         ls = length[i : i + _CHUNK]
-        white = rng.standard_normal((len(ls), *full))
-        filt = np.exp(-2.0 * np.pi**2 * ls[:, None, None, None] ** 2 * k2[None])
-        field = np.fft.irfftn(np.fft.rfftn(white, axes=(1, 2, 3)) * filt, s=full, axes=(1, 2, 3))
+        white = rng.standard_normal((len(ls), *full), dtype=np.float32)
+        filt = np.exp(-2.0 * np.pi**2 * ls[:, None, None, None] ** 2 * k2[None]).astype(np.float32)
+        field = sfft.irfftn(sfft.rfftn(white, axes=(1, 2, 3)) * filt, s=full, axes=(1, 2, 3))
         field = field[:, : shape[0], : shape[1], : shape[2]].reshape(len(ls), -1)
         field -= field.mean(axis=1, keepdims=True)
         field /= field.std(axis=1, keepdims=True) + 1e-12

@@ -27,9 +27,9 @@ from numpy.typing import ArrayLike, NDArray
 from core.errors import ConfigError
 from core.grid import Grid
 
-DEFAULT_ELEVATION_DEG = 35.0
+DEFAULT_ELEVATION_DEG = 30.0
 DEFAULT_DISTANCE_FACTOR = 2.5
-DEFAULT_IMAGE = 128
+DEFAULT_IMAGE = 96
 FREE_MARGIN_VOXELS = 1.0
 FREE_STEP_VOXELS = 1.0 / 3.0
 FREE_CORE = 0.25  # samples closer than this (voxels) to a voxel face do not count
@@ -156,10 +156,10 @@ def default_camera(
 
     The camera looks at the centre of ``bounds`` (2, 3) from ``distance_factor``
     (2.5) times the largest extent away, from the -y side (azimuth -90 degrees
-    about +z, measured from +x) and ``elevation_deg`` (35 degrees) above the
+    about +z, measured from +x) and ``elevation_deg`` (30 degrees) above the
     horizontal xy plane, with +z up; the vertical field of view fits the
     bounds' circumscribed sphere with a 10 % margin. Image ``size`` x ``size``
-    pixels (128).
+    pixels (96).
     """
     b = np.asarray(bounds, dtype=float)
     if b.shape != (2, 3) or not np.all(np.isfinite(b)):
