@@ -158,26 +158,35 @@ def bench_global(h, gt, seed, sample, fd_sample, touches=2):
         print(
             f"{label:<26} {'thesis loop: cast + update_weights (SLSQP) + H_all (ref)':<56} {per_slsqp:9.1f} {1.0:7.1f}x"
         )
-        if fd_sample > 0:
-            fsub = sub[:fd_sample]
-            probe = IdealProbe(p)
+        probe = IdealProbe(p)
 
-            def fd_loop(b=b, t=t, fsub=fsub, p=p, step=step, probe=probe):
-                for f in fsub:
-                    tgt = np.array(np.unravel_index(f, b.shape))
-                    t2 = t.copy()
-                    t2.add(probe.touch(tgt, approach_vector(p, tgt), None))
-                    s_obs = b.flat_hypotheses[:, t2.indices].astype(np.float64)
-                    w = optimise_weights(
-                        b.weights, s_obs, t2.values, b.mode, gradient="finite-difference"
-                    )
-                    b.with_weights(b.weights + step * (w - b.weights)).global_entropy()
+        def port_loop(cands, gradient, working_set, b=b, t=t, p=p, step=step, probe=probe):
+            for f in cands:
+                tgt = np.array(np.unravel_index(f, b.shape))
+                t2 = t.copy()
+                t2.add(probe.touch(tgt, approach_vector(p, tgt), None))
+                s_obs = b.flat_hypotheses[:, t2.indices].astype(np.float64)
+                w = optimise_weights(
+                    b.weights, s_obs, t2.values, b.mode, gradient=gradient, working_set=working_set
+                )
+                b.with_weights(b.weights + step * (w - b.weights)).global_entropy()
 
-            sec_fd, _ = timed(fd_loop)
-            per_fd = sec_fd / fsub.size * cand.size
-            print(
-                f"{'':<26} {'thesis port: same loop, SLSQP + finite differences':<56} {per_fd:9.1f} {per_slsqp / per_fd:7.2f}x"
+        for name, n_s, grad, ws in (
+            ("same loop, SLSQP + analytic gradient over all weights", sample, "analytic", False),
+            (
+                "same loop, SLSQP + finite differences (fmincon port)",
+                fd_sample,
+                "finite-difference",
+                False,
+            ),
+        ):
+            if n_s <= 0:
+                continue
+            sec_p, _ = timed(
+                lambda n_s=n_s, grad=grad, ws=ws, sub=sub: port_loop(sub[:n_s], grad, ws)
             )
+            per_p = sec_p / min(n_s, sub.size) * cand.size
+            print(f"{'':<26} {name:<56} {per_p:9.1f} {per_slsqp / per_p:7.2f}x")
         print(
             f"{'':<26} {'fast-path semantics, one candidate at a time':<56} {per_loop:9.1f} {per_slsqp / per_loop:7.1f}x"
         )
