@@ -185,3 +185,16 @@ def test_run_physical_floating_fingertip(tmp_path):
             assert float(r["force"]) > 0
     contacts = sum(r["outcome"] == "contact" for r in rows)
     assert len(list((out / "snapshots").glob("*.png"))) == contacts
+
+
+def test_run_on_a_mesh_file(shared_objects, tmp_path):
+    mesh = shared_objects / "025_mug.obj"
+    out = tmp_path / "ycb"
+    code = main(["run", "--mesh", str(mesh), "--resolution", "16", "--n", "10", "--touches", "2",
+                 "--quiet", "--no-plots", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    cfg = json.loads((out / "summary.json").read_text())["config"]
+    assert cfg["object"] == "025_mug" and cfg["mesh"] == str(mesh.resolve())
+    # the same run again is found done (the mesh's path and content identify it)
+    assert main(["run", "--mesh", str(mesh), "--resolution", "16", "--n", "10", "--touches", "2",
+                 "--quiet", "--no-plots", "--out", str(out)]) == 0  # fmt: skip

@@ -30,6 +30,23 @@ def _strip(rows, drop=TIMING_COLUMNS | {"seconds"}):
     return [{k: v for k, v in r.items() if k not in drop} for r in rows]
 
 
+def _differences(a, b, path=""):
+    """Paths where two snapshots differ (for readable assertion messages)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [
+            d
+            for k in sorted(set(a) | set(b))
+            for d in _differences(a.get(k), b.get(k), f"{path}/{k}")
+        ]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [
+            d
+            for i, (x, y) in enumerate(zip(a, b, strict=True))
+            for d in _differences(x, y, f"{path}[{i}]")
+        ]
+    return [] if a == b else [f"{path}: {a!r:.60} != {b!r:.60}"]
+
+
 def _snapshot(root: Path) -> dict:
     """Everything a sweep wrote, minus wall-time measurements."""
     out = {"runs.csv": _strip(read_csv(root / "runs.csv"))}
@@ -81,7 +98,7 @@ def test_kill_and_resume_equals_uninterrupted(uninterrupted, tmp_path):
     assert main(["sweep", *GRID, "--workers", "1", "--out", str(root)]) == 0
     for p, mtime in finished.items():
         assert p.stat().st_mtime_ns == mtime
-    assert _snapshot(root) == _snapshot(uninterrupted)
+    assert not _differences(_snapshot(root), _snapshot(uninterrupted))
     assert not list(root.glob("runs/*/progress.json"))
     # a third start has nothing to do
     assert main(["sweep", *GRID, "--workers", "1", "--out", str(root)]) == 0
@@ -112,9 +129,9 @@ def test_process_pool_and_ray_give_identical_results(uninterrupted, tmp_path):
     pool = run_sweep(spec, tmp_path / "pool", workers=2, progress=False)
     ray = run_sweep(spec, tmp_path / "ray", workers=2, ray="local", progress=False)
     assert pool.computed == ray.computed == N_RUNS
-    assert _snapshot(tmp_path / "pool") == _snapshot(tmp_path / "ray")
+    assert not _differences(_snapshot(tmp_path / "pool"), _snapshot(tmp_path / "ray"))
     # and both equal the sequential sweep
-    assert _snapshot(tmp_path / "pool") == _snapshot(uninterrupted)
+    assert not _differences(_snapshot(tmp_path / "pool"), _snapshot(uninterrupted))
 
 
 def test_report_matches_numbers_recomputed_from_run_files(uninterrupted):
