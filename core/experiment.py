@@ -494,6 +494,12 @@ def write_run_files(
 
     out.mkdir(parents=True, exist_ok=True)
     write_touches_csv(out / TOUCHES, exploration.records)
+    history = getattr(exploration, "weights_history", None)
+    if history:
+        from core.io import atomic_save_npz
+
+        # weights after each touch, row 0 = initial (N = number of hypotheses)
+        atomic_save_npz(out / "weights.npz", weights=np.asarray(history, dtype=np.float64))
     if not config.plots:
         return
     from core import plots

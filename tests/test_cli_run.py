@@ -61,6 +61,10 @@ def test_run_writes_the_results_contract(ideal_run):
     for png in ("jaccard.png", "shape_touch0.png", "shape_final.png"):
         assert (ideal_run / png).read_bytes()[:4] == b"\x89PNG"
     assert not (ideal_run / "progress.json").exists()
+    w = np.load(ideal_run / "weights.npz")["weights"]
+    assert w.shape == (4, 12)
+    np.testing.assert_allclose(w[0], 1.0 / 12)
+    np.testing.assert_array_equal(w[-1], s["final_weights"])
 
 
 def test_run_numbers_recomputed_from_the_inputs(ideal_run):
