@@ -1,0 +1,102 @@
+"""The cached pipeline (prepare) and the objects / hypotheses subcommands."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.cli import main as cli
+from core.hypotheses import load_hypotheses, prepare
+from core.objects import list_objects, load_mesh, load_object
+from core.view import default_camera
+
+
+def test_prepare_is_cached_and_keyed(cache_path):
+    obj = load_object("cup")
+    a = prepare(obj, resolution=20, n=8, seed=4)
+    assert not a.cache_hit
+    assert a.grid.shape == (20, 20, 20)
+    assert a.ground_truth.dtype == bool and a.ground_truth.any()
+    assert a.hypotheses.shape == (8, 20, 20, 20)
+    assert set(a.timings) == {"ground_truth", "view", "hypotheses"}
+    # the grid spans the object by 16 voxels (0.8 R) and is centred on it
+    assert a.grid.pitch == pytest.approx(obj.mesh.extents.max() / 16)
+    assert np.allclose(a.grid.centre, obj.mesh.bounds.mean(axis=0))
+    b = prepare(load_object("cup"), resolution=20, n=8, seed=4)
+    assert b.cache_hit and b.key == a.key
+    assert np.array_equal(a.hypotheses, b.hypotheses)
+    assert np.array_equal(a.ground_truth, b.ground_truth)
+    assert np.array_equal(a.view.view_free, b.view.view_free)
+    assert np.allclose(a.view.depth, b.view.depth, equal_nan=True)
+    assert b.view.camera == a.view.camera
+    assert any(cache_path.rglob("*.npz"))
+    # every input is in the key
+    assert prepare(obj, resolution=20, n=8, seed=5).key != a.key
+    assert prepare(obj, resolution=20, n=9, seed=4).key != a.key
+    assert prepare(obj, resolution=22, n=8, seed=4).key != a.key
+    cam = default_camera(obj.mesh.bounds, elevation_deg=40.0, size=48)
+    c = prepare(obj, resolution=20, n=8, seed=4, camera=cam)
+    assert c.key != a.key and c.view.camera == cam
+    assert prepare(load_object("can"), resolution=20, n=8, seed=4).key != a.key
+    fresh = prepare(obj, resolution=20, n=8, seed=4, use_cache=False)
+    assert not fresh.cache_hit and np.array_equal(fresh.hypotheses, a.hypotheses)
+
+
+def test_objects_command_lists_every_bundled_object(capsys):
+    assert cli(["objects"]) == 0
+    out = capsys.readouterr().out
+    for name in list_objects():
+        assert name in out
+    assert "faces" in out and "mm" in out
+
+
+def test_hypotheses_command_writes_a_valid_file(tmp_path, capsys):
+    out = tmp_path / "mug.npz"
+    assert (
+        cli(["hypotheses", "--object", "mug", "--n", "6", "--resolution", "20", "--out", str(out)])
+        == 0
+    )
+    assert "mug" in capsys.readouterr().out
+    prep = prepare(load_object("mug"), resolution=20, n=6, seed=0)
+    hs = load_hypotheses(out, grid=prep.grid)
+    assert np.array_equal(hs.hypotheses, prep.hypotheses)
+    assert np.array_equal(hs.view_occupied, prep.view.view_occupied)
+    # overwriting is allowed
+    assert (
+        cli(["hypotheses", "--object", "mug", "--n", "6", "--resolution", "20", "--out", str(out)])
+        == 0
+    )
+
+
+def test_hypotheses_command_errors(tmp_path, capsys):
+    assert cli(["hypotheses", "--object", "teapot", "--out", str(tmp_path / "x.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "teapot" in err and "horseshoe" in err and len(err.strip().splitlines()) == 1
+    assert (
+        cli(
+            [
+                "hypotheses",
+                "--mesh",
+                str(tmp_path / "missing.obj"),
+                "--out",
+                str(tmp_path / "x.npz"),
+            ]
+        )
+        == 2
+    )
+    assert "missing.obj" in capsys.readouterr().err
+    assert cli(["hypotheses", "--object", "mug", "--n", "0", "--out", str(tmp_path / "x.npz")]) == 2
+
+
+def test_real_scan_end_to_end(shared_objects):
+    obj = load_mesh(shared_objects / "025_mug.obj")
+    prep = prepare(obj, resolution=28, n=30, seed=0)
+    h, gt, view = prep.hypotheses, prep.ground_truth, prep.view
+    assert (h[:, view.view_occupied] >= 0.5).all() and (h[:, view.view_free] < 0.5).all()
+    mean = h.mean(axis=0) >= 0.5
+    j = (mean & gt).sum() / (mean | gt).sum()
+    assert 0.3 <= j <= 0.9
+    singles = (h >= 0.5).reshape(30, -1)
+    g = gt.reshape(-1)
+    best = ((singles & g).sum(axis=1) / (singles | g).sum(axis=1)).max()
+    assert best < 0.97
