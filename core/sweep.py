@@ -57,6 +57,7 @@ RUNS_COLUMNS: tuple[str, ...] = (
     "folder",
     "key",
     "seconds",
+    "error",
 )
 
 #: Options of a grid point that vary across the sweep.
@@ -130,8 +131,9 @@ def run_folder(root: Path, config: RunConfig) -> Path:
     return Path(root) / "runs" / f"{config.label}_{run_key(config)}"
 
 
-def is_finished(folder: Path, config: RunConfig) -> bool:
-    """``folder/summary.json`` exists and holds ``config`` (compared on the options given)."""
+def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = None) -> bool:
+    """``folder/summary.json`` exists and holds ``config`` (compared on the options given,
+    and on the object's mesh content when ``object_sha256`` is given)."""
     import json
 
     path = folder / "summary.json"
@@ -149,6 +151,8 @@ def is_finished(folder: Path, config: RunConfig) -> bool:
     if config.hypotheses is not None:
         for k in ("n", "resolution", "hypotheses_seed"):  # taken from the file
             want.pop(k)
+    if object_sha256 is not None:
+        want["object_sha256"] = object_sha256
     mine = {k: existing.get(k) for k in want}
     return existing.get("command", "run") == "run" and not config_diff(mine, want)
 
@@ -160,7 +164,15 @@ def _run_one(config_dict: dict[str, Any], folder: str) -> dict[str, Any]:
     from core.experiment import run_experiment
 
     t0 = time.perf_counter()
-    res = run_experiment(RunConfig.from_dict(config_dict), folder, quiet=True)
+    try:
+        res = run_experiment(RunConfig.from_dict(config_dict), folder, quiet=True)
+    except Exception as exc:  # noqa: BLE001 - one failed run must not stop the sweep
+        first = (str(exc).strip().splitlines() or [""])[0]
+        return {
+            "status": "failed",
+            "error": f"{type(exc).__name__}: {first}",
+            "seconds": time.perf_counter() - t0,
+        }
     return _row_from_summary(res.summary, status=res.status, seconds=time.perf_counter() - t0)
 
 
@@ -185,10 +197,13 @@ def _row_from_summary(
 # ---------------------------------------------------------------------- driver
 @dataclass
 class SweepResult:
+    """``rows`` are ``runs.csv``; ``failed`` counts runs that raised (retried on restart)."""
+
     root: Path
     rows: list[dict[str, Any]]
     computed: int
     skipped: int
+    failed: int = 0
 
 
 def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str, Any]]) -> None:
@@ -212,7 +227,7 @@ def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str,
         }
         if i in done:
             row.update(done[i])
-            row["status"] = "finished"
+            row["status"] = "failed" if done[i].get("status") == "failed" else "finished"
         rows.append(row)
     write_csv(root / RUNS_CSV, rows, RUNS_COLUMNS)
 
@@ -275,11 +290,10 @@ def run_sweep(
     # resolve objects up front so a bad name fails before anything starts
     from core.objects import resolve_object
 
-    seen: set[tuple[str | None, str | None]] = set()
+    sha: dict[tuple[str | None, str | None], str] = {}
     for c in configs:
-        if (c.object, c.mesh) not in seen:
-            seen.add((c.object, c.mesh))
-            resolve_object(object=c.object, mesh=c.mesh)
+        if (c.object, c.mesh) not in sha:
+            sha[(c.object, c.mesh)] = resolve_object(object=c.object, mesh=c.mesh).sha256
     root.mkdir(parents=True, exist_ok=True)
     _check_sweep_json(root, spec)
 
@@ -289,7 +303,9 @@ def run_sweep(
 
     for i, c in enumerate(configs):
         folder = run_folder(root, c)
-        if is_finished(folder, c):
+        # a run of a since-changed mesh is not finished: the worker then refuses
+        # to overwrite its folder (ResultsError naming it and object_sha256)
+        if is_finished(folder, c, sha[(c.object, c.mesh)]):
             done[i] = _row_from_summary(read_summary(folder), "finished", None)
             done[i]["seconds"] = read_summary(folder).get("timings", {}).get("explore_s")
         else:
@@ -319,13 +335,19 @@ def run_sweep(
         _write_index(root, configs, done)
     from core.results import read_csv
 
-    return SweepResult(root, read_csv(root / RUNS_CSV), len(pending), skipped)
+    failed = sum(1 for r in done.values() if r.get("status") == "failed")
+    return SweepResult(root, read_csv(root / RUNS_CSV), len(pending) - failed, skipped, failed)
 
 
 def _finish(root: Path, configs: list[RunConfig], done: dict, i: int, row: dict, bar: Any) -> None:
     done[i] = row
     _write_index(root, configs, done)
-    bar.set_postfix_str(f"{configs[i].label} J {row['jaccard_0']:.3f}->{row['jaccard_final']:.3f}")
+    if row.get("status") == "failed":
+        bar.write(f"run failed: {configs[i].label}: {row['error']}", file=sys.stderr)
+    else:
+        bar.set_postfix_str(
+            f"{configs[i].label} J {row['jaccard_0']:.3f}->{row['jaccard_final']:.3f}"
+        )
     bar.update(1)
 
 

@@ -162,3 +162,26 @@ def test_report_matches_numbers_recomputed_from_run_files(uninterrupted):
         assert float(row["improvement_mean"]) == pytest.approx(imp.mean(), abs=1e-12)
         assert float(row["improvement_std"]) == pytest.approx(np.std(imp, ddof=1), abs=1e-12)
         assert f"{mean[-1]:.3f}" in md
+
+
+def test_a_failed_run_does_not_stop_the_sweep(tmp_path, capsys):
+    from core.experiment import RunConfig
+    from core.sweep import run_folder
+
+    root = tmp_path / "s"
+    grid = ["--objects", "box", "--strategies", "random", "entropy", "--resolution", "16",
+            "--n", "10", "--touches", "1", "--no-plots", "--no-progress", "--workers", "1"]  # fmt: skip
+    # someone else's results sit where the entropy run would go: never overwritten
+    cfg = RunConfig(object="box", strategy="entropy", resolution=16, n=10, touches=1, plots=False)
+    foreign = run_folder(root, cfg)
+    foreign.mkdir(parents=True)
+    text = json.dumps({"config": {**cfg.to_dict(), "touches": 99}, "jaccard": [0.5]})
+    (foreign / "summary.json").write_text(text)
+    assert main(["sweep", *grid, "--out", str(root)]) == 1
+    err = capsys.readouterr().err
+    assert "1 run(s) failed" in err
+    rows = {r["strategy"]: r for r in read_csv(root / "runs.csv")}
+    assert rows["random"]["status"] == "finished"
+    assert rows["entropy"]["status"] == "failed"
+    assert "ResultsError" in rows["entropy"]["error"] and "touches" in rows["entropy"]["error"]
+    assert (foreign / "summary.json").read_text() == text

@@ -61,6 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    import sys
     from pathlib import Path
 
     from core.errors import ConfigError
@@ -117,6 +118,13 @@ def main(args: argparse.Namespace) -> int:
     res = run_sweep(spec, args.out, workers=args.workers, ray=args.ray, progress=args.progress)
     print(
         f"sweep done: {res.root} ({res.computed} computed, {res.skipped} already finished, "
-        f"{len(res.rows)} runs; index in {res.root / 'runs.csv'})"
+        f"{res.failed} failed, {len(res.rows)} runs; index in {res.root / 'runs.csv'})"
     )
+    if res.failed:
+        print(
+            f"tactile-glances sweep: {res.failed} run(s) failed (see the error column of "
+            f"{res.root / 'runs.csv'}); start the sweep again to retry them",
+            file=sys.stderr,
+        )
+        return 1
     return 0
