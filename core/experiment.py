@@ -237,6 +237,11 @@ class Resolver:
             )
             grid, gt, hyps, view = prep.grid, prep.ground_truth, prep.hypotheses, prep.view
             source = "generated"
+            extra = {
+                "cache_hit": bool(getattr(prep, "cache_hit", False)),
+                "timings": dict(getattr(prep, "timings", {}) or {}),
+                "cache_key": getattr(prep, "key", None),
+            }
         else:
             from core.voxelize import ground_truth_voxels
 
@@ -246,6 +251,7 @@ class Resolver:
             gt = ground_truth_voxels(self.obj.mesh, grid)
             view = None
             source = "file"
+            extra = {}
         seconds = time.perf_counter() - t0
         info = {
             "object": {
@@ -261,6 +267,7 @@ class Resolver:
                 "path": self.config.hypotheses,
                 "n": int(hyps.shape[0]),
                 "seed": None if source == "file" else c.effective_hypotheses_seed,
+                **extra,
             },
             "prepare_s": seconds,
         }
