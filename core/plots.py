@@ -81,16 +81,24 @@ def discrepancy_histogram(path: str | Path, distances: Sequence[float], title: s
     d = np.asarray([x for x in distances if x is not None], dtype=float)
     fig, ax = plt.subplots(figsize=(6, 4))
     if d.size:
-        top = max(1.0, float(np.ceil(d.max())))
-        bins = np.arange(0.0, top + 0.75, 0.5) - 0.25
-        ax.hist(d, bins=bins, color="tab:orange", edgecolor="black")
-        ax.axvline(np.sqrt(3), color="grey", ls="--", lw=1, label="26-neighbour limit (sqrt 3)")
-        ax.legend(fontsize=8)
+        # voxel distances take discrete values (0, 1, sqrt 2, sqrt 3, 2, ...): one bar each
+        values, counts = np.unique(np.round(d, 3), return_counts=True)
+        colours = ["tab:green" if v <= np.sqrt(3) + 1e-6 else "tab:red" for v in values]
+        ax.bar(np.arange(values.size), counts, color=colours, edgecolor="black")
+        ax.set_xticks(np.arange(values.size), [f"{v:.2f}".rstrip("0").rstrip(".") for v in values])
+        ax.set_title(
+            f"{title}\n{int(np.count_nonzero(d <= np.sqrt(3) + 1e-6))}/{d.size} contacts within "
+            "the 26-neighbourhood (green)",
+            fontsize=9,
+        )
     else:
         ax.text(0.5, 0.5, "no touch where both probes made contact", ha="center", va="center")
+        ax.set_title(title, fontsize=9)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("contact voxel distance (voxels)")
     ax.set_ylabel("touches")
-    ax.set_title(title, fontsize=9)
     _save(fig, path)
 
 
