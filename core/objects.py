@@ -175,7 +175,7 @@ def load_meshes(folder: str | os.PathLike) -> list[ObjectMesh]:
     return [load_mesh(q) for q in paths]
 
 
-def resolve_object(object: str | None = None, mesh: str | os.PathLike | None = None) -> ObjectMesh:  # noqa: A002 - mirrors the CLI flags
+def resolve_object(object: str | None = None, mesh: str | os.PathLike | None = None) -> ObjectMesh:
     """The object named by the command line: a bundled ``object`` name or a ``mesh`` file.
 
     Exactly one of the two must be given. A folder is not accepted here (one run
