@@ -16,7 +16,15 @@ recomputed from scratch.
 Backends: a local process pool (``workers`` processes, ``spawn`` start
 method), or Ray (``ray="auto"`` joins a running cluster, ``"local"`` starts a
 local instance, anything else is a cluster address), installed with the
-``ray`` extra.
+``ray`` extra. On a cluster of several machines ``DIR`` (and, to share
+prepared hypotheses and decompositions, ``$TACTILE_GLANCES_CACHE``) must be
+on a file system every node sees; the workers get the driver's
+``TACTILE_GLANCES_CACHE`` and ``MUJOCO_GL``.
+
+A run that raises is recorded in ``runs.csv`` (``status`` ``failed`` and its
+``error``) without stopping the others, and is retried when the sweep is
+started again. Every run limits BLAS to one thread, so results are
+bit-identical across backends and worker counts.
 """
 
 from __future__ import annotations
