@@ -209,29 +209,51 @@ class EntropyTables:
 
     A voxel whose hypotheses all fall in one bin has ``H = 0`` for every weight
     vector, so only the ``V'`` "disagreement" voxels are kept (usually a small
-    part of the grid). ``in1``/``in2`` are ``(N, V')`` float32 indicators of bins
-    ``[1/3, 2/3)`` and ``[2/3, 1]``; bin 0's mass is ``1 - B1 - B2``.
+    part of the grid). Voxels with the same bin of every hypothesis have the
+    same entropy for every weight vector, so each distinct bin pattern (column)
+    is kept once with its multiplicity: ``in1``/``in2`` are ``(N, U)`` float32
+    indicators of bins ``[1/3, 2/3)`` and ``[2/3, 1]`` for the ``U`` distinct
+    patterns (bin 0's mass is ``1 - B1 - B2``), ``counts`` (U,) how many voxels
+    have each pattern, ``pattern`` (V',) which pattern each voxel has.
     """
 
     def __init__(
-        self, voxels: NDArray[np.int64], in1: NDArray[np.float32], in2: NDArray[np.float32]
+        self,
+        voxels: NDArray[np.int64],
+        in1: NDArray[np.float32],
+        in2: NDArray[np.float32],
+        counts: NDArray[np.float64],
+        pattern: NDArray[np.int64],
     ):
         self.voxels = voxels
         self.in1 = in1
         self.in2 = in2
+        self.counts = counts
+        self.pattern = pattern
 
     @classmethod
     def build(cls, flat: NDArray[np.float32]) -> EntropyTables:
         b = (flat >= BIN_EDGES[0]).astype(np.int8) + (flat >= BIN_EDGES[1]).astype(np.int8)
         voxels = np.flatnonzero(b.min(axis=0) != b.max(axis=0)).astype(np.int64)
         sub = b[:, voxels]
-        return cls(voxels, (sub == 1).astype(np.float32), (sub == 2).astype(np.float32))
+        if voxels.size:
+            uniq, pattern, counts = np.unique(sub, axis=1, return_inverse=True, return_counts=True)
+        else:
+            uniq, pattern, counts = sub, np.zeros(0, np.int64), np.zeros(0, np.int64)
+        return cls(
+            voxels,
+            (uniq == 1).astype(np.float32),
+            (uniq == 2).astype(np.float32),
+            counts.astype(np.float64),
+            np.asarray(pattern, dtype=np.int64).reshape(-1),
+        )
 
-    def entropy(self, p: NDArray[np.float64]) -> NDArray[np.float32]:
-        """Per-voxel entropy in bits (C, V') for frequency weights ``p`` (C, N), rows summing to 1.
+    def pattern_entropy(self, p: NDArray[np.float64]) -> NDArray[np.float32]:
+        """Entropy in bits (C, U) of each distinct bin pattern for frequency weights
+        ``p`` (C, N), rows summing to 1.
 
         Computed in float32 (bin masses to ~1e-7), in place: two matrix products
-        and three log2 passes over (C, V').
+        and three log2 passes over (C, U).
         """
         p32 = np.asarray(p, dtype=np.float32)
         b1 = p32 @ self.in1
@@ -245,12 +267,18 @@ class EntropyTables:
         np.negative(h, out=h)
         return h
 
+    def entropy(self, p: NDArray[np.float64]) -> NDArray[np.float32]:
+        """Per-voxel entropy in bits (C, V') of the disagreement voxels."""
+        return self.pattern_entropy(p)[:, self.pattern]
+
     def global_entropy(self, p: NDArray[np.float64], chunk: int = 256) -> NDArray[np.float64]:
         """``H_all`` (C,) for frequency weights ``p`` (C, N), in chunks of rows."""
         p = np.atleast_2d(p)
         out = np.empty(p.shape[0])
         for i in range(0, p.shape[0], chunk):
-            out[i : i + chunk] = self.entropy(p[i : i + chunk]).sum(axis=1, dtype=np.float64)
+            out[i : i + chunk] = (
+                self.pattern_entropy(p[i : i + chunk]).astype(np.float64) @ self.counts
+            )
         return out
 
 
