@@ -294,6 +294,8 @@ def run_sweep(
 ) -> SweepResult:
     """Run every grid point not finished yet; write ``sweep.json``, run folders, ``runs.csv``."""
     root = Path(out)
+    if workers is not None and int(workers) < 1:
+        raise ConfigError(f"--workers must be >= 1, got {workers}")
     configs = spec.configs()
     # resolve objects up front so a bad name fails before anything starts
     from core.objects import resolve_object
