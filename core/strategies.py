@@ -257,7 +257,7 @@ def lookahead_global_entropy(
     k_end: float = K_END,
     iters: int = 4,
     dedup: bool = True,
-    chunk: int = 1024,
+    chunk: int = 256,
     first_iters: int | None = 50,
 ) -> NDArray[np.float64]:
     """``H_all`` (C,) after the look-ahead update for C simulated observations.
@@ -306,10 +306,15 @@ def lookahead_global_entropy(
     pos[t_idx] = np.arange(t_idx.size)
     tables = belief.entropy_tables()
     out = np.empty(c)
+    # rows in order of their number of informative voxels, so that each chunk
+    # pads its own voxels only to its own longest row
+    n_inf = (valid & ~null[np.where(valid, flats, 0)]).sum(axis=1)
+    by_len = np.argsort(n_inf, kind="stable")
     for i in range(0, c, chunk):
-        ok = valid[i : i + chunk]
-        f = np.where(ok, flats[i : i + chunk], 0)
-        v = np.where(ok, vals[i : i + chunk], 0.0)
+        sel = by_len[i : i + chunk]
+        ok = valid[sel]
+        f = np.where(ok, flats[sel], 0)
+        v = np.where(ok, vals[sel], 0.0)
         rows = f.shape[0]
         # shared columns this scenario re-observes are replaced by its own value
         keep = np.ones((rows, t_idx.size), dtype=bool)
@@ -343,7 +348,7 @@ def lookahead_global_entropy(
             iters,
             first_iters=first_iters,
         )
-        out[i : i + chunk] = tables.global_entropy(frequency_weights(w))
+        out[sel] = tables.global_entropy(frequency_weights(w))
     return out
 
 
