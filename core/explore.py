@@ -16,7 +16,7 @@ from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
 from core.optimise import check_step_size, update_weights
 from core.probe import validate_ground_truth
-from core.strategies import Strategy
+from core.strategies import NoCandidateError, Strategy
 from core.truth import PartialTruth
 
 
@@ -96,7 +96,12 @@ def explore(
 
     Per touch: ``strategy.select`` (with ``rng = numpy.random.default_rng(seed)``
     shared across touches), ``probe.touch``; an ``unreachable`` outcome excludes
-    that target and re-selects, up to ``max_retries`` times; the observation is
+    that target and re-selects, up to ``max_retries`` times. Every target already
+    tried in an earlier touch (whatever its outcome) stays excluded for later
+    touches: touching the same line again tells nothing new, and a physical
+    probe whose contact landed in a neighbour of the target, or which could not
+    reach it, would otherwise be sent back to the same place every touch. When
+    that leaves no candidate, the carried-over exclusions are dropped. The observation is
     added to the partial truth; the weights are updated (skipped when the
     observation adds nothing); the projected shape is scored against the ground
     truth. ``on_touch(record, exploration_so_far)`` is called after each touch.
@@ -123,13 +128,24 @@ def explore(
         outcomes={},
         weights_history=[belief.weights.copy()],
     )
+    tried: set[int] = set()  # targets of earlier touches, excluded from later ones
     for n in range(1, int(touches) + 1):
         exclude: set[int] = set()
         retries = 0
         select_s = probe_s = 0.0
         while True:
             t0 = time.perf_counter()
-            sel = strategy.select(ex.belief, truth, rng, exclude=frozenset(exclude), ground_truth=g)
+            try:
+                sel = strategy.select(
+                    ex.belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=g
+                )
+            except NoCandidateError:
+                if not tried:
+                    raise
+                tried.clear()
+                sel = strategy.select(
+                    ex.belief, truth, rng, exclude=frozenset(exclude), ground_truth=g
+                )
             t1 = time.perf_counter()
             obs = probe.touch(sel.target, sel.approach, sel.start)
             t2 = time.perf_counter()
@@ -139,6 +155,8 @@ def explore(
                 break
             exclude.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
             retries += 1
+        tried.update(exclude)
+        tried.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
         before = len(truth)
         conflicts = truth.add(obs)
         changed = len(truth) != before or conflicts > 0  # new voxels or flipped values

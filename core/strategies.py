@@ -100,6 +100,11 @@ class Strategy(Protocol):
 
 
 # ---------------------------------------------------------------------- candidates
+class NoCandidateError(ConfigError):
+    """Every candidate target is excluded (raised by ``select``; :func:`core.explore.explore`
+    then relaxes the exclusions it carries over from earlier touches)."""
+
+
 def candidate_targets(
     belief: Belief, exclude: frozenset[int] = frozenset(), truth: PartialTruth | None = None
 ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
@@ -120,7 +125,7 @@ def candidate_targets(
     if exclude:
         cand = cand[~np.isin(cand, np.fromiter(exclude, dtype=np.int64))]
     if cand.size == 0:
-        raise ConfigError(
+        raise NoCandidateError(
             f"no candidate target left: all surface voxels excluded ({len(exclude)} excluded)"
         )
     return shape, cand.astype(np.int64)

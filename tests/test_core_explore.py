@@ -136,6 +136,37 @@ def test_unreachable_targets_are_excluded_and_retried():
     assert ex2.records[0].update_s == 0.0 and ex2.jaccard[1] == ex2.jaccard[0]
 
 
+class NeighbourContact:
+    """A probe whose contact lands beside the target, as a 5 mm fingertip may: the
+    target itself never enters the partial truth."""
+
+    name = "offset"
+
+    def __init__(self, gt):
+        self.inner = IdealProbe(gt)
+
+    def touch(self, target, approach, start):
+        obs = self.inner.touch(target, approach, start)
+        if obs.contact_voxel is not None:
+            obs.contact_voxel = obs.contact_voxel + np.array([0, 0, 1])
+        return obs
+
+
+def test_targets_of_earlier_touches_are_not_chosen_again():
+    h, gt, _ = truth_among_distractors(n=8)
+    b = Belief(h)
+    # unreachable with no retries: the refused targets must not come back next touch
+    ex = explore(
+        b, gt, UnreachableFirst(gt), make_strategy("entropy"), touches=3, seed=0, max_retries=0
+    )
+    targets = [tuple(r.target) for r in ex.records]
+    assert len(set(targets)) == 3, targets
+    # contact beside the target: the strategy still moves on
+    ex = explore(b, gt, NeighbourContact(gt), make_strategy("variance"), touches=5, seed=0)
+    targets = [tuple(r.target) for r in ex.records]
+    assert len(set(targets)) == 5, targets
+
+
 def test_explore_bad_inputs():
     h, gt, _ = truth_among_distractors(n=4)
     b = Belief(h)
