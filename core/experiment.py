@@ -237,10 +237,10 @@ class Resolver:
             )
             grid, gt, hyps, view = prep.grid, prep.ground_truth, prep.hypotheses, prep.view
             source = "generated"
-            extra = {
-                "cache_hit": bool(getattr(prep, "cache_hit", False)),
-                "timings": dict(getattr(prep, "timings", {}) or {}),
-                "cache_key": getattr(prep, "key", None),
+            extra = {"cache_key": getattr(prep, "key", None)}
+            prepare_info = {
+                "prepare_cache_hit": bool(getattr(prep, "cache_hit", False)),
+                "prepare_stages_s": dict(getattr(prep, "timings", {}) or {}),
             }
         else:
             from core.voxelize import ground_truth_voxels
@@ -252,6 +252,7 @@ class Resolver:
             view = None
             source = "file"
             extra = {}
+            prepare_info = {}
         seconds = time.perf_counter() - t0
         info = {
             "object": {
@@ -270,6 +271,7 @@ class Resolver:
                 **extra,
             },
             "prepare_s": seconds,
+            "prepare_info": prepare_info,
         }
         return Inputs(self.obj, grid, np.asarray(gt, dtype=bool), hyps, view, info)
 
@@ -361,6 +363,8 @@ class LoopResult:
     exploration: Any
     initial_belief: Any
     summary: dict[str, Any]
+    #: physical probe: per touch, the final line and both observations (see LineCastingProbe)
+    lines: list[tuple[NDArray, NDArray, NDArray, Any, Any]] = field(default_factory=list)
 
 
 def _say(quiet: bool, msg: str) -> None:
@@ -413,11 +417,17 @@ def run_loop(
 ) -> LoopResult:
     """Explore with ``probe`` and (if ``out``) write the run's folder.
 
+    A probe other than the ideal one is wrapped in :class:`LineCastingProbe`,
+    so every touch's line is also cast by the ideal probe: ``touches.csv``
+    then has the ideal outcome and contact voxel on the same line and their
+    distance, and the summary a ``discrepancy`` block.
+
     ``touches.csv``, plots and pictures are written first and ``summary.json``
     last, each atomically, so a folder with a summary holds a finished run.
     """
     from core.belief import Belief
     from core.explore import explore
+    from core.probe import IdealProbe
     from core.results import clear_progress, versions, write_progress, write_summary
     from core.strategies import make_strategy
 
@@ -425,9 +435,15 @@ def run_loop(
     strategy = make_strategy(config.strategy)
     label = f"[{config.probe} {config.strategy}]"
     curve: list[float] = []
+    lines: list[tuple[NDArray, NDArray, NDArray, Any, Any]] = []
+    if getattr(probe, "name", "") != "ideal" and not isinstance(probe, LineCastingProbe):
+        probe = LineCastingProbe(probe, IdealProbe(inputs.ground_truth))
 
     def _on_touch(record: Any, _exploration: Any = None) -> None:
         curve.append(float(record.jaccard))
+        if isinstance(probe, LineCastingProbe):
+            lines.append(probe.calls[-1])
+            probe.calls.clear()
         _say(
             quiet,
             f"{label} touch {record.touch}: {record.outcome} jaccard {record.jaccard:.3f}"
@@ -459,6 +475,7 @@ def run_loop(
     records = list(exploration.records)
     timings = {
         "prepare_s": inputs.info.get("prepare_s"),
+        **inputs.info.get("prepare_info", {}),
         "explore_s": explore_s,
         "select_s": float(sum(r.select_s for r in records)),
         "probe_s": float(sum(r.probe_s for r in records)),
@@ -483,24 +500,42 @@ def run_loop(
         "object": inputs.info.get("object"),
         "hypotheses": inputs.info.get("hypotheses"),
     }
+    line_rows = comparison_rows(records, lines, [], inputs.grid) if lines else []
+    if line_rows:
+        summary["discrepancy"] = discrepancy_stats(line_rows)
     dec = _decomposition_info(probe)
     if dec is not None:
         summary["decomposition"] = dec
     if out is not None:
-        write_run_files(out, config, inputs, belief0, exploration)
+        write_run_files(out, config, inputs, belief0, exploration, line_rows)
         write_summary(out, summary)
         clear_progress(out)
-    return LoopResult(resolved, exploration, belief0, summary)
+    return LoopResult(resolved, exploration, belief0, summary, lines)
 
 
 def write_run_files(
-    out: Path, config: RunConfig, inputs: Inputs, belief0: Any, exploration: Any
+    out: Path,
+    config: RunConfig,
+    inputs: Inputs,
+    belief0: Any,
+    exploration: Any,
+    line_rows: list[dict[str, Any]] | None = None,
 ) -> None:
     """``touches.csv`` and (unless ``config.plots`` is False) the PNG plots and pictures."""
     from core.results import TOUCHES, write_touches_csv
 
     out.mkdir(parents=True, exist_ok=True)
-    write_touches_csv(out / TOUCHES, exploration.records)
+    same_line = None
+    if line_rows:
+        same_line = [
+            {
+                "ideal_outcome_same_line": r["outcome_ideal_same_line"],
+                "ideal_contact_voxel_same_line": r["contact_voxel_ideal_same_line"],
+                "contact_distance_voxels": r["distance_voxels"],
+            }
+            for r in line_rows
+        ]
+    write_touches_csv(out / TOUCHES, exploration.records, same_line)
     history = getattr(exploration, "weights_history", None)
     if history:
         from core.io import atomic_save_npz
@@ -749,19 +784,13 @@ def _compare(
     )
     snap = out / "physical" / "snapshots" if config.snapshots else None
     physical = make_probe(phys_cfg, inputs, snapshot_dir=snap)
-    wrapped = LineCastingProbe(physical, IdealProbe(inputs.ground_truth))
-    lines: list[tuple[NDArray, NDArray, NDArray, Any, Any]] = []
-
-    def _on_touch(record: Any, _exploration: Any = None) -> None:
-        lines.append(wrapped.calls[-1])
-        wrapped.calls.clear()
-
     try:
         phys_loop = run_loop(
-            phys_cfg, phys_res, inputs, out / "physical", wrapped, quiet, _on_touch, upper
+            phys_cfg, phys_res, inputs, out / "physical", physical, quiet, None, upper
         )
     finally:
         _close(physical)
+    lines = phys_loop.lines
 
     ideal_j = list(ideal_loop.summary["jaccard"])
     rows = comparison_rows(list(phys_loop.exploration.records), lines, ideal_j, inputs.grid)

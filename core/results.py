@@ -14,7 +14,9 @@ A run's folder holds (a stable contract; outside scripts read these):
     then :data:`EXTRA_COLUMNS`. Vectors (voxel indices, directions, points)
     are space-separated numbers in one cell (``"12 3 40"``); an empty cell
     means "not applicable" (no contact voxel after a miss; physical readings
-    of the ideal probe). Floats are written with ``repr`` so they round-trip
+    of the ideal probe). For the physical probe the last three columns give
+    the ideal probe's outcome and contact voxel on the same line and the
+    Euclidean distance (voxels) between the two contact voxels. Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -86,6 +88,9 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "sim_time_s",
     "wall_time_s",
     "retract_ok",
+    "ideal_outcome_same_line",
+    "ideal_contact_voxel_same_line",
+    "contact_distance_voxels",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -168,9 +173,21 @@ def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]], columns: Sequ
     atomic_write_text(path, csv_text(rows, columns))
 
 
-def write_touches_csv(path: str | Path, records: Iterable[Any]) -> None:
-    """Write ``touches.csv`` for a list of touch records."""
-    write_csv(path, [touch_row(r) for r in records], TOUCH_COLUMNS + EXTRA_COLUMNS)
+def write_touches_csv(
+    path: str | Path,
+    records: Iterable[Any],
+    same_line: Sequence[Mapping[str, Any]] | None = None,
+) -> None:
+    """Write ``touches.csv`` for a list of touch records.
+
+    ``same_line[i]`` (physical probe) adds the ideal probe's outcome and contact
+    voxel on touch ``i``'s line and the contact-voxel distance (voxels).
+    """
+    rows = [touch_row(r) for r in records]
+    if same_line is not None:
+        for row, extra in zip(rows, same_line, strict=True):
+            row.update({k: format_cell(v) for k, v in extra.items()})
+    write_csv(path, rows, TOUCH_COLUMNS + EXTRA_COLUMNS)
 
 
 def read_csv(path: str | Path) -> list[dict[str, str]]:

@@ -59,6 +59,8 @@ def test_discrepancies_are_measured_on_the_physical_line(compared):
         assert row["outcome_physical"] == touch["outcome"]
         assert row["contact_voxel_physical"] == touch["contact_voxel"]
         assert float(row["jaccard_physical"]) == float(touch["jaccard"])
+        assert row["contact_voxel_ideal_same_line"] == touch["ideal_contact_voxel_same_line"]
+        assert row["distance_voxels"] == touch["contact_distance_voxels"]
         assert float(row["jaccard_ideal"]) == ideal_j[int(row["touch"])]
         obs = ideal.touch(
             parse_vector(row["target"], int),

@@ -187,6 +187,13 @@ def test_run_physical_floating_fingertip(tmp_path):
         if r["outcome"] == "contact":
             assert parse_vector(r["contact_point"]).shape == (3,)
             assert float(r["force"]) > 0
+        # every physical line is also cast by the ideal probe
+        assert r["ideal_outcome_same_line"] in {"contact", "miss"}
+        if r["contact_distance_voxels"]:
+            a = parse_vector(r["contact_voxel"])
+            b = parse_vector(r["ideal_contact_voxel_same_line"])
+            assert float(r["contact_distance_voxels"]) == pytest.approx(np.linalg.norm(a - b))
+    assert s["discrepancy"]["touches"] == 2
     contacts = sum(r["outcome"] == "contact" for r in rows)
     assert len(list((out / "snapshots").glob("*.png"))) == contacts
 
