@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,11 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "improvement_std",
     "best_single_mean",
     "oracle_weights_mean",
+    "contact_fraction",
+    "unreachable_fraction",
+    "both_contact",
+    "within_26_fraction",
+    "mean_distance_voxels",
 )
 
 
@@ -55,6 +60,8 @@ class RunSummary:
     seed: int
     jaccard: list[float]
     upper_bounds: dict[str, float]
+    outcomes: dict[str, int] = field(default_factory=dict)
+    discrepancy: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -73,6 +80,11 @@ class GroupRow:
     best_single_mean: float
     oracle_weights_mean: float
     objects: list[str]
+    outcomes: dict[str, int] = field(default_factory=dict)  # summed over runs
+    both_contact: int = 0  # touches where the probe and the ideal re-cast both made contact
+    equal_voxel: int = 0
+    within_26: int = 0
+    distance_sum: float = 0.0
 
     @property
     def touches(self) -> int:
@@ -107,6 +119,8 @@ def find_runs(root: str | Path) -> list[RunSummary]:
                 seed=int(data.get("seed", cfg.get("seed", 0))),
                 jaccard=[float(j) for j in jac],
                 upper_bounds=dict(data.get("upper_bounds") or {}),
+                outcomes={str(k): int(v) for k, v in (data.get("outcomes") or {}).items()},
+                discrepancy=dict(data.get("discrepancy") or {}),
             )
         )
     if not runs:
@@ -154,6 +168,11 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
             ]
             return float(np.mean(vals))
 
+        outcomes: dict[str, int] = defaultdict(int)
+        for r in members:
+            for k, v in r.outcomes.items():
+                outcomes[k] += v
+        disc = [r.discrepancy for r in members if r.discrepancy.get("both_contact")]
         rows.append(
             GroupRow(
                 probe=probe,
@@ -168,6 +187,13 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                 best_single_mean=_ub("best_single"),
                 oracle_weights_mean=_ub("oracle_weights"),
                 objects=objs,
+                outcomes=dict(outcomes),
+                both_contact=sum(int(d["both_contact"]) for d in disc),
+                equal_voxel=sum(int(d.get("equal_voxel", 0)) for d in disc),
+                within_26=sum(int(d.get("within_26_neighbourhood", 0)) for d in disc),
+                distance_sum=sum(
+                    float(d.get("mean_voxels", 0.0)) * int(d["both_contact"]) for d in disc
+                ),
             )
         )
     order = _strategy_order()
@@ -247,6 +273,38 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
             cells += [_f(m.best_single_mean), _f(m.oracle_weights_mean)]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
+        phys = [m for m in members if m.probe != "ideal"]
+        if phys:
+            head = ["strategy", "probe", "touches", "contact", "miss", "unreachable"]
+            head += [
+                "obstructed",
+                "unstable",
+                "same voxel as ideal",
+                "within 26-nbhd",
+                "mean dist (vox)",
+            ]
+            lines += [
+                "Outcomes of the physical probe, and its contact voxels against the ideal probe "
+                "cast on the same lines (touches where both made contact):",
+                "",
+                "| " + " | ".join(head) + " |",
+                "|" + "---|" * len(head),
+            ]
+            for m in phys:
+                total = sum(m.outcomes.values())
+                pct = [
+                    f"{100.0 * m.outcomes.get(k, 0) / total:.0f}%" if total else ""
+                    for k in ("contact", "miss", "unreachable", "obstructed", "unstable")
+                ]
+                n = m.both_contact
+                cells = [m.strategy, m.probe, str(total), *pct]
+                cells += [
+                    f"{m.equal_voxel}/{n}" if n else "",
+                    f"{m.within_26}/{n} ({100.0 * m.within_26 / n:.0f}%)" if n else "",
+                    f"{m.distance_sum / n:.2f}" if n else "",
+                ]
+                lines.append("| " + " | ".join(cells) + " |")
+            lines.append("")
     objs = sorted({o for r in rows for o in r.objects})
     lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
     return "\n".join(lines)
@@ -270,6 +328,14 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "best_single_mean": r.best_single_mean,
             "oracle_weights_mean": r.oracle_weights_mean,
         }
+        total = sum(r.outcomes.values())
+        if total:
+            d["contact_fraction"] = r.outcomes.get("contact", 0) / total
+            d["unreachable_fraction"] = r.outcomes.get("unreachable", 0) / total
+        if r.both_contact:
+            d["both_contact"] = r.both_contact
+            d["within_26_fraction"] = r.within_26 / r.both_contact
+            d["mean_distance_voxels"] = r.distance_sum / r.both_contact
         for t, j in enumerate(r.mean_jaccard):
             d[f"j_{t}"] = j
         out.append(d)

@@ -12,7 +12,9 @@ from core.report import find_runs, group_rows, write_report
 from core.results import read_csv
 
 
-def _write(root, name, obj, probe, strategy, seed, jaccard, weights="normalized", step=1.0):
+def _write(
+    root, name, obj, probe, strategy, seed, jaccard, weights="normalized", step=1.0, extra=None
+):
     folder = root / name
     folder.mkdir(parents=True)
     cfg = {
@@ -30,6 +32,7 @@ def _write(root, name, obj, probe, strategy, seed, jaccard, weights="normalized"
         "jaccard": jaccard,
         "upper_bounds": {"best_single": 0.8, "oracle_weights": 0.9},
     }
+    summary.update(extra or {})
     (folder / "summary.json").write_text(json.dumps(summary))
 
 
@@ -66,13 +69,24 @@ def test_groups_average_seeds_first_then_objects(tmp_path):
 
 def test_report_files_side_by_side(tmp_path):
     _write(tmp_path, "a0", "a", "ideal", "entropy", 0, [0.2, 0.4])
-    _write(tmp_path, "pa", "a", "physical", "entropy", 0, [0.2, 0.3])
+    d1 = {"both_contact": 3, "equal_voxel": 1, "within_26_neighbourhood": 2, "mean_voxels": 1.0}
+    d2 = {"both_contact": 1, "equal_voxel": 1, "within_26_neighbourhood": 1, "mean_voxels": 0.0}
+    extra1 = {"outcomes": {"contact": 3, "unreachable": 1}, "discrepancy": d1}
+    extra2 = {"outcomes": {"contact": 1, "unreachable": 3}, "discrepancy": d2}
+    _write(tmp_path, "pa", "a", "physical", "entropy", 0, [0.2, 0.3], extra=extra1)
+    _write(tmp_path, "pa1", "a", "physical", "entropy", 1, [0.2, 0.3], extra=extra2)
     rows, files = write_report(tmp_path)
     md = (tmp_path / "report.md").read_text()
     assert "| strategy | objects | ideal J_0 | ideal J_K | ideal Δ ± std | physical J_0 |" in md
     assert "| entropy | 1 | 0.200 | 0.400 | +0.200 ± 0.000 | 0.200 | 0.300 | +0.100 ± 0.000 |" in md
     csv = read_csv(tmp_path / "report.csv")
     assert [(r["probe"], float(r["j_1"])) for r in csv] == [("ideal", 0.4), ("physical", 0.3)]
+    phys = csv[1]
+    assert float(phys["contact_fraction"]) == 0.5 and float(phys["unreachable_fraction"]) == 0.5
+    assert int(phys["both_contact"]) == 4 and float(phys["within_26_fraction"]) == 0.75
+    assert float(phys["mean_distance_voxels"]) == pytest.approx(0.75)
+    assert "| entropy | physical | 8 | 50% | 0% | 50% | 0% | 0% | 2/4 | 3/4 (75%) | 0.75 |" in md
+    assert csv[0]["both_contact"] == ""  # ideal rows have no discrepancy
     assert all(f.exists() for f in files)
 
 
