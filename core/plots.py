@@ -265,23 +265,3 @@ def shape_pictures(
         fig.suptitle(title, fontsize=11)
     fig.subplots_adjust(left=0.03, right=0.98, bottom=0.05, top=0.92, wspace=0.25, hspace=0.3)
     _save(fig, path, dpi=80, tight=False)
-
-
-def report_plots(
-    folder: str | Path,
-    curves: Mapping[tuple[str, ...], Mapping[str, Sequence[float]]],
-    spreads: Mapping[tuple[str, ...], Mapping[str, Sequence[float]]] | None = None,
-) -> list[Path]:
-    """One Jaccard-vs-touch plot per group key (e.g. probe, weights, step size)."""
-    folder = Path(folder)
-    written = []
-    for key, group in curves.items():
-        name = "jaccard_" + "_".join(str(k).replace(".", "p") for k in key) + ".png"
-        jaccard_plot(
-            folder / name,
-            group,
-            title=", ".join(str(k) for k in key),
-            spreads=(spreads or {}).get(key),
-        )
-        written.append(folder / name)
-    return written
