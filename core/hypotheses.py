@@ -14,14 +14,19 @@ mixture of priors that shape-completion work uses:
   (what lies behind the seen surface from the camera rotated about the axis to
   6 angles with a random phase);
 * ``ellipsoid``: a blob fitted to the seen extents with a sampled depth, cut to
-  the region behind the seen surface.
+  the region behind the seen surface;
+* ``column``: a 2.5-D completion for things on a table: each vertical column
+  under a seen point is solid from the support up to that point, and the
+  footprint reaches a sampled distance further back along the view.
 
-Each sample is also bounded below by a support plane a sampled distance under the
+Family weights are 0.2 / 0.25 / 0.2 / 0.15 / 0.2 in that order. Each sample is also bounded below by a support plane a sampled distance under the
 lowest seen point (the camera's up vector gives the vertical), hollowed into a
-shell of 1.5-3.5 voxels with probability 0.2 (cups, bowls and boxes are), perturbed by a
-smooth random field (a squared-exponential Gaussian random field with a
-random length scale and amplitude, filtered white noise), and softened with a logistic of a random
-temperature into [0, 1]. Finally the view is imposed: every hypothesis is exactly
+shell of 1.5-3.5 voxels with probability 0.2 (cups, bowls and boxes are),
+perturbed by a smooth random field (a squared-exponential Gaussian random field
+with a random length scale and amplitude, filtered white noise; its amplitude
+ramps from 25 % at the seen surface to full 4 voxels behind it, so samples agree
+near what was seen and differ further back), and softened with a logistic of a
+random temperature into [0, 1]. Finally the view is imposed: every hypothesis is exactly
 1 on ``view_occupied`` and exactly 0 on ``view_free``, so the seen side is the
 same in all of them and only the hidden side differs.
 
