@@ -770,7 +770,9 @@ def _compare(
     ideal_res = dict(resolved, command="run", probe="ideal")
     phys_res = dict(resolved, command="run", probe="physical")
     inputs = resolver.inputs()
+    t0 = time.perf_counter()
     upper = _upper_bounds(_belief(inputs, config), inputs.ground_truth)
+    upper_s = time.perf_counter() - t0
 
     ideal_loop = run_loop(
         ideal_cfg,
@@ -826,6 +828,8 @@ def _compare(
         },
         "discrepancy": stats,
         "timings": {
+            "prepare_s": inputs.info.get("prepare_s"),
+            "upper_bounds_s": upper_s,
             "ideal": ideal_loop.summary["timings"],
             "physical": phys_loop.summary["timings"],
         },
