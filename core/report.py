@@ -365,6 +365,10 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
             jaccard_plot(
                 path,
                 {f"{m.strategy} ({m.probe})": m.mean_jaccard for m in members},
+                upper_bounds={
+                    "best_single": float(np.mean([m.best_single_mean for m in members])),
+                    "oracle_weights": float(np.mean([m.oracle_weights_mean for m in members])),
+                },
                 title=f"mean Jaccard over objects: {weights} weights, step size {step:g}",
             )
             files.append(path)
