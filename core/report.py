@@ -11,7 +11,8 @@ Within a group, runs of the same object (several seeds) are averaged first;
 then for each touch t the table gives the mean over objects of the Jaccard
 after touch t (t = 0: before any touch), the improvement J_K - J_0 averaged
 over objects, and its spread: the sample standard deviation (ddof = 1; 0 for
-a single object) of the per-object improvements.
+a single object) of the per-object improvements. Runs of different lengths
+in one group are cut to the shortest.
 
 Writes ``DIR/report.md``, ``DIR/report.csv`` (:data:`REPORT_COLUMNS` then
 ``j_0 .. j_K``) and ``DIR/report_<weights>_d<step>.png`` plots.
