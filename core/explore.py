@@ -16,7 +16,7 @@ from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
 from core.optimise import check_step_size, update_weights
 from core.probe import validate_ground_truth
-from core.strategies import NoCandidateError, Strategy
+from core.strategies import NoCandidateError, Strategy, infeasible_candidates
 from core.truth import PartialTruth
 
 
@@ -101,7 +101,12 @@ def explore(
     touches: touching the same line again tells nothing new, and a physical
     probe whose contact landed in a neighbour of the target, or which could not
     reach it, would otherwise be sent back to the same place every touch. When
-    that leaves no candidate, the carried-over exclusions are dropped. The observation is
+    that leaves no candidate, the carried-over exclusions are dropped. A probe
+    with a cheap geometric pre-check ``probe.feasible(targets, approaches)`` (the
+    physical probe: no approach from under the table) has the candidates it rules
+    out excluded before a surface strategy chooses (not for ``random``, whose
+    lines are its own); the count is recorded in the record's extras as
+    ``infeasible_candidates``. The observation is
     added to the partial truth; the weights are updated (skipped when the
     observation adds nothing); the projected shape is scored against the ground
     truth. ``on_touch(record, exploration_so_far)`` is called after each touch.
@@ -129,10 +134,19 @@ def explore(
         weights_history=[belief.weights.copy()],
     )
     tried: set[int] = set()  # targets of earlier touches, excluded from later ones
+    feasible = getattr(probe, "feasible", None)
+    if getattr(strategy, "name", "") == "random":
+        feasible = None
     for n in range(1, int(touches) + 1):
         exclude: set[int] = set()
         retries = 0
         select_s = probe_s = 0.0
+        t0 = time.perf_counter()
+        infeasible: frozenset[int] = frozenset()
+        if callable(feasible):
+            infeasible = infeasible_candidates(ex.belief, truth, feasible, frozenset(tried))
+            exclude |= infeasible
+        select_s += time.perf_counter() - t0
         while True:
             t0 = time.perf_counter()
             try:
@@ -155,7 +169,7 @@ def explore(
                 break
             exclude.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
             retries += 1
-        tried.update(exclude)
+        tried.update(exclude - infeasible)
         tried.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
         before = len(truth)
         conflicts = truth.add(obs)
@@ -190,6 +204,8 @@ def explore(
             extras=dict(obs.extras),
             observation=obs,
         )
+        if callable(feasible):
+            rec.extras["infeasible_candidates"] = len(infeasible)
         ex.records.append(rec)
         ex.jaccard.append(j)
         ex.global_entropy.append(h)

@@ -540,6 +540,30 @@ def make_strategy(name: str, **opts) -> Strategy:
         ) from None
 
 
+def infeasible_candidates(
+    belief: Belief,
+    truth: PartialTruth,
+    feasible,
+    exclude: frozenset[int] = frozenset(),
+) -> frozenset[int]:
+    """Flat indices of candidate targets that a probe's cheap pre-check rules out.
+
+    ``feasible(targets (M, 3), approaches (M, 3)) -> (M,) bool`` is a probe's
+    geometric pre-check (the physical probe's: the pre-approach point would be
+    under the table). Returns the empty set when it would rule out every
+    candidate, so a strategy always has something to choose.
+    """
+    try:
+        p, cand = candidate_targets(belief, exclude, truth)
+    except NoCandidateError:
+        return frozenset()
+    targets = np.stack(np.unravel_index(cand, p.shape), axis=-1).astype(np.int64)
+    ok = np.asarray(feasible(targets, approach_vectors(p, targets)), dtype=bool).reshape(-1)
+    if not ok.any():
+        return frozenset()
+    return frozenset(int(x) for x in cand[~ok])
+
+
 def strategy_targets(belief: Belief, exclude: ArrayLike = ()) -> NDArray[np.int64]:
     """Candidate target voxels (M, 3) for ``belief`` (for plots and tools)."""
     p, cand = candidate_targets(belief, frozenset(int(x) for x in np.asarray(exclude).reshape(-1)))

@@ -167,6 +167,37 @@ def test_targets_of_earlier_touches_are_not_chosen_again():
     assert len(set(targets)) == 5, targets
 
 
+class NoApproachFromBelow:
+    """An ideal probe with a physical probe's pre-check: no approach pointing up (+z),
+    as a pre-approach point under the table would need."""
+
+    name = "table"
+
+    def __init__(self, gt):
+        self.inner = IdealProbe(gt)
+        self.touched = []
+
+    def feasible(self, targets, approaches):
+        return np.asarray(approaches)[:, 2] <= 0.2
+
+    def touch(self, target, approach, start):
+        self.touched.append(np.asarray(approach))
+        return self.inner.touch(target, approach, start)
+
+
+def test_probe_pre_check_rules_out_candidates_before_selection():
+    h, gt, _ = truth_among_distractors(n=8)
+    b = Belief(h)
+    probe = NoApproachFromBelow(gt)
+    ex = explore(b, gt, probe, make_strategy("variance"), touches=6, seed=0)
+    assert all(a[2] <= 0.2 for a in probe.touched)
+    assert all(r.extras["infeasible_candidates"] > 0 for r in ex.records)
+    # without the pre-check the same strategy does approach from below
+    plain = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=6, seed=0)
+    assert any(r.approach[2] > 0.2 for r in plain.records)
+    assert "infeasible_candidates" not in plain.records[0].extras
+
+
 def test_explore_bad_inputs():
     h, gt, _ = truth_among_distractors(n=4)
     b = Belief(h)
