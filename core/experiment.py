@@ -32,7 +32,7 @@ PROBES = ("ideal", "physical")
 WEIGHT_MODES = ("normalized", "unnormalized")
 OBJECT_MODES = ("fixed", "free")
 FINGERTIPS = ("arm", "floating")
-DEFAULT_STRATEGY = "entropy"
+DEFAULT_STRATEGY = "variance"
 
 
 def strategy_names() -> tuple[str, ...]:

@@ -77,7 +77,7 @@ class SweepSpec:
     """The grid and the options every run shares (see :class:`core.experiment.RunConfig`)."""
 
     objects: list[str]
-    strategies: list[str] = field(default_factory=lambda: ["entropy"])
+    strategies: list[str] = field(default_factory=lambda: ["variance"])
     step_sizes: list[float] = field(default_factory=lambda: [1.0])
     weights: list[str] = field(default_factory=lambda: ["normalized"])
     probes: list[str] = field(default_factory=lambda: ["ideal"])

@@ -99,7 +99,10 @@ def test_run_numbers_recomputed_from_the_inputs(ideal_run):
 
 def test_same_config_is_already_done_and_different_config_is_refused(ideal_run, capsys):
     before = {p.name: p.read_bytes() for p in ideal_run.iterdir() if p.is_file()}
-    code, out, _ = _run(["--object", "box", *SMALL, "--quiet", "--out", str(ideal_run)], capsys)
+    code, out, _ = _run(
+        ["--object", "box", *SMALL, "--strategy", "entropy", "--quiet", "--out", str(ideal_run)],
+        capsys,
+    )
     assert code == 0 and "already done" in out
     code, _, err = _run(
         ["--object", "box", *SMALL, "--strategy", "variance", "--quiet", "--out", str(ideal_run)],
@@ -121,7 +124,7 @@ def test_hypotheses_file_gives_the_same_run(ideal_run, tmp_path):
     save_hypotheses(path, prep.hypotheses, prep.grid, view=prep.view)
     out = tmp_path / "from_file"
     code = main(
-        ["run", "--object", "box", "--hypotheses", str(path), "--touches", "3", "--quiet",
+        ["run", "--object", "box", "--hypotheses", str(path), "--touches", "3", "--strategy", "entropy", "--quiet",
          "--no-plots", "--out", str(out)]
     )  # fmt: skip
     assert code == 0

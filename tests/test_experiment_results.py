@@ -56,7 +56,7 @@ def test_config_diff_ignores_output_only_keys():
     a = RunConfig(object="mug").to_dict()
     b = dict(a, snapshots=True, plots=False)
     assert config_diff(a, b) == []
-    c = dict(a, strategy="variance", touches=3)
+    c = dict(a, strategy="random", touches=3)
     assert config_diff(a, c) == ["strategy", "touches"]
     # tuples and lists compare equal (JSON round trip)
     assert config_diff({"x": (1, 2)}, {"x": [1, 2]}) == []
@@ -75,8 +75,8 @@ def test_claim_folder_rules(tmp_path):
     (out / "summary.json").write_text(json.dumps({"config": cfg, "jaccard": [0.1]}))
     assert claim_folder(out, cfg) is True  # finished: skip
     assert claim_folder(out, cfg, force=True) is False  # --force: recompute
-    with pytest.raises(ResultsError, match="strategy: 'entropy' -> 'variance'"):
-        claim_folder(out, dict(cfg, strategy="variance"), force=True)  # never overwritten
+    with pytest.raises(ResultsError, match="strategy: 'variance' -> 'random'"):
+        claim_folder(out, dict(cfg, strategy="random"), force=True)  # never overwritten
     (out / "summary.json").write_text("{not json")
     with pytest.raises(ResultsError, match="unreadable"):
         claim_folder(out, cfg)

@@ -33,8 +33,8 @@ def add_shared_options(p: argparse.ArgumentParser, lists: bool = False) -> None:
         p.add_argument(
             "--strategy",
             choices=STRATEGY_CHOICES,
-            default="entropy",
-            help="target strategy (default: entropy)",
+            default="variance",
+            help="target strategy (default: variance, the strongest in our measurements; the thesis's example used entropy)",
         )
         p.add_argument(
             "--step-size",

@@ -23,9 +23,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--strategies",
         nargs="+",
-        default=["entropy"],
+        default=["variance"],
         metavar="NAME",
-        help=f"strategies, from {', '.join(STRATEGY_CHOICES)} (default: entropy)",
+        help=f"strategies, from {', '.join(STRATEGY_CHOICES)} (default: variance)",
     )
     p.add_argument(
         "--step-sizes", nargs="+", default=["1"], metavar="D", help="step sizes (default: 1)"
