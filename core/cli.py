@@ -54,7 +54,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"tactile-glances {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"tactile-glances {args.command}: interrupted; finished results are kept", file=sys.stderr)
+        print(
+            f"tactile-glances {args.command}: interrupted; finished results are kept",
+            file=sys.stderr,
+        )
         return 130
 
 
