@@ -40,7 +40,8 @@ A touch (``touch(target, approach, start)``):
    Path: the fingertip centre from forward kinematics at every physics step,
    voxelised segment by segment (DDA); a path voxel is kept only if its centre
    was inside the fingertip sphere (certainly empty), and never equal to the
-   contact voxel. Non-contact, non-miss outcomes carry no voxels.
+   contact voxel. An ``obstructed`` touch keeps the path it swept before the
+   obstruction (empty whatever stopped it); ``unreachable`` and ``unstable`` carry no voxels.
 5. Retract back along the line to the pre-approach pose.
 
 Extras: ``contact_point`` (object frame, m), ``contact_point_world``, ``contact_normal``,
@@ -552,7 +553,9 @@ class PhysicalProbe:
                 contact_voxel = cv
             if self._renderer is not None:
                 info["snapshot"] = self._snapshot(cp_world)
-        if outcome in (Outcome.CONTACT, Outcome.MISS):
+        if outcome in (Outcome.CONTACT, Outcome.MISS, Outcome.OBSTRUCTED):
+            # the fingertip's swept path is free of the object whatever stopped it
+            # (the object, the table, or another link), so it is observed empty
             u = self.grid.to_voxel_coords(pts_obj)
             pv = path_voxels(u, self.grid.shape, max_distance=self.tip_radius / self.grid.pitch)
             if contact_voxel is not None and len(pv):

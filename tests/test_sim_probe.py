@@ -192,7 +192,12 @@ def test_table_in_the_way(box, fingertip):
     obs = probe.touch(np.array([6, 20, 4]), a, None)
     assert obs.outcome == Outcome.OBSTRUCTED
     assert obs.extras["reason"] == "tip touched table"
-    assert obs.contact_voxel is None and len(obs.path_voxels) == 0
+    # the way down to the table was free: those voxels are observed empty
+    assert obs.contact_voxel is None and len(obs.path_voxels) > 0
+    from core.voxelize import ground_truth_voxels
+
+    gt = ground_truth_voxels(obj.mesh, grid)
+    assert not gt[tuple(obs.path_voxels.T)].any()
 
 
 @pytest.mark.parametrize("fingertip", ["floating", "arm"])
