@@ -28,13 +28,7 @@ A run's folder holds (a stable contract; outside scripts read these):
     Written atomically after every touch while a run is going (config and the
     Jaccard curve so far); it marks the folder as belonging to that config.
 
-A folder that holds a ``summary.json`` or ``weights.npz``
-    ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
-    (row 0 = initial weights).
-``jaccard.png``, ``shape_touch0.png``, ``shape_final.png``
-    Jaccard vs touch; the ground truth, combined and projected shapes before
-    the first and after the last touch (touched voxels red, path voxels cyan).
-``progress.json`` with a different
+A folder that holds a ``summary.json`` or ``progress.json`` with a different
 config is never overwritten (:class:`core.errors.ResultsError` names the
 folder and the differing keys).
 """
