@@ -38,8 +38,43 @@ from core.probe import IdealProbe  # noqa: E402
 from core.strategies import STRATEGIES, Selection, make_strategy  # noqa: E402
 from core.truth import PartialTruth  # noqa: E402
 
+# Objects, views and hypotheses need trimesh: loaded on first use so that
+# ``import core`` stays light.
+_LAZY = {
+    "ObjectMesh": "core.objects",
+    "list_objects": "core.objects",
+    "load_object": "core.objects",
+    "load_mesh": "core.objects",
+    "load_meshes": "core.objects",
+    "resolve_object": "core.objects",
+    "ground_truth_voxels": "core.voxelize",
+    "Camera": "core.view",
+    "DepthView": "core.view",
+    "default_camera": "core.view",
+    "render_depth_view": "core.view",
+    "HypothesisSet": "core.hypotheses",
+    "Prepared": "core.hypotheses",
+    "generate_hypotheses": "core.hypotheses",
+    "load_hypotheses": "core.hypotheses",
+    "prepare": "core.hypotheses",
+    "save_hypotheses": "core.hypotheses",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'core' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
 __all__ = [
     "__version__",
+    *_LAZY,
     "STRATEGIES",
     "Belief",
     "Exploration",

@@ -92,3 +92,21 @@ def test_core_never_imports_mujoco_or_mink():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"core imported {out.stdout.strip()}"
+
+
+def test_public_names_are_importable_from_core():
+    import core
+
+    names = [
+        "Grid", "Belief", "IdealProbe", "PartialTruth", "update_weights", "explore",
+        "make_strategy", "STRATEGIES", "jaccard", "best_single", "oracle_weights",
+        "upper_bounds", "surface_voxels", "approach_vector", "start_voxel", "traverse",
+        "Observation", "Outcome", "Probe", "ObjectMesh", "load_object", "load_mesh",
+        "resolve_object", "ground_truth_voxels", "render_depth_view", "generate_hypotheses",
+        "save_hypotheses", "load_hypotheses", "prepare",
+    ]  # fmt: skip
+    missing = [n for n in names if not hasattr(core, n)]
+    assert not missing
+    assert set(names) <= set(core.__all__)
+    with pytest.raises(AttributeError):
+        core.no_such_name  # noqa: B018
