@@ -385,7 +385,7 @@ def _upper_bounds(belief: Any, gt: NDArray[np.bool_]) -> dict[str, float]:
     from core.metrics import upper_bounds
 
     key = content_key(
-        "upper_bounds-v1",
+        "upper_bounds-v2",  # v2: oracle never below the best single hypothesis
         np.ascontiguousarray(belief.hypotheses),
         np.ascontiguousarray(gt, dtype=bool),
         str(belief.mode),

@@ -56,7 +56,10 @@ def oracle_weights(
     """Weights optimised against the full ground truth (every voxel observed).
 
     The same annealed soft-Jaccard SLSQP as :func:`core.optimise.update_weights`,
-    started from the belief's weights, in ``mode`` (default: the belief's).
+    in ``mode`` (default: the belief's), started from the belief's weights; if
+    the best single hypothesis (a valid weighting on its own) scores higher, its
+    one-hot weights are returned instead, so the bound is never below
+    :func:`best_single`.
     Voxels where every hypothesis is 0 and the ground truth is empty enter
     as a constant of the objective (exactly), not as columns. Returns the
     weights and the hard Jaccard of their projected shape.
@@ -78,8 +81,15 @@ def oracle_weights(
         k_end,
         empty_const=int(trivial.sum()),
     )
-    proj = (w @ flat) >= 0.5
-    return w, jaccard(proj, g)
+    j = jaccard((w @ flat) >= 0.5, g)
+    # The objective is not concave and the annealing can end on a worse vertex than
+    # the best single hypothesis, which is itself a valid weighting: keep it then.
+    best, j_best = best_single(belief, ground_truth)
+    if j_best > j:
+        w = np.zeros(belief.n)
+        w[best] = 1.0
+        j = j_best
+    return w, float(j)
 
 
 def upper_bounds(belief: Belief, ground_truth: ArrayLike) -> dict[str, float]:

@@ -231,6 +231,38 @@ def test_upper_bounds():
     ub = upper_bounds(b2, gt)
     assert set(ub) == {"best_single", "oracle_weights"}
     assert ub["best_single"] < 1.0
-    assert ub["oracle_weights"] >= ub["best_single"] - 0.02
+    assert ub["oracle_weights"] >= ub["best_single"]
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_oracle_is_never_below_the_best_single_hypothesis(mode):
+    # random soft blobs: the annealed optimiser from uniform weights alone can end on a
+    # worse vertex than the best hypothesis; the bound must not
+    rng = np.random.default_rng(5)
+    r = 12
+    ax = np.arange(r) + 0.5
+    x, y, z = np.meshgrid(ax, ax, ax, indexing="ij")
+    centres = rng.uniform(4, 8, size=(8, 3))
+    radii = rng.uniform(2, 4.5, size=8)
+    d = np.sqrt((x - centres[:, 0, None, None, None]) ** 2 + (y - centres[:, 1, None, None, None]) ** 2
+                + (z - centres[:, 2, None, None, None]) ** 2)  # fmt: skip
+    h = (1.0 / (1.0 + np.exp(2.0 * (d - radii[:, None, None, None])))).astype(np.float32)
+    gt = np.sqrt((x - 6) ** 2 + (y - 6) ** 2 + (z - 6) ** 2) < 3.5
+    b = Belief(h, mode=mode)
+    _, jb = best_single(b, gt)
+    w, jo = oracle_weights(b, gt)
+    assert jo >= jb
+    assert jo == pytest.approx(jaccard((w @ b.flat_hypotheses).reshape(gt.shape) >= 0.5, gt))
+
+
+def test_oracle_falls_back_to_the_best_single_hypothesis():
+    # a crippled optimiser (one stage at a nearly flat sigmoid) stays near uniform
+    # weights, whose mean shape is worse than the true hypothesis among the distractors
+    h, gt, true_i = truth_among_distractors(n=10)
+    b = Belief(h)
+    assert jaccard(b.projected(), gt) < 1.0
+    w, jo = oracle_weights(b, gt, stages=1, k_start=1e-3, k_end=1e-3)
+    assert jo == 1.0
+    np.testing.assert_array_equal(w, np.eye(10)[true_i])
     with pytest.raises(GridError):
         best_single(b, np.ones((8, 8, 8), bool))
