@@ -8,13 +8,9 @@ HELP = "render one depth view of an object, sample N shape hypotheses from it, s
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    src = parser.add_mutually_exclusive_group(required=True)
-    src.add_argument(
-        "--object", metavar="NAME", help="a bundled object (see `tactile-glances objects`)"
-    )
-    src.add_argument(
-        "--mesh", metavar="PATH", help="any mesh file (obj, stl, ply, glb, off), metres"
-    )
+    from core.commands.run import add_object_options
+
+    add_object_options(parser)
     parser.add_argument("--n", type=int, default=100, help="number of hypotheses (default: 100)")
     parser.add_argument(
         "--resolution", type=int, default=40, help="voxels per grid side (default: 40)"
