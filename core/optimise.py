@@ -315,37 +315,93 @@ class LookaheadProblem:
         self.s_shared_t = np.ascontiguousarray(s_shared.T)  # (M, N)
         self.s_extra = s_extra  # (C, L, N)
         kf = keep.astype(float)
-        self.t1 = kf * o_shared[None, :]  # (C, M)
-        self.t0 = kf * (1.0 - o_shared[None, :])
         vf = valid.astype(float)
-        self.e1 = vf * o_extra
-        self.e0 = vf * (1.0 - o_extra)
+        # observed-occupied / observed-empty indicators of the columns (C, M + L):
+        # the shared columns first, then the scenario's own
+        self.o1 = np.concatenate([kf * o_shared[None, :], vf * o_extra], axis=1)
+        self.o0 = np.concatenate([kf * (1.0 - o_shared[None, :]), vf * (1.0 - o_extra)], axis=1)
         self.null0 = np.zeros(c) if null0 is None else np.asarray(null0, dtype=float)
         self.null1 = np.zeros(c) if null1 is None else np.asarray(null1, dtype=float)
-        self.n1 = self.t1.sum(axis=1) + self.e1.sum(axis=1) + self.null1
+        self.n1 = self.o1.sum(axis=1) + self.null1
 
     def subset(self, rows: NDArray[np.int64]) -> LookaheadProblem:
         """The scenarios ``rows`` only (shared arrays are shared, per-row ones copied)."""
         new = object.__new__(LookaheadProblem)
         new.s_shared, new.s_shared_t = self.s_shared, self.s_shared_t
-        for name in ("s_extra", "t1", "t0", "e1", "e0", "null0", "null1", "n1"):
+        for name in ("s_extra", "o1", "o0", "null0", "null1", "n1"):
             setattr(new, name, getattr(self, name)[rows])
         return new
 
+    def combined(self, w: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Combined shape ``c`` (C, M + L) at every column for weight rows ``w`` (C, N)."""
+        m = self.s_shared.shape[1]
+        out = np.empty((w.shape[0], m + self.s_extra.shape[1]))
+        np.matmul(w, self.s_shared, out=out[:, :m])
+        # einsum's per-row dot products: ~3x faster than a stacked matmul of (L, N) @ (N, 1)
+        np.einsum("cln,cn->cl", self.s_extra, w, out=out[:, m:])
+        return out
+
     def value_and_grad(self, w: NDArray[np.float64], k: float):
-        """Soft Jaccard (C,) and gradient (C, N) for weight rows ``w`` (C, N)."""
-        r0 = float(_sigmoid(k, np.zeros(1))[0])
-        rt = _sigmoid(k, w @ self.s_shared)
-        re = _sigmoid(k, np.matmul(self.s_extra, w[:, :, None])[:, :, 0])
-        a = (rt * self.t1).sum(axis=1) + (re * self.e1).sum(axis=1) + r0 * self.null1
-        b = self.n1 + (rt * self.t0).sum(axis=1) + (re * self.e0).sum(axis=1) + r0 * self.null0
+        """Soft Jaccard (C,) and gradient (C, N) for weight rows ``w`` (C, N).
+
+        ``r = sigmoid(k (c - 1/2))`` is evaluated as ``(1 + tanh(k (c - 1/2) / 2)) / 2``
+        (the same function; a few times cheaper than ``expit``, absolute error ~1e-16).
+        """
+        half = 0.5 * k
+        r0 = 0.5 + 0.5 * np.tanh(-0.5 * half)
+        r = _sigmoid_tanh(half, self.combined(w))
+        a = (r * self.o1).sum(axis=1) + r0 * self.null1
+        b = self.n1 + (r * self.o0).sum(axis=1) + r0 * self.null0
         b = np.maximum(b, 1e-300)
         j = a / b
-        inv = 1.0 / (b * b)
-        gt = k * rt * (1.0 - rt) * (self.t1 * b[:, None] - self.t0 * a[:, None]) * inv[:, None]
-        ge = k * re * (1.0 - re) * (self.e1 * b[:, None] - self.e0 * a[:, None]) * inv[:, None]
-        g = gt @ self.s_shared_t + np.matmul(ge[:, None, :], self.s_extra)[:, 0, :]
+        coef = self.o1 * b[:, None]
+        coef -= self.o0 * a[:, None]
+        coef *= (k / (b * b))[:, None]
+        coef *= r * (1.0 - r)
+        m = self.s_shared.shape[1]
+        g = coef[:, :m] @ self.s_shared_t
+        g += np.matmul(coef[:, None, m:], self.s_extra)[:, 0, :]
         return j, g
+
+    def stall_bound(self, w: NDArray[np.float64], k: float):
+        """Bound ``G`` (C,) on ``max |dJ/dw|`` at ``w``, and ``min k |c - 1/2|`` (C,) over
+        the informative voxels.
+
+        ``|dJ/dw_n| <= sum_v k r_v (1 - r_v) / B <= sum_v k r_v (1 - r_v) / n1`` (hypothesis
+        values <= 1, ``A <= B``, ``B >= n1``). Each term ``k s'(k delta)`` falls with ``k``
+        once ``k |delta| >= 1.5434`` (the root of ``x tanh(x / 2) = 1``), so when the
+        minimum is above that, the bound holds for every larger ``k`` at the same ``w``.
+        """
+        z = np.abs(self.combined(w) - 0.5) * k
+        informative = (self.o1 + self.o0) > 0
+        t = 0.5 + 0.5 * np.tanh(-0.5 * z)  # sigmoid(-z) = min(r, 1 - r)
+        g = np.where(informative, k * t * (1.0 - t), 0.0).sum(axis=1) / np.maximum(self.n1, 1e-300)
+        zmin = np.where(informative, z, np.inf).min(axis=1, initial=np.inf)
+        return g, zmin
+
+
+def _sigmoid_tanh(half_k: float, c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``sigmoid(k (c - 0.5))`` via ``tanh`` with ``half_k = k / 2``, in place on ``c``."""
+    c -= 0.5
+    c *= half_k
+    np.tanh(c, out=c)
+    c *= 0.5
+    c += 0.5
+    return c
+
+
+def _project_rows(v: NDArray[np.float64], norm: bool) -> NDArray[np.float64]:
+    """Rows of ``v`` onto the simplex (``norm``; rows summing to 1 already) or the box [0, 1].
+
+    In normalized mode a trial row sums to 1 already (the step has zero mean),
+    so only rows with a negative entry need the sort-based projection.
+    """
+    if not norm:
+        return np.clip(v, 0.0, 1.0, out=v)
+    neg = np.flatnonzero((v < 0.0).any(axis=1))
+    if neg.size:
+        v[neg] = project_simplex(v[neg])
+    return v
 
 
 def lookahead_weights(
@@ -360,23 +416,29 @@ def lookahead_weights(
     eta0: float = 0.05,
     first_iters: int | None = None,
     gtol: float = 1e-6,
+    ftol: float = 1e-9,
 ) -> NDArray[np.float64]:
     """Look-ahead weight update for every scenario of ``problem`` at once, (C, N).
 
     The look-ahead update (precisely): rows start at ``w0``; for each steepness
-    ``k`` of the same geometric schedule as :func:`update_weights`, ``iters``
-    (``first_iters`` in the first stage, if given) steps of projected gradient
-    ascent on the soft Jaccard, per row: direction ``d = g / max|g|`` (in
-    normalized mode ``g`` minus its mean first), trial ``w' = proj(w + eta d)``
-    (box [0, 1], or the simplex in normalized mode), accepted if
-    ``J(w') >= J(w) - 1e-12``; ``eta`` (start ``eta0``) grows x1.5 on acceptance
-    and halves on rejection, carried across stages. A row whose ``max|d|`` is
-    below ``gtol`` has converged (a full step would change J by < ``gtol eta``)
-    and takes no step. Finally ``w_new = w0 + step_size (w - w0)``, as a real
-    touch blends.
+    ``k`` of the same geometric schedule as :func:`update_weights`, up to
+    ``iters`` (``first_iters`` in the first stage, if given) steps of projected
+    gradient ascent on the soft Jaccard, per row: direction ``d = g / max|g|``
+    (in normalized mode ``g`` minus its mean first), trial
+    ``w' = proj(w + eta d)`` (box [0, 1], or the simplex in normalized mode),
+    accepted if ``J(w') >= J(w) - 1e-12``; ``eta`` (start ``eta0``) grows x1.5
+    on acceptance and halves on rejection (within [1e-6, 1]), carried across
+    stages. A row stops for the rest of the stage when
+
+    * ``max|d|`` is below ``gtol`` (a full step would change J by < ``gtol eta``),
+    * an accepted step raised J by less than ``ftol``, or
+    * a step was rejected with ``eta`` already at its floor (every further
+      trial would be the same rejected one).
+
+    Finally ``w_new = w0 + step_size (w - w0)``, as a real touch blends.
 
     Rows are independent, so running one row at a time gives the same answer
-    (up to round-off); converged rows are dropped from the arithmetic.
+    (up to round-off); stopped rows are dropped from the arithmetic.
     """
     c = problem.s_extra.shape[0]
     w = np.repeat(np.asarray(w0, dtype=float)[None, :], c, axis=0)
@@ -385,32 +447,72 @@ def lookahead_weights(
     active = problem.n1 > 0  # without an occupied voxel J == 0: nothing to do
     if not active.any():
         return w
+    eta_min = 1e-6
 
-    def direction(g):
-        d = g - g.mean(axis=1, keepdims=True) if norm else g
+    def direction(g, w):
+        # projected gradient: components pushing out of the feasible set are dropped
+        if norm:
+            at0 = w <= 0.0
+            m = g.mean(axis=1, keepdims=True)
+            for _ in range(2):
+                blocked = at0 & (g < m)
+                free = ~blocked
+                m = (np.where(free, g, 0.0).sum(axis=1) / free.sum(axis=1))[:, None]
+            d = np.where(blocked, 0.0, g - m)
+        else:
+            d = np.where(((w <= 0.0) & (g < 0.0)) | ((w >= 1.0) & (g > 0.0)), 0.0, g)
         scale = np.abs(d).max(axis=1)
         return d / np.where(scale > 0, scale, 1.0)[:, None], scale
 
-    for stage, k in enumerate(anneal_schedule(stages, k_start, k_end)):
-        j_all, g_all = problem.value_and_grad(w, k)
-        _, scale0 = direction(g_all)
-        live = np.flatnonzero(active & (scale0 >= gtol))
+    schedule = anneal_schedule(stages, k_start, k_end)
+    n_stages = schedule.size
+    for stage, k in enumerate(schedule):
+        rows = np.flatnonzero(active)
+        if rows.size == 0:
+            break
+        start = problem if rows.size == c else problem.subset(rows)
+        j_all, g_all = start.value_and_grad(w[rows], k)
+        d_all, scale0 = direction(g_all, w[rows])
+        on = scale0 >= gtol
+        idle = np.flatnonzero(~on)
+        if idle.size and stage < n_stages - 1:
+            # rows that provably stay put for the rest of the schedule leave for good
+            bound, zmin = start.subset(idle).stall_bound(w[rows[idle]], k)
+            gone = (bound * (2.0 if norm else 1.0) < 0.5 * gtol) & (zmin >= 1.55)
+            active[rows[idle[gone]]] = False
+        live = rows[on]
         if live.size == 0:
             continue
         sub = problem if live.size == c else problem.subset(live)
-        ws, es, j, g = w[live], eta[live], j_all[live], g_all[live]
+        ws, es, j, d = w[live], eta[live], j_all[on], d_all[on]
         n_it = iters if (stage > 0 or first_iters is None) else int(first_iters)
-        for _ in range(n_it):
-            d, scale = direction(g)
-            trial = ws + es[:, None] * d
-            trial = project_simplex(trial) if norm else np.clip(trial, 0.0, 1.0)
+        stopped = np.zeros(live.size, dtype=bool)
+        for it in range(n_it):
+            trial = _project_rows(ws + es[:, None] * d, norm)
             jt, gt = sub.value_and_grad(trial, k)
             # accept ties within round-off, so one row alone and in a batch agree
-            acc = (jt >= j - 1e-12 * np.maximum(1.0, np.abs(j))) & (scale >= gtol)
-            ws = np.where(acc[:, None], trial, ws)
+            acc = (jt >= j - 1e-12 * np.maximum(1.0, np.abs(j))) & ~stopped
+            stopped |= (acc & (jt - j < ftol)) | (~acc & (es <= eta_min))
+            dt, st = direction(gt, trial)
+            stopped |= acc & (st < gtol)
+            ws[acc] = trial[acc]
+            d[acc] = dt[acc]
             j = np.where(acc, jt, j)
-            g = np.where(acc[:, None], gt, g)
-            es = np.clip(np.where(acc, es * 1.5, es * 0.5), 1e-6, 1.0)
+            es = np.where(acc, es * 1.5, np.where(stopped, es, es * 0.5))
+            np.clip(es, eta_min, 1.0, out=es)
+            n_stop = int(stopped.sum())
+            if n_stop == stopped.size:
+                break
+            if it == n_it - 1 or n_stop < max(16, stopped.size // 4):
+                continue
+            # drop the stopped rows (they keep their state for the rest of the stage)
+            w[live[stopped]] = ws[stopped]
+            eta[live[stopped]] = es[stopped]
+            keep = np.flatnonzero(~stopped)
+            live = live[keep]
+            sub = sub.subset(keep)
+            ws, es, j, d = ws[keep], es[keep], j[keep], d[keep]
+            stopped = stopped[keep]
         w[live] = ws
         eta[live] = es
     w_new = np.clip(w0[None, :] + float(step_size) * (w - w0[None, :]), 0.0, 1.0)

@@ -264,6 +264,7 @@ def lookahead_global_entropy(
     dedup: bool = True,
     chunk: int = 256,
     first_iters: int | None = 50,
+    ftol: float = 1e-9,
 ) -> NDArray[np.float64]:
     """``H_all`` (C,) after the look-ahead update for C simulated observations.
 
@@ -295,6 +296,7 @@ def lookahead_global_entropy(
             dedup=False,
             chunk=chunk,
             first_iters=first_iters,
+            ftol=ftol,
         )
         return h_u[inverse.reshape(-1)]
     flat_h = belief.flat_hypotheses
@@ -352,6 +354,7 @@ def lookahead_global_entropy(
             k_end,
             iters,
             first_iters=first_iters,
+            ftol=ftol,
         )
         out[sel] = tables.global_entropy(frequency_weights(w))
     return out
