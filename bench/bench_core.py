@@ -15,7 +15,9 @@
 The belief is synthetic (100 perturbed soft ellipsoids around a ground-truth
 ellipsoid), built here so the benchmark needs nothing but ``core``.
 
-    python bench/bench_core.py [--sample 12] [--seed 0]
+    python bench/bench_core.py [--sample 12] [--seed 0] [--sections 1,2,3]
+
+(``--sections 2 --fd-sample 0`` is the quick look at the global-entropy figures.)
 """
 
 from __future__ import annotations
@@ -232,12 +234,17 @@ def main() -> None:
         help="candidates timed in the finite-difference loop (0: skip)",
     )
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sections", default="1,2,3", help="comma-separated sections to run (1, 2, 3)")
     args = ap.parse_args()
+    sections = {int(x) for x in args.sections.split(",") if x.strip()}
     print(f"bench_core: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     h, gt = synthetic_belief(seed=args.seed)
-    bench_update(h, gt, args.seed)
-    states = bench_global(h, gt, args.seed, args.sample, args.fd_sample)
-    bench_expected(states)
+    if 1 in sections:
+        bench_update(h, gt, args.seed)
+    if sections & {2, 3}:
+        states = bench_global(h, gt, args.seed, args.sample, args.fd_sample)
+        if 3 in sections:
+            bench_expected(states)
 
 
 if __name__ == "__main__":

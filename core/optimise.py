@@ -424,7 +424,8 @@ def lookahead_weights(
     ``k`` of the same geometric schedule as :func:`update_weights`, up to
     ``iters`` (``first_iters`` in the first stage, if given) steps of projected
     gradient ascent on the soft Jaccard, per row: direction ``d = g / max|g|``
-    (in normalized mode ``g`` minus its mean first), trial
+    (in normalized mode ``g`` minus its mean; in unnormalized mode without the
+    components that push a weight at a bound out of [0, 1]), trial
     ``w' = proj(w + eta d)`` (box [0, 1], or the simplex in normalized mode),
     accepted if ``J(w') >= J(w) - 1e-12``; ``eta`` (start ``eta0``) grows x1.5
     on acceptance and halves on rejection (within [1e-6, 1]), carried across
@@ -450,18 +451,11 @@ def lookahead_weights(
     eta_min = 1e-6
 
     def direction(g, w):
-        # projected gradient: components pushing out of the feasible set are dropped
         if norm:
-            at0 = w <= 0.0
-            m = g.mean(axis=1, keepdims=True)
-            for _ in range(2):
-                blocked = at0 & (g < m)
-                free = ~blocked
-                m = (np.where(free, g, 0.0).sum(axis=1) / free.sum(axis=1))[:, None]
-            d = np.where(blocked, 0.0, g - m)
-        else:
+            d = g - g.mean(axis=1, keepdims=True)
+        else:  # projected gradient: components pushing out of the box are dropped
             d = np.where(((w <= 0.0) & (g < 0.0)) | ((w >= 1.0) & (g > 0.0)), 0.0, g)
-        scale = np.abs(d).max(axis=1)
+        scale = np.maximum(d.max(axis=1), -d.min(axis=1))
         return d / np.where(scale > 0, scale, 1.0)[:, None], scale
 
     schedule = anneal_schedule(stages, k_start, k_end)
