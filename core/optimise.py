@@ -347,9 +347,15 @@ class LookaheadProblem:
         ``r = sigmoid(k (c - 1/2))`` is evaluated as ``(1 + tanh(k (c - 1/2) / 2)) / 2``
         (the same function; a few times cheaper than ``expit``, absolute error ~1e-16).
         """
+        return self.evaluate(w, k)[:2]
+
+    def evaluate(self, w: NDArray[np.float64], k: float, c: NDArray[np.float64] | None = None):
+        """``(J (C,), gradient (C, N), c (C, M + L))``; ``c`` may be passed in when known
+        (the combined shape depends on ``w`` only, not on ``k``)."""
+        c = self.combined(w) if c is None else c
         half = 0.5 * k
         r0 = 0.5 + 0.5 * np.tanh(-0.5 * half)
-        r = _sigmoid_tanh(half, self.combined(w))
+        r = _sigmoid_tanh(half, c.copy())
         a = (r * self.o1).sum(axis=1) + r0 * self.null1
         b = self.n1 + (r * self.o0).sum(axis=1) + r0 * self.null0
         b = np.maximum(b, 1e-300)
@@ -361,9 +367,9 @@ class LookaheadProblem:
         m = self.s_shared.shape[1]
         g = coef[:, :m] @ self.s_shared_t
         g += np.matmul(coef[:, None, m:], self.s_extra)[:, 0, :]
-        return j, g
+        return j, g, c
 
-    def stall_bound(self, w: NDArray[np.float64], k: float):
+    def stall_bound(self, w: NDArray[np.float64], k: float, c: NDArray[np.float64] | None = None):
         """Bound ``G`` (C,) on ``max |dJ/dw|`` at ``w``, and ``min k |c - 1/2|`` (C,) over
         the informative voxels.
 
@@ -372,7 +378,7 @@ class LookaheadProblem:
         once ``k |delta| >= 1.5434`` (the root of ``x tanh(x / 2) = 1``), so when the
         minimum is above that, the bound holds for every larger ``k`` at the same ``w``.
         """
-        z = np.abs(self.combined(w) - 0.5) * k
+        z = np.abs((self.combined(w) if c is None else c) - 0.5) * k
         informative = (self.o1 + self.o0) > 0
         t = 0.5 + 0.5 * np.tanh(-0.5 * z)  # sigmoid(-z) = min(r, 1 - r)
         g = np.where(informative, k * t * (1.0 - t), 0.0).sum(axis=1) / np.maximum(self.n1, 1e-300)
@@ -460,30 +466,31 @@ def lookahead_weights(
 
     schedule = anneal_schedule(stages, k_start, k_end)
     n_stages = schedule.size
+    cw = problem.combined(w)  # combined shape of every row's current weights
     for stage, k in enumerate(schedule):
         rows = np.flatnonzero(active)
         if rows.size == 0:
             break
         start = problem if rows.size == c else problem.subset(rows)
-        j_all, g_all = start.value_and_grad(w[rows], k)
+        j_all, g_all, c_all = start.evaluate(w[rows], k, cw[rows])
         d_all, scale0 = direction(g_all, w[rows])
         on = scale0 >= gtol
         idle = np.flatnonzero(~on)
         if idle.size and stage < n_stages - 1:
             # rows that provably stay put for the rest of the schedule leave for good
-            bound, zmin = start.subset(idle).stall_bound(w[rows[idle]], k)
+            bound, zmin = start.subset(idle).stall_bound(w[rows[idle]], k, c_all[idle])
             gone = (bound * (2.0 if norm else 1.0) < 0.5 * gtol) & (zmin >= 1.55)
             active[rows[idle[gone]]] = False
         live = rows[on]
         if live.size == 0:
             continue
         sub = problem if live.size == c else problem.subset(live)
-        ws, es, j, d = w[live], eta[live], j_all[on], d_all[on]
+        ws, es, j, d, cs = w[live], eta[live], j_all[on], d_all[on], c_all[on]
         n_it = iters if (stage > 0 or first_iters is None) else int(first_iters)
         stopped = np.zeros(live.size, dtype=bool)
         for it in range(n_it):
             trial = _project_rows(ws + es[:, None] * d, norm)
-            jt, gt = sub.value_and_grad(trial, k)
+            jt, gt, ct = sub.evaluate(trial, k)
             # accept ties within round-off, so one row alone and in a batch agree
             acc = (jt >= j - 1e-12 * np.maximum(1.0, np.abs(j))) & ~stopped
             stopped |= (acc & (jt - j < ftol)) | (~acc & (es <= eta_min))
@@ -491,6 +498,7 @@ def lookahead_weights(
             stopped |= acc & (st < gtol)
             ws[acc] = trial[acc]
             d[acc] = dt[acc]
+            cs[acc] = ct[acc]
             j = np.where(acc, jt, j)
             es = np.where(acc, es * 1.5, np.where(stopped, es, es * 0.5))
             np.clip(es, eta_min, 1.0, out=es)
@@ -502,12 +510,14 @@ def lookahead_weights(
             # drop the stopped rows (they keep their state for the rest of the stage)
             w[live[stopped]] = ws[stopped]
             eta[live[stopped]] = es[stopped]
+            cw[live[stopped]] = cs[stopped]
             keep = np.flatnonzero(~stopped)
             live = live[keep]
             sub = sub.subset(keep)
-            ws, es, j, d = ws[keep], es[keep], j[keep], d[keep]
+            ws, es, j, d, cs = ws[keep], es[keep], j[keep], d[keep], cs[keep]
             stopped = stopped[keep]
         w[live] = ws
         eta[live] = es
+        cw[live] = cs
     w_new = np.clip(w0[None, :] + float(step_size) * (w - w0[None, :]), 0.0, 1.0)
     return w_new
