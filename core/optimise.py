@@ -288,11 +288,11 @@ def update_weights(
 def project_simplex(v: NDArray[np.float64]) -> NDArray[np.float64]:
     """Euclidean projection of each row of ``v`` (C, N) onto the probability simplex."""
     n = v.shape[1]
-    u = -np.sort(-v, axis=1)
-    css = np.cumsum(u, axis=1) - 1.0
-    ind = np.arange(1, n + 1)
-    cond = u - css / ind > 0
-    rho = n - 1 - np.argmax(cond[:, ::-1], axis=1)
+    u = np.sort(v, axis=1)[:, ::-1]
+    css = np.cumsum(u, axis=1)
+    css -= 1.0
+    # u_j - css_j / j > 0 holds for a prefix j = 1 .. rho + 1 (the support size)
+    rho = np.count_nonzero(u * np.arange(1, n + 1) > css, axis=1) - 1
     theta = css[np.arange(v.shape[0]), rho] / (rho + 1)
     return np.maximum(v - theta[:, None], 0.0)
 
