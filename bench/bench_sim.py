@@ -7,6 +7,16 @@
 
 Run: ``python bench/bench_sim.py [--objects mug can ...] [--touches 30]``.
 Aims (issue 4): <= 1 s wall per touch with the arm, >= 10x real time.
+
+``--decomposition-table`` instead compares coacd settings per object: first-run
+seconds (each setting in its own empty cache; objects one after another, with
+the 1-minute load average), the time as a ratio to the reference setting
+(``old``, the pre-tuning defaults) in the same run, number of parts and the
+geometric fidelity of :func:`sim.decompose.decomposition_fidelity` (volume IoU,
+union/mesh volume, outer-surface-to-mesh mean and 95th percentile, mesh-to-
+outer-surface 95th percentile, mm). Default meshes: every ``*.obj`` in
+``/work/shared/objects`` if present (else the bundled ``--objects``).
+``python bench/bench_sim.py --decomposition-table [--settings old default] [--mesh-dir D]``
 """
 
 from __future__ import annotations
@@ -18,6 +28,73 @@ import time
 
 import numpy as np
 
+#: coacd settings compared by ``--decomposition-table`` (``{}`` = decompose()'s defaults).
+DECOMPOSITION_SETTINGS: dict[str, dict[str, float | int]] = {
+    "old": {"threshold": 0.05, "max_convex_hull": -1, "mcts_iterations": 150, "resolution": 2000},
+    "default": {},
+    "m100": {"threshold": 0.05, "max_convex_hull": -1, "mcts_iterations": 100, "resolution": 2000},
+    "t08m100": {
+        "threshold": 0.08,
+        "max_convex_hull": -1,
+        "mcts_iterations": 100,
+        "resolution": 2000,
+    },
+    "cap32m100": {
+        "threshold": 0.05,
+        "max_convex_hull": 32,
+        "mcts_iterations": 100,
+        "resolution": 2000,
+    },
+    "t08m100r1000": {"threshold": 0.08, "mcts_iterations": 100, "resolution": 1000},
+    "t065m100r1000": {"threshold": 0.065, "mcts_iterations": 100, "resolution": 1000},
+    "t05m100r1000": {"threshold": 0.05, "mcts_iterations": 100, "resolution": 1000},
+}
+YCB_DIR = "/work/shared/objects"
+
+
+def decomposition_table(sources: list, settings: list[str], seed: int) -> int:
+    """Print seconds, parts and fidelity per object and coacd setting (see module doc)."""
+    from core.objects import load_mesh, load_object
+    from sim.decompose import decompose, decomposition_fidelity
+
+    caches = {s: tempfile.mkdtemp(prefix=f"tg-bench-coacd-{s}-") for s in settings}
+    ref = settings[0]
+    print(f"reference setting for the time ratio: {ref!r}")
+    for s in settings:
+        print(f"  {s:10s} {DECOMPOSITION_SETTINGS[s] or 'decompose() defaults'}")
+    head = (
+        f"{'object':20s} {'setting':10s} {'load':>5s} {'seconds':>8s} {'x ref':>6s} "
+        f"{'parts':>5s} {'IoU':>6s} {'vol':>6s} {'out>mesh':>8s} {'p95':>6s} {'mesh>out':>8s}"
+    )
+    print(head + "\n" + "-" * len(head))
+    totals = {s: 0.0 for s in settings}
+    worst = {s: 0.0 for s in settings}
+    for name, path in sources:
+        obj = load_mesh(path) if path is not None else load_object(name)
+        ref_s = None
+        for s in settings:
+            os.environ["TACTILE_GLANCES_CACHE"] = caches[s]
+            load = os.getloadavg()[0]
+            d = decompose(obj.mesh, timeout_s=600.0, **DECOMPOSITION_SETTINGS[s])
+            assert not d.cache_hit
+            ref_s = d.seconds if s == ref else ref_s
+            totals[s] += d.seconds
+            worst[s] = max(worst[s], d.seconds)
+            f = decomposition_fidelity(obj.mesh, d.parts, np.random.default_rng(seed))
+            print(
+                f"{name[:20]:20s} {s:10s} {load:5.2f} {d.seconds:8.2f} "
+                f"{d.seconds / ref_s:6.2f} {d.n_parts:5d} {f.iou:6.3f} {f.volume_ratio:6.3f} "
+                f"{f.outer_to_mesh_mean_mm:8.2f} {f.outer_to_mesh_p95_mm:6.2f} "
+                f"{f.mesh_to_outer_p95_mm:8.2f}" + ("  FALLBACK " + d.reason if d.fallback else ""),
+                flush=True,
+            )
+    for s in settings:
+        print(
+            f"{s:10s} total {totals[s]:7.1f} s  worst {worst[s]:6.1f} s  "
+            f"ratio to {ref!r} {totals[s] / max(totals[ref], 1e-9):.2f}"
+        )
+    return 0
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -27,8 +104,36 @@ def main() -> int:
     ap.add_argument(
         "--mesh-dir", default=None, help="use every *.obj in this folder instead of --objects"
     )
+    ap.add_argument(
+        "--decomposition-table",
+        action="store_true",
+        help="compare coacd settings (seconds, parts, fidelity) instead of timing touches",
+    )
+    ap.add_argument(
+        "--settings",
+        nargs="+",
+        default=["old", "default"],
+        choices=sorted(DECOMPOSITION_SETTINGS),
+        help="coacd settings for --decomposition-table (the first is the time reference)",
+    )
+    ap.add_argument(
+        "--coacd-setting",
+        default="default",
+        choices=sorted(DECOMPOSITION_SETTINGS),
+        help="coacd setting for the touch benchmark (default: decompose()'s defaults)",
+    )
     args = ap.parse_args()
     os.environ["TACTILE_GLANCES_CACHE"] = tempfile.mkdtemp(prefix="tg-bench-sim-")
+    if args.decomposition_table:
+        from pathlib import Path
+
+        mesh_dir = args.mesh_dir or (YCB_DIR if Path(YCB_DIR).is_dir() else None)
+        sources = (
+            [(p.stem, p) for p in sorted(Path(mesh_dir).glob("*.obj"))]
+            if mesh_dir
+            else [(n, None) for n in args.objects]
+        )
+        return decomposition_table(sources, args.settings, args.seed)
 
     from core.geometry import approach_vector, start_voxel, surface_voxels
     from core.grid import Grid
@@ -38,6 +143,7 @@ def main() -> int:
     from sim.decompose import decompose
     from sim.probe import PhysicalProbe
 
+    print(f"coacd setting {args.coacd_setting!r}: {DECOMPOSITION_SETTINGS[args.coacd_setting]}")
     print(f"{'object':10s} {'parts':>5s} {'first s':>8s} {'cached s':>9s}")
     decs = {}
     from pathlib import Path
@@ -51,8 +157,8 @@ def main() -> int:
     )
     for name, path in sources:
         obj = load_mesh(path) if path is not None else load_object(name)
-        d1 = decompose(obj.mesh)
-        d2 = decompose(obj.mesh)
+        d1 = decompose(obj.mesh, **DECOMPOSITION_SETTINGS[args.coacd_setting])
+        d2 = decompose(obj.mesh, **DECOMPOSITION_SETTINGS[args.coacd_setting])
         assert d2.cache_hit
         decs[name] = (obj, d2)
         print(

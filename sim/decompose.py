@@ -2,8 +2,8 @@
 
 MuJoCo collides a mesh geom as its convex hull, so a concave object must be
 split into convex parts before it goes into the scene. coacd (Wei et al.,
-SIGGRAPH 2022) does that; it takes seconds on a small mesh and 5-30 s on an
-8k-face scan, can crash (it is C++ behind ctypes) and occasionally runs very
+SIGGRAPH 2022) does that; it takes seconds on a small mesh and 3-33 s on an
+8k-face scan here (the 12 YCB scans, 2 busy cores), can crash (it is C++ behind ctypes) and occasionally runs very
 long. So:
 
 * it runs in a **child process** (``python -m sim._coacd_worker``) with a time
@@ -18,6 +18,15 @@ long. So:
 
 Parts are in the mesh's own frame (metres). Degenerate parts (fewer than four
 vertices, flat, or with a negligible volume) are dropped.
+
+Defaults (``bench/bench_sim.py --decomposition-table``): coacd's own threshold
+0.05 with ``mcts_iterations=100`` and ``resolution=1000`` (coacd: 150, 2000)
+took 220 s in all for the 12 YCB scans against 338 s for coacd's defaults,
+worst 33 s against 54 s, with the same number of parts and the same fidelity
+(outer-surface-to-mesh 95th percentile within 0.2 mm). A threshold of 0.065 or
+0.08 is no faster on the slowest scans and up to doubles that distance (to
+4-5 mm on the scissors, clamp, bowl, banana); ``max_convex_hull=32`` is slower
+(coacd's merge pass) and bridges concavities.
 """
 
 from __future__ import annotations
@@ -94,8 +103,8 @@ def decompose(
     seed: int = 0,
     timeout_s: float = 120.0,
     preprocess_resolution: int = 50,
-    resolution: int = 2000,
-    mcts_iterations: int = 150,
+    resolution: int = 1000,
+    mcts_iterations: int = 100,
     cache: bool = True,
 ) -> Decomposition:
     """Split ``mesh`` into convex parts with coacd (child process, time limit, cache).
@@ -107,9 +116,12 @@ def decompose(
         seed: coacd's random seed (runs are reproducible from it).
         timeout_s: Wall seconds the child process may take before it is killed
             and the convex hull is used instead.
-        preprocess_resolution: coacd's manifold preprocessing resolution.
-        resolution: coacd's sampling resolution for the concavity metric.
-        mcts_iterations: coacd's Monte-Carlo tree search iterations.
+        preprocess_resolution: coacd's manifold preprocessing resolution (only
+            used when the mesh is not manifold; coacd skips it otherwise).
+        resolution: coacd's sampling resolution for the concavity metric
+            (coacd's own default is 2000).
+        mcts_iterations: coacd's Monte-Carlo tree search iterations (coacd's
+            own default is 150).
         cache: Read and write the on-disk cache.
 
     Returns:
@@ -180,6 +192,126 @@ def decompose(
     if cache:
         _save_parts(path, parts, reason)
     return Decomposition(parts, False, reason, time.perf_counter() - t0, False, params)
+
+
+# ---------------------------------------------------------------------- fidelity
+@dataclass(frozen=True)
+class Fidelity:
+    """How well convex parts reproduce a mesh (what the fingertip collides with).
+
+    Attributes:
+        iou: Volume intersection-over-union of the parts' union and the mesh's
+            interior (Monte-Carlo estimate, 0-1).
+        volume_ratio: Volume of the parts' union over the mesh volume
+            (> 1 where hulls bridge concavities, < 1 where thin features are lost).
+        outer_to_mesh_mean_mm: Mean distance (mm, exact) from points sampled on
+            the **outer** surface of the parts' union to the mesh surface.
+        outer_to_mesh_p95_mm: Its 95th percentile (mm): how far a fingertip
+            can stop from the true surface, bridged concavities included.
+        mesh_to_outer_p95_mm: 95th percentile (mm) of the distance from mesh
+            surface samples to the union's outer surface (to the nearest of the
+            triangles of the 8 nearest dense outer-surface samples: an upper
+            bound, tight except where a hull face is partly inside another).
+    """
+
+    iou: float
+    volume_ratio: float
+    outer_to_mesh_mean_mm: float
+    outer_to_mesh_p95_mm: float
+    mesh_to_outer_p95_mm: float
+
+
+def _inside_any(points: NDArray[np.float64], parts: list[trimesh.Trimesh]) -> NDArray[np.bool_]:
+    """True for points inside (or on) at least one convex part (half-space test)."""
+    inside = np.zeros(len(points), dtype=bool)
+    for part in parts:  # a loop over parts (tens), vectorised over points
+        lo, hi = part.bounds
+        idx = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1) & ~inside)
+        if idx.size == 0:
+            continue
+        normals = part.face_normals
+        offsets = np.einsum("ij,ij->i", normals, part.triangles[:, 0])
+        ok = np.all(points[idx] @ normals.T - offsets <= 0.0, axis=1)
+        inside[idx[ok]] = True
+    return inside
+
+
+def _outer_surface_samples(
+    parts: list[trimesh.Trimesh], n: int, rng: np.random.Generator
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Points on the outer surface of the parts' union and their triangles, (k, 3), (k, 3, 3).
+
+    Points on cut faces shared by two parts (inside the union) are dropped.
+    """
+    areas = np.array([p.area for p in parts])
+    counts = rng.multinomial(n, areas / areas.sum())
+    pts, normals, tris = [], [], []
+    for part, c in zip(parts, counts, strict=True):
+        if c:
+            q, fi = trimesh.sample.sample_surface(part, int(c), seed=int(rng.integers(2**31)))
+            pts.append(q)
+            normals.append(part.face_normals[fi])
+            tris.append(part.triangles[fi])
+    points, nrm, tri = np.concatenate(pts), np.concatenate(normals), np.concatenate(tris)
+    # a point is on the outer surface if a 0.2 mm step outwards leaves every part
+    keep = ~_inside_any(points + 2e-4 * nrm, parts)
+    return points[keep], tri[keep]
+
+
+def decomposition_fidelity(
+    mesh: trimesh.Trimesh,
+    parts: list[trimesh.Trimesh],
+    rng: np.random.Generator,
+    n_volume: int = 100_000,
+    n_surface: int = 20_000,
+    n_dense: int = 300_000,
+) -> Fidelity:
+    """Compare convex ``parts`` with the watertight ``mesh`` they stand for.
+
+    Args:
+        mesh: Watertight mesh, metres.
+        parts: Convex parts in the same frame (e.g. ``decompose(mesh).parts``).
+        rng: Random generator for the samples.
+        n_volume: Points sampled in the common bounding box for the volume figures.
+        n_surface: Points (each surface) for the distance figures.
+        n_dense: Outer-surface samples the mesh-to-parts distance is taken against.
+
+    Returns:
+        A :class:`Fidelity`.
+
+    Raises:
+        MeshError: ``parts`` is empty or ``mesh`` is not a volume.
+    """
+    from scipy.spatial import cKDTree
+
+    if not parts:
+        raise MeshError("decomposition_fidelity needs at least one convex part, got none")
+    if not mesh.is_volume:
+        raise MeshError("decomposition_fidelity needs a watertight mesh (mesh.is_volume is False)")
+    lo = np.minimum(mesh.bounds[0], np.min([p.bounds[0] for p in parts], axis=0))
+    hi = np.maximum(mesh.bounds[1], np.max([p.bounds[1] for p in parts], axis=0))
+    pts = rng.uniform(lo, hi, (n_volume, 3))
+    in_mesh = mesh.contains(pts)
+    in_parts = _inside_any(pts, parts)
+    iou = float((in_mesh & in_parts).sum() / max((in_mesh | in_parts).sum(), 1))
+    volume_ratio = float(in_parts.sum() / max(in_mesh.sum(), 1))
+    outer, outer_tris = _outer_surface_samples(parts, n_dense, rng)
+    sub = outer[rng.choice(len(outer), min(n_surface, len(outer)), replace=False)]
+    d_out = trimesh.proximity.closest_point(mesh, sub)[1] * 1e3
+    mesh_pts = trimesh.sample.sample_surface(mesh, n_surface, seed=int(rng.integers(2**31)))[0]
+    k = min(8, len(outer))
+    _, near = cKDTree(outer).query(mesh_pts, k=k)
+    near = np.asarray(near).reshape(len(mesh_pts), k)
+    foot = trimesh.triangles.closest_point(outer_tris[near.ravel()], np.repeat(mesh_pts, k, axis=0))
+    gap = np.linalg.norm(foot - np.repeat(mesh_pts, k, axis=0), axis=1).reshape(-1, k)
+    d_in = gap.min(axis=1) * 1e3
+    return Fidelity(
+        iou=iou,
+        volume_ratio=volume_ratio,
+        outer_to_mesh_mean_mm=float(d_out.mean()),
+        outer_to_mesh_p95_mm=float(np.percentile(d_out, 95)),
+        mesh_to_outer_p95_mm=float(np.percentile(d_in, 95)),
+    )
 
 
 # ---------------------------------------------------------------------- child process

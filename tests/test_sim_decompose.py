@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from core.errors import ConfigError, MeshError
-from sim.decompose import decompose
+from sim.decompose import decompose, decomposition_fidelity
 
 
 def _l_shape() -> trimesh.Trimesh:
@@ -80,3 +80,41 @@ def test_bad_input_raises_specific_errors():
         decompose(trimesh.creation.box((0.05, 0.05, 0.05)), threshold=0.0)
     with pytest.raises(ConfigError):
         decompose(trimesh.creation.box((0.05, 0.05, 0.05)), max_convex_hull=0)
+
+
+def test_fidelity_of_a_box_one_millimetre_too_big():
+    mesh = trimesh.creation.box((0.1, 0.1, 0.1))
+    big = trimesh.creation.box((0.102, 0.102, 0.102))
+    f = decomposition_fidelity(mesh, [big], np.random.default_rng(0))
+    assert f.iou == pytest.approx(1 / 1.02**3, abs=0.005)
+    assert f.volume_ratio == pytest.approx(1.02**3, abs=0.01)
+    # face points are 1 mm away; only those within 1 mm of an edge (~4%) are farther (<= sqrt 2)
+    assert f.outer_to_mesh_mean_mm == pytest.approx(1.0, abs=0.02)
+    assert 0.99 < f.outer_to_mesh_p95_mm < 1.1
+    assert f.mesh_to_outer_p95_mm == pytest.approx(1.0, abs=0.01)
+
+
+def test_fidelity_ignores_cut_faces_between_parts():
+    mesh = trimesh.creation.box((0.1, 0.1, 0.1))
+    halves = []
+    for x in (-0.025, 0.025):
+        h = trimesh.creation.box((0.05, 0.1, 0.1))
+        h.apply_translation((x, 0.0, 0.0))
+        halves.append(h)
+    f = decomposition_fidelity(mesh, halves, np.random.default_rng(1))
+    assert f.iou > 0.999 and f.volume_ratio == pytest.approx(1.0, abs=0.002)
+    # the shared face at x = 0 lies 50 mm inside the mesh; it must not count
+    assert f.outer_to_mesh_p95_mm < 1e-6
+    assert f.mesh_to_outer_p95_mm < 1e-6
+
+
+def test_fidelity_sees_a_bridged_concavity():
+    mesh = _l_shape()
+    hull = mesh.convex_hull
+    f = decomposition_fidelity(mesh, [hull], np.random.default_rng(2))
+    assert f.iou == pytest.approx(mesh.volume / hull.volume, abs=0.01)
+    # the hull's face across the corner is far from the L's inner faces: the
+    # deepest bridged point is the inner corner, 40 mm from the diagonal face
+    assert f.outer_to_mesh_p95_mm > 5.0
+    with pytest.raises(MeshError):
+        decomposition_fidelity(mesh, [], np.random.default_rng(0))
