@@ -500,13 +500,8 @@ class PhysicalProbe:
                     d.mocap_pos[s.mocap] = cmd
                 self._step()
                 samples.append(d.site_xpos[s.tip_site].copy())
-                tip_f, cp, cn, obs_f, obs_what = self._contacts()
-                max_f = max(max_f, tip_f)
-                if obs_f > self.force_threshold:
-                    result = (Outcome.OBSTRUCTED, {"reason": obs_what, "obstruction_force": obs_f})
-                    break
-                if tip_f > self.force_threshold:
-                    result = (Outcome.CONTACT, {"force": tip_f, "cp": cp, "cn": cn})
+                result, max_f = self._watch_contacts(max_f)
+                if result is not None:
                     break
             self._check_warnings(warn0)
             waypoint_q.append(q_k if result is None else cmd)
@@ -519,13 +514,8 @@ class PhysicalProbe:
             for _ in range(int(0.05 / dt)):
                 self._step()
                 samples.append(d.site_xpos[s.tip_site].copy())
-                tip_f, cp, cn, obs_f, obs_what = self._contacts()
-                max_f = max(max_f, tip_f)
-                if obs_f > self.force_threshold:
-                    result = (Outcome.OBSTRUCTED, {"reason": obs_what, "obstruction_force": obs_f})
-                    break
-                if tip_f > self.force_threshold:
-                    result = (Outcome.CONTACT, {"force": tip_f, "cp": cp, "cn": cn})
+                result, max_f = self._watch_contacts(max_f)
+                if result is not None:
                     break
         if result is None:
             result = (Outcome.MISS, {})
@@ -563,6 +553,21 @@ class PhysicalProbe:
             path = pv
         info["retract_ok"] = self._retract(waypoint_q, pre)
         return outcome, path, contact_voxel, info
+
+    def _watch_contacts(self, max_f: float) -> tuple[tuple[Outcome, dict[str, Any]] | None, float]:
+        """After one physics step: ``(result or None, running max fingertip force N)``.
+
+        An obstruction (another link or the table) above the threshold ends the
+        touch as ``obstructed``; otherwise a fingertip-object force above it ends
+        it as ``contact``.
+        """
+        tip_f, cp, cn, obs_f, obs_what = self._contacts()
+        max_f = max(max_f, tip_f)
+        if obs_f > self.force_threshold:
+            return (Outcome.OBSTRUCTED, {"reason": obs_what, "obstruction_force": obs_f}), max_f
+        if tip_f > self.force_threshold:
+            return (Outcome.CONTACT, {"force": tip_f, "cp": cp, "cn": cn}), max_f
+        return None, max_f
 
     def _retract(self, waypoint_q: list[NDArray[np.float64]], pre: NDArray[np.float64]) -> bool:
         """Move back through the waypoints to the pre-approach pose; True if it got there cleanly."""
