@@ -422,6 +422,20 @@ class GlobalEntropyStrategy:
         )
         return targets, a, flats, vals, valid
 
+    def _lookahead_one(self, belief, truth, flats, vals, valid, i: int) -> float:
+        """The batched look-ahead run on scenario ``i`` alone (the reference loops)."""
+        return float(
+            lookahead_global_entropy(
+                belief,
+                truth,
+                flats[i : i + 1],
+                vals[i : i + 1],
+                valid[i : i + 1],
+                dedup=False,
+                **self._la(),
+            )[0]
+        )
+
     def scores(
         self, belief: Belief, truth: PartialTruth, p: NDArray[np.bool_], cand: NDArray[np.int64]
     ) -> NDArray[np.float64]:
@@ -433,15 +447,7 @@ class GlobalEntropyStrategy:
         probe = IdealProbe(p) if self.lookahead == "slsqp" else None
         for i in range(cand.size):  # reference loops: one candidate at a time
             if self.lookahead == "loop":
-                out[i] = lookahead_global_entropy(
-                    belief,
-                    truth,
-                    flats[i : i + 1],
-                    vals[i : i + 1],
-                    valid[i : i + 1],
-                    dedup=False,
-                    **self._la(),
-                )[0]
+                out[i] = self._lookahead_one(belief, truth, flats, vals, valid, i)
             else:
                 obs = probe.touch(targets[i], a[i])
                 t2 = truth.copy()
@@ -504,15 +510,7 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
         else:
             h = np.array(
                 [
-                    lookahead_global_entropy(
-                        belief,
-                        truth,
-                        flats[i : i + 1],
-                        vals[i : i + 1],
-                        valid[i : i + 1],
-                        dedup=False,
-                        **self._la(),
-                    )[0]
+                    self._lookahead_one(belief, truth, flats, vals, valid, i)
                     for i in range(owner.size)
                 ]
             )
