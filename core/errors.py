@@ -41,3 +41,11 @@ class ResultsError(TactileGlancesError):
 
 class ProbeError(TactileGlancesError):
     """A probe was configured wrongly (not a touch outcome: those are never errors)."""
+
+
+class ExplorationError(TactileGlancesError):
+    """A run cannot go on for a reason found while it runs (not a bad option)."""
+
+
+class NoCandidateError(ExplorationError):
+    """No target voxel is left to choose (every candidate excluded or observed)."""

@@ -1,15 +1,31 @@
-"""Atomic file writes and the on-disk cache folder."""
+"""Atomic file writes, JSON encoding of numpy values, and the on-disk cache."""
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import tempfile
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
+
+#: What reading a damaged or stale cache entry can raise; such an entry is recomputed.
+CACHE_READ_ERRORS: tuple[type[BaseException], ...] = (
+    OSError,
+    ValueError,
+    KeyError,
+    TypeError,
+    EOFError,
+    zipfile.BadZipFile,
+)
 
 
 def cache_dir() -> Path:
@@ -26,6 +42,52 @@ def cache_dir() -> Path:
         path = Path(base) / "tactile-glances"
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+@dataclass(frozen=True)
+class DiskCache:
+    """One kind of cache entry under :func:`cache_dir`: ``cache_dir()/kind/<key><suffix>``.
+
+    Entries are written atomically and read back through a caller's reader;
+    an entry that cannot be read (truncated, from an older format) counts as a
+    miss, so a corrupt cache is recomputed, never fatal.
+
+    Attributes:
+        kind: Sub-folder name (``"prepared"``, ``"coacd"``, ``"upper_bounds"``).
+        suffix: File suffix including the dot (``".npz"``, ``".json"``).
+        key_length: Characters of the key used in the file name (0: all).
+    """
+
+    kind: str
+    suffix: str = ".npz"
+    key_length: int = 0
+
+    def path(self, key: str) -> Path:
+        """The entry's file for ``key`` (it may not exist)."""
+        name = key[: self.key_length] if self.key_length else key
+        return cache_dir() / self.kind / f"{name}{self.suffix}"
+
+    def load(self, key: str, read: Callable[[Path], T]) -> T | None:
+        """``read(path)`` of the entry, or ``None`` if it is missing or unreadable."""
+        path = self.path(key)
+        if not path.is_file():
+            return None
+        try:
+            return read(path)
+        except CACHE_READ_ERRORS:
+            return None
+
+    def save_npz(self, key: str, **arrays: Any) -> Path:
+        """Store arrays as the entry for ``key`` (atomic); return its path."""
+        path = self.path(key)
+        atomic_save_npz(path, **arrays)
+        return path
+
+    def save_json(self, key: str, obj: Any) -> Path:
+        """Store a JSON value as the entry for ``key`` (atomic); return its path."""
+        path = self.path(key)
+        atomic_write_json(path, obj)
+        return path
 
 
 def content_key(*parts: Any) -> str:
@@ -68,21 +130,18 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
-    atomic_write_text(
-        path, json.dumps(obj, indent=2, sort_keys=False, default=_json_default) + "\n"
-    )
+    atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=json_default) + "\n")
 
 
 def atomic_save_npz(path: str | os.PathLike, **arrays: Any) -> None:
     """``np.savez_compressed`` to ``path`` atomically."""
-    import io
-
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _json_default(o: Any) -> Any:
+def json_default(o: Any) -> Any:
+    """``json.dumps`` fallback for numpy scalars/arrays and paths."""
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, np.floating):

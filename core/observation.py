@@ -6,12 +6,13 @@ mode: nothing downstream of :class:`Observation` may know which probe made it.
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 
 class Outcome(StrEnum):
@@ -55,16 +56,19 @@ class Observation:
         return int(self.path_voxels.shape[0])
 
 
-@runtime_checkable
-class Probe(Protocol):
-    """Anything that can touch along a line through the grid.
+class Probe(abc.ABC):
+    """Anything that can touch along a line through the grid (base class of both probes).
 
     ``touch`` must never raise for a touch that merely failed: failures are
-    outcomes (``unreachable``, ``obstructed``, ``unstable``).
+    outcomes (``unreachable``, ``obstructed``, ``unstable``). ``feasible`` is a
+    cheap pre-check a strategy's candidates go through before one is chosen
+    (default: every line is feasible); ``close`` releases what the probe holds
+    (default: nothing). A probe is also a context manager that closes itself.
     """
 
-    name: str
+    name: str = "probe"
 
+    @abc.abstractmethod
     def touch(
         self,
         target: NDArray[np.int64],
@@ -80,4 +84,16 @@ class Probe(Protocol):
             start: (3,) start voxel index v_s, where the half-line v_t - t a
                 leaves the grid.
         """
-        ...
+
+    def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
+        """(M,) bool: which candidate lines (targets (M, 3), approaches (M, 3)) can be tried."""
+        return np.ones(np.asarray(targets).reshape(-1, 3).shape[0], dtype=bool)
+
+    def close(self) -> None:  # noqa: B027 - a default that does nothing is the point
+        """Release held resources (renderers, simulations); the default holds none."""
+
+    def __enter__(self) -> Probe:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -7,7 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.errors import GroundTruthError
 from core.geometry import approach_line, traverse_many
-from core.observation import Observation, Outcome
+from core.observation import Observation, Outcome, Probe
 
 
 def validate_ground_truth(ground_truth: ArrayLike, name: str = "ground truth") -> NDArray[np.bool_]:
@@ -39,7 +39,7 @@ def first_hits(
     return np.where(occ.any(axis=1), first, -1).astype(np.int64)
 
 
-class IdealProbe:
+class IdealProbe(Probe):
     """Ray cast against ground-truth voxels; never fails, never contradicts itself.
 
     A touch casts the touch line of :func:`core.geometry.approach_line` (through

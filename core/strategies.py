@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.belief import Belief, frequency_weights
-from core.errors import ConfigError
+from core.errors import ConfigError, NoCandidateError
 from core.geometry import (
     approach_lines,
     approach_vectors,
@@ -100,11 +100,6 @@ class Strategy(Protocol):
 
 
 # ---------------------------------------------------------------------- candidates
-class NoCandidateError(ConfigError):
-    """Every candidate target is excluded (raised by ``select``; :func:`core.explore.explore`
-    then relaxes the exclusions it carries over from earlier touches)."""
-
-
 def candidate_targets(
     belief: Belief, exclude: frozenset[int] = frozenset(), truth: PartialTruth | None = None
 ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
