@@ -195,7 +195,7 @@ def test_probe_pre_check_rules_out_candidates_before_selection():
     # without the pre-check the same strategy does approach from below
     plain = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=6, seed=0)
     assert any(r.approach[2] > 0.2 for r in plain.records)
-    assert "infeasible_candidates" not in plain.records[0].extras
+    assert plain.records[0].extras.get("infeasible_candidates", 0) == 0  # nothing ruled out
 
 
 def test_explore_bad_inputs():
