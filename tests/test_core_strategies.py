@@ -13,6 +13,7 @@ from core import (
     PartialTruth,
     make_strategy,
 )
+from core.errors import NoCandidateError
 from core.geometry import approach_vector, surface_voxels
 from core.optimise import LookaheadProblem, lookahead_weights
 from core.strategies import ExpectedGlobalEntropyStrategy, GlobalEntropyStrategy, candidate_targets
@@ -175,7 +176,7 @@ def test_global_entropy_thesis_loop_runs():
 def test_all_excluded_raises():
     b, _ = small_belief(r=8, n=5)
     _, cand = candidate_targets(b)
-    with pytest.raises(ConfigError, match="no candidate"):
+    with pytest.raises(NoCandidateError, match="no candidate"):
         make_strategy("entropy").select(
             b, PartialTruth(b.shape), np.random.default_rng(0), exclude=frozenset(cand.tolist())
         )
