@@ -1,0 +1,45 @@
+"""The named choices of a run, each defined once as a :class:`enum.StrEnum`.
+
+A member compares equal to its string (``WeightMode.NORMALIZED == "normalized"``),
+so configs, results files and outside scripts keep using plain strings.
+Command-line choices, defaults and help are built from these. Touch outcomes
+are :class:`core.observation.Outcome`; strategy names come from the strategy
+registry (:mod:`core.strategies`).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+
+class WeightMode(StrEnum):
+    """How hypothesis weights are constrained (see :mod:`core.belief`)."""
+
+    NORMALIZED = "normalized"  # w_i in [0, 1], sum w = 1
+    UNNORMALIZED = "unnormalized"  # each w_i in [0, 1], no constraint on the sum
+
+
+class ProbeKind(StrEnum):
+    """Which probe touches: the voxel ray cast or the MuJoCo fingertip."""
+
+    IDEAL = "ideal"
+    PHYSICAL = "physical"
+
+
+class Fingertip(StrEnum):
+    """How the physical fingertip is carried."""
+
+    ARM = "arm"  # a 6-DoF arm driven by mink IK
+    FLOATING = "floating"  # a free fingertip on a compliant mocap weld
+
+
+class ObjectMode(StrEnum):
+    """Whether the physical object is welded in place or rests free on the table."""
+
+    FIXED = "fixed"
+    FREE = "free"
+
+
+def values(choice: type[StrEnum]) -> tuple[str, ...]:
+    """The string values of a choice, in definition order (for argparse ``choices``)."""
+    return tuple(member.value for member in choice)
