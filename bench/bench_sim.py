@@ -15,7 +15,7 @@ the 1-minute load average), the time as a ratio to the reference setting
 geometric fidelity of :func:`sim.decompose.decomposition_fidelity` (volume IoU,
 union/mesh volume, outer-surface-to-mesh mean and 95th percentile, mesh-to-
 outer-surface 95th percentile, mm). Default meshes: every ``*.obj`` in
-``/work/shared/objects`` if present (else the bundled ``--objects``).
+``../shared/objects`` (beside the project) if present (else the bundled ``--objects``).
 ``python bench/bench_sim.py --decomposition-table [--settings old default] [--mesh-dir D]``
 """
 
@@ -49,7 +49,7 @@ DECOMPOSITION_SETTINGS: dict[str, dict[str, float | int]] = {
     "t065m100r1000": {"threshold": 0.065, "mcts_iterations": 100, "resolution": 1000},
     "t05m100r1000": {"threshold": 0.05, "mcts_iterations": 100, "resolution": 1000},
 }
-YCB_DIR = "/work/shared/objects"
+YCB_DIR = str(Path(__file__).resolve().parents[2] / "shared" / "objects")
 
 
 def decomposition_table(sources: list, settings: list[str], seed: int) -> int:

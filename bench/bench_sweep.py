@@ -41,15 +41,10 @@ def main() -> None:
     if not args.keep_cache:
         os.environ["TACTILE_GLANCES_CACHE"] = str(tmp / "cache")
 
-    from core.experiment import (
-        Inputs,
-        Resolver,
-        RunConfig,
-        _upper_bounds,
-        run_experiment,
-        single_threaded_blas,
-    )
-    from core.sweep import SweepSpec, default_workers, run_sweep
+    from core.experiments.config import RunConfig
+    from core.experiments.inputs import Inputs, Resolver
+    from core.experiments.run import cached_upper_bounds, run_experiment, single_threaded_blas
+    from core.experiments.sweep import SweepSpec, default_workers, run_sweep
 
     workers = args.workers or default_workers()
     base = {"resolution": args.resolution, "n": args.n, "touches": args.touches}
@@ -78,7 +73,7 @@ def main() -> None:
         from core.belief import Belief
 
         for mode in ("normalized", "unnormalized"):
-            _upper_bounds(Belief(inputs.hypotheses, mode=mode), inputs.ground_truth)
+            cached_upper_bounds(Belief(inputs.hypotheses, mode=mode), inputs.ground_truth)
         t2 = time.perf_counter()
     print(f"  preparation: hypotheses + ground truth {t1 - t0:6.1f} s, "
           f"upper bounds (2 modes) {t2 - t1:6.1f} s")  # fmt: skip
@@ -124,7 +119,7 @@ def main() -> None:
     # one picture
     import numpy as np
 
-    from core import plots
+    from core.experiments import plots
 
     b = Belief(inputs.hypotheses)
     plots.jaccard_plot(tmp / "warm.png", {"x": [0.0, 1.0]})

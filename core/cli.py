@@ -14,6 +14,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from core import __version__
 from core.errors import TactileGlancesError
 
 COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report")
@@ -25,17 +26,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Active shape completion with tactile glances: ideal voxel ray cast "
         "and a physical MuJoCo fingertip.",
     )
-    from core import __version__
-
     parser.add_argument("--version", action="version", version=f"tactile-glances {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"core.commands.{name.replace('-', '_')}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"core.commands.{name}":
-                continue  # not built yet
-            raise
+        module = importlib.import_module(f"core.commands.{name}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_main=module.main)

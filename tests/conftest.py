@@ -18,7 +18,10 @@ import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-SHARED_OBJECTS = Path("/work/shared/objects")
+#: the project root (this file is tests/conftest.py)
+ROOT = Path(__file__).resolve().parents[1]
+#: real scanned YCB meshes, beside the project (``../shared/objects``), when present
+SHARED_OBJECTS = ROOT.parent / "shared" / "objects"
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from core.cli import main
-from core.experiment import COMPARISON_COLUMNS
-from core.results import parse_vector, read_csv
+from core.experiments.results import parse_vector, read_csv
+from core.experiments.same_line import COMPARISON_COLUMNS
 
 SMALL = ["--resolution", "16", "--n", "10", "--touches", "3", "--fingertip", "floating"]
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from core.cli import main
-from core.results import EXTRA_COLUMNS, TOUCH_COLUMNS, parse_vector, read_csv
+from core.experiments.results import EXTRA_COLUMNS, TOUCH_COLUMNS, parse_vector, read_csv
 
 SMALL = ["--resolution", "16", "--n", "12", "--touches", "3"]
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from core.cli import main
-from core.results import TIMING_COLUMNS, read_csv
+from core.experiments.results import TIMING_COLUMNS, read_csv
 
 GRID = [
     "--objects", "box", "mug",
@@ -117,7 +117,7 @@ def test_sweep_refuses_a_different_grid(uninterrupted, capsys):
 
 def test_process_pool_and_ray_give_identical_results(uninterrupted, tmp_path):
     pytest.importorskip("ray", reason="ray not installed (pip install 'tactile-glances[ray]')")
-    from core.sweep import SweepSpec, run_sweep
+    from core.experiments.sweep import SweepSpec, run_sweep
 
     base = {"resolution": 16, "n": 10, "touches": 3, "plots": False}
     spec = SweepSpec(
@@ -165,8 +165,8 @@ def test_report_matches_numbers_recomputed_from_run_files(uninterrupted):
 
 
 def test_a_failed_run_does_not_stop_the_sweep(tmp_path, capsys):
-    from core.experiment import RunConfig
-    from core.sweep import run_folder
+    from core.experiments.config import RunConfig
+    from core.experiments.sweep import run_folder
 
     root = tmp_path / "s"
     grid = ["--objects", "box", "--strategies", "random", "entropy", "--resolution", "16",

@@ -1,4 +1,4 @@
-"""``core.report`` on hand-made run summaries: seed averaging, spread, side-by-side tables."""
+"""``core.experiments.report`` on hand-made run summaries: seed averaging, spread, side-by-side tables."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from core.errors import ResultsError
-from core.report import find_runs, group_rows, write_report
-from core.results import read_csv
+from core.experiments.report import find_runs, group_rows, write_report
+from core.experiments.results import read_csv
 
 
 def _write(

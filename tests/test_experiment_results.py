@@ -9,14 +9,8 @@ import numpy as np
 import pytest
 
 from core import Grid, Observation, Outcome, ResultsError
-from core.experiment import (
-    COMPARISON_COLUMNS,
-    LineCastingProbe,
-    RunConfig,
-    comparison_rows,
-    discrepancy_stats,
-)
-from core.results import (
+from core.experiments.config import RunConfig
+from core.experiments.results import (
     EXTRA_COLUMNS,
     TOUCH_COLUMNS,
     claim_folder,
@@ -26,6 +20,13 @@ from core.results import (
     read_csv,
     write_csv,
 )
+from core.experiments.same_line import (
+    COMPARISON_COLUMNS,
+    LineCastingProbe,
+    comparison_rows,
+    discrepancy_stats,
+)
+from core.geometry import surface_voxels
 
 
 def test_touch_columns_are_the_contract():
@@ -152,7 +153,7 @@ def test_line_casting_probe_casts_the_same_line_and_rows_measure_distance():
 
 
 def test_shape_pictures_are_fast_pngs(tmp_path):
-    from core import plots
+    from core.experiments import plots
 
     r = 40
     x, y, z = np.meshgrid(*[np.arange(r)] * 3, indexing="ij")
@@ -174,11 +175,11 @@ def test_shape_pictures_are_fast_pngs(tmp_path):
     # depth map: the sphere's nearest point seen from above is at the top (shade 1 - 0.75*t)
     top = plots.depth_map(gt, axis=2, reverse=True)
     assert np.isnan(top[0, 0]) and np.nanmax(top) <= 1.0
-    surf = plots.surface_mask(gt)
+    surf = surface_voxels(gt)
     assert surf.sum() < gt.sum() and not surf[20, 20, 15]
 
 
-def test_surface_mask_against_brute_force():
+def test_surface_voxels_against_brute_force():
     rng = np.random.default_rng(3)
     occ = rng.random((6, 7, 5)) < 0.6
     ref = np.zeros_like(occ)
@@ -188,6 +189,4 @@ def test_surface_mask_against_brute_force():
             inside = all(0 <= n[a] < occ.shape[a] for a in range(3))
             if not inside or not occ[n]:
                 ref[i, j, k] = True
-    from core.plots import surface_mask
-
-    np.testing.assert_array_equal(surface_mask(occ), ref)
+    np.testing.assert_array_equal(surface_voxels(occ), ref)

@@ -82,11 +82,13 @@ def test_content_key_is_stable_and_sensitive():
     assert content_key(a) != content_key(a.astype(np.float32))
 
 
-def test_core_never_imports_mujoco_or_mink():
+def test_the_algorithm_never_imports_mujoco_or_mink():
+    # everything in core but the experiment runner (its probes module is the door to sim)
     code = (
         "import sys, importlib, pkgutil, core\n"
         "for m in pkgutil.walk_packages(core.__path__, 'core.'):\n"
-        "    importlib.import_module(m.name)\n"
+        "    if not m.name.startswith(('core.experiments', 'core.commands', 'core.cli')):\n"
+        "        importlib.import_module(m.name)\n"
         "bad = [m for m in ('mujoco', 'mink') if m in sys.modules]\n"
         "print(','.join(bad))\n"
     )

@@ -8,6 +8,7 @@ from importlib.resources import files
 
 import numpy as np
 import pytest
+import trimesh
 
 from core.errors import ConfigError
 from core.objects import ObjectMesh, list_objects, load_object, resolve_object
@@ -53,14 +54,25 @@ def test_manifest_sha256_matches_files():
         assert np.asarray(entry["rest_pose"]).shape == (4, 4)
 
 
-def test_make_objects_reproduces_the_files_exactly():
+def _surface_gap_m(a: trimesh.Trimesh, b: trimesh.Trimesh) -> float:
+    """Largest distance from a's vertices and face centres to b's surface, metres."""
+    points = np.vstack([a.vertices, a.triangles_center])
+    _, distance, _ = trimesh.proximity.closest_point(b, points)
+    return float(distance.max())
+
+
+def test_make_objects_reproduces_the_geometry_of_the_files():
+    # geometry, not bytes: another manifold3d version may triangulate the same solid differently
     from assets import make_objects
 
     built = make_objects.build_all()
-    doc = json.loads(files("assets").joinpath("manifest.json").read_text())
-    for entry in doc["objects"]:
-        _, text, _ = built[entry["name"]]
-        assert hashlib.sha256(text.encode()).hexdigest() == entry["sha256"], entry["name"]
+    for name in list_objects():
+        _, _, rebuilt = built[name]
+        shipped = load_object(name).mesh
+        assert rebuilt.is_watertight and shipped.is_watertight, name
+        assert rebuilt.volume == pytest.approx(shipped.volume, rel=1e-6), name
+        gap = max(_surface_gap_m(rebuilt, shipped), _surface_gap_m(shipped, rebuilt))
+        assert gap < 1e-6, (name, gap)
 
 
 def test_horseshoe_is_a_u_shaped_ring():

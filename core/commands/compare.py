@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from core.commands.run import add_object_options, add_shared_options, report_done
+from core.commands.common import add_object_options, add_output_options, report_done
+from core.experiments.config import add_run_options, config_from_args
 
 HELP = (
     "run the ideal and the physical probe on the same object, hypotheses and seed; "
@@ -14,27 +15,19 @@ HELP = (
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_object_options(p)
-    add_shared_options(p)
-    p.add_argument(
-        "--snapshots",
-        action="store_true",
-        help="save an offscreen picture at each physical contact (DIR/physical/snapshots/)",
+    add_run_options(p, exclude=("probe",))
+    add_output_options(
+        p,
+        out_help="results folder (DIR/ideal, DIR/physical, DIR/comparison.csv, DIR/summary.json)",
+        snapshots_help="save an offscreen picture at each physical contact "
+        "(DIR/physical/snapshots/)",
     )
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        required=True,
-        help="results folder (DIR/ideal, DIR/physical, DIR/comparison.csv, DIR/summary.json)",
-    )
-    p.add_argument("--force", action="store_true", help="recompute a finished comparison")
-    p.add_argument("--quiet", action="store_true", help="no per-touch progress lines")
 
 
 def main(args: argparse.Namespace) -> int:
-    from core.experiment import compare_experiment, config_from_args
+    from core.experiments.compare import compare_experiment  # heavy (sim): loaded when run
 
-    config = config_from_args(args)
-    res = compare_experiment(config, args.out, force=args.force, quiet=args.quiet)
+    res = compare_experiment(config_from_args(args), args.out, force=args.force, quiet=args.quiet)
     report_done("compare", res)
     d = res.summary.get("discrepancy", {})
     if d.get("both_contact"):

@@ -4,18 +4,20 @@ from __future__ import annotations
 
 import argparse
 
+from core.commands.common import add_object_options
+from core.experiments.config import DEFAULTS
+
 HELP = "render one depth view of an object, sample N shape hypotheses from it, save them (.npz)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from core.commands.run import add_object_options
-
     add_object_options(parser)
-    parser.add_argument("--n", type=int, default=100, help="number of hypotheses (default: 100)")
+    n, r, seed = DEFAULTS["n"], DEFAULTS["resolution"], DEFAULTS["seed"]
+    parser.add_argument("--n", type=int, default=n, help=f"number of hypotheses (default: {n})")
     parser.add_argument(
-        "--resolution", type=int, default=40, help="voxels per grid side (default: 40)"
+        "--resolution", type=int, default=r, help=f"voxels per grid side (default: {r})"
     )
-    parser.add_argument("--seed", type=int, default=0, help="generator seed (default: 0)")
+    parser.add_argument("--seed", type=int, default=seed, help=f"generator seed (default: {seed})")
     parser.add_argument(
         "--out", required=True, metavar="FILE.npz", help="output file (overwritten atomically)"
     )

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
-from core.commands.run import STRATEGY_CHOICES, add_shared_options
+from core.choices import ProbeKind, WeightMode, values
+from core.experiments.config import DEFAULTS, add_run_options, shared_options
+from core.strategies import STRATEGIES
 
 HELP = "run a resumable grid of experiments (local process pool, or Ray with --ray)"
 
@@ -20,32 +23,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--meshes", nargs="+", default=[], metavar="PATH", help="mesh files or folders of meshes"
     )
-    p.add_argument(
-        "--strategies",
-        nargs="+",
-        default=["variance"],
-        metavar="NAME",
-        help=f"strategies, from {', '.join(STRATEGY_CHOICES)} (default: variance)",
+    lists = (
+        ("--strategies", "NAME", f"strategies, from {', '.join(STRATEGIES)}", "strategy"),
+        ("--step-sizes", "D", "step sizes", "step_size"),
+        ("--weights", "MODE", f"weight modes: {', '.join(values(WeightMode))}", "weights"),
+        ("--probes", "PROBE", f"probes: {', '.join(values(ProbeKind))}", "probe"),
+        ("--seeds", "S", "seeds", "seed"),
     )
-    p.add_argument(
-        "--step-sizes", nargs="+", default=["1"], metavar="D", help="step sizes (default: 1)"
-    )
-    p.add_argument(
-        "--weights",
-        nargs="+",
-        default=["normalized"],
-        metavar="MODE",
-        help="weight modes: normalized, unnormalized (default: normalized)",
-    )
-    p.add_argument(
-        "--probes",
-        nargs="+",
-        default=["ideal"],
-        metavar="PROBE",
-        help="probes: ideal, physical (default: ideal)",
-    )
-    p.add_argument("--seeds", nargs="+", default=["0"], metavar="S", help="seeds (default: 0)")
-    add_shared_options(p, lists=True)
+    for flag, metavar, text, key in lists:
+        default = f"{DEFAULTS[key]:g}" if key == "step_size" else str(DEFAULTS[key])
+        p.add_argument(
+            flag,
+            nargs="+",
+            default=[default],
+            metavar=metavar,
+            help=f"{text} (default: {default})",
+        )
+    add_run_options(p, lists=True)
     p.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: min(2, CPUs))"
     )
@@ -61,59 +55,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    import sys
-    from pathlib import Path
+    from core.experiments.sweep import (  # heavy (sim): loaded when the command runs
+        SweepSpec,
+        expand_meshes,
+        expand_objects,
+        parse_list,
+        run_sweep,
+    )
 
-    from core.errors import ConfigError
-    from core.sweep import SweepSpec, parse_list, run_sweep
-
-    objects = parse_list(args.objects)
-    if objects == ["all"]:
-        from core.objects import list_objects
-
-        objects = [o if isinstance(o, str) else o.name for o in list_objects()]
-    meshes: list[str] = []
-    for m in parse_list(args.meshes):
-        path = Path(m)
-        if path.is_dir():
-            from core.objects import MESH_SUFFIXES
-
-            found = sorted(str(f) for f in path.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
-            if not found:
-                raise ConfigError(f"--meshes {path}: folder holds no mesh files")
-            meshes += found
-        else:
-            meshes.append(m)
-    base = {
-        k: getattr(args, k)
-        for k in (
-            "touches",
-            "object_mode",
-            "fingertip",
-            "tip_radius",
-            "track_object",
-            "n",
-            "resolution",
-            "hypotheses_seed",
-            "max_retries",
-            "plots",
-            "force_threshold",
-            "coacd_threshold",
-            "coacd_max_hulls",
-            "coacd_timeout",
-            "base_distance",
-            "base_yaw",
-        )
-    }
     spec = SweepSpec(
-        objects=objects,
-        meshes=meshes,
+        objects=expand_objects(parse_list(args.objects)),
+        meshes=expand_meshes(parse_list(args.meshes)),
         strategies=parse_list(args.strategies),
         step_sizes=parse_list(args.step_sizes, float),
         weights=parse_list(args.weights),
         probes=parse_list(args.probes),
         seeds=parse_list(args.seeds, int),
-        base=base,
+        base=shared_options(args),
     )
     res = run_sweep(spec, args.out, workers=args.workers, ray=args.ray, progress=args.progress)
     print(

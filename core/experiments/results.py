@@ -42,13 +42,16 @@ import math
 import platform
 import subprocess
 from collections.abc import Iterable, Mapping, Sequence
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from core import __version__
 from core.errors import ResultsError
-from core.io import atomic_write_json, atomic_write_text
+from core.explore import TouchRecord
+from core.io import atomic_write_json, atomic_write_text, json_default
 
 SUMMARY = "summary.json"
 TOUCHES = "touches.csv"
@@ -121,9 +124,9 @@ def parse_vector(cell: str, dtype: type = float) -> np.ndarray | None:
 
 
 # ---------------------------------------------------------------------- touches.csv
-def touch_row(record: Any) -> dict[str, str]:
+def touch_row(record: TouchRecord) -> dict[str, str]:
     """The ``touches.csv`` row of one :class:`core.explore.TouchRecord`."""
-    extras: Mapping[str, Any] = getattr(record, "extras", None) or {}
+    extras: Mapping[str, Any] = record.extras
     values: dict[str, Any] = {
         "touch": record.touch,
         "strategy": record.strategy,
@@ -141,9 +144,9 @@ def touch_row(record: Any) -> dict[str, str]:
         "contact_point": extras.get("contact_point"),
         "force": extras.get("force"),
         "object_displacement_mm": extras.get("object_displacement_mm"),
-        "start": getattr(record, "start", None),
-        "retries": getattr(record, "retries", None),
-        "conflicts": getattr(record, "conflicts", None),
+        "start": record.start,
+        "retries": record.retries,
+        "conflicts": record.conflicts,
         "object_rotation_deg": extras.get("object_rotation_deg"),
         "sim_time_s": extras.get("sim_time_s"),
         "wall_time_s": extras.get("wall_time_s"),
@@ -169,7 +172,7 @@ def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any]], columns: Sequ
 
 def write_touches_csv(
     path: str | Path,
-    records: Iterable[Any],
+    records: Iterable[TouchRecord],
     same_line: Sequence[Mapping[str, Any]] | None = None,
 ) -> None:
     """Write ``touches.csv`` for a list of touch records.
@@ -228,9 +231,7 @@ def clear_progress(folder: str | Path) -> None:
 
 def _normalise(value: Any) -> Any:
     """JSON round-trip so tuples/lists and numpy scalars compare equal."""
-    from core.io import _json_default
-
-    return json.loads(json.dumps(value, default=_json_default))
+    return json.loads(json.dumps(value, default=json_default))
 
 
 def config_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
@@ -283,8 +284,6 @@ def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = Fa
 # ---------------------------------------------------------------------- versions
 def _version(module: str) -> str | None:
     try:
-        from importlib.metadata import PackageNotFoundError, version
-
         try:
             return version(module)
         except PackageNotFoundError:
@@ -312,8 +311,6 @@ def git_commit(path: str | Path | None = None) -> str | None:
 
 def versions() -> dict[str, str | None]:
     """Versions of Python, the numerical stack, the simulator stack and this package."""
-    from core import __version__
-
     out: dict[str, str | None] = {"python": platform.python_version()}
     for name in ("numpy", "scipy", "trimesh", "mujoco", "mink", "coacd"):
         out[name] = _version(name)

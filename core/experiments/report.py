@@ -29,6 +29,10 @@ from typing import Any
 import numpy as np
 
 from core.errors import ResultsError
+from core.experiments.plots import jaccard_plot
+from core.experiments.results import write_csv
+from core.io import atomic_write_text
+from core.strategies import STRATEGIES
 
 REPORT_COLUMNS: tuple[str, ...] = (
     "probe",
@@ -212,9 +216,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
 
 
 def _strategy_order() -> dict[str, int]:
-    from core.experiment import strategy_names
-
-    return {s: i for i, s in enumerate(strategy_names())}
+    return {s: i for i, s in enumerate(STRATEGIES)}
 
 
 # ---------------------------------------------------------------------- output
@@ -345,9 +347,6 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
 
 def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], list[Path]]:
     """Write ``report.md``, ``report.csv`` and plots into ``root``; return rows and files."""
-    from core.io import atomic_write_text
-    from core.results import write_csv
-
     root = Path(root)
     rows = group_rows(find_runs(root))
     files = [root / "report.md", root / "report.csv"]
@@ -355,8 +354,6 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
     data, cols = csv_rows(rows)
     write_csv(files[1], data, cols)
     if plots:
-        from core.plots import jaccard_plot
-
         sections: dict[tuple[str, float], list[GroupRow]] = defaultdict(list)
         for r in rows:
             sections[(r.weights, r.step_size)].append(r)

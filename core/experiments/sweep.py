@@ -31,6 +31,8 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
+import multiprocessing as mp
 import os
 import sys
 import time
@@ -39,8 +41,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from core.errors import ConfigError, ResultsError
-from core.experiment import RunConfig
+from core.experiments.config import RunConfig
+from core.experiments.results import (
+    NON_RESULT_KEYS,
+    config_diff,
+    read_csv,
+    read_summary,
+    versions,
+    write_csv,
+)
+from core.experiments.run import run_experiment
+from core.io import atomic_write_json, content_key, json_default
+from core.objects import MESH_SUFFIXES, list_objects, resolve_object
 
 SWEEP_JSON = "sweep.json"
 RUNS_CSV = "runs.csv"
@@ -94,8 +109,7 @@ class SweepSpec:
         for (kind, src), strat, step, wmode, probe, seed in itertools.product(
             sources, self.strategies, self.step_sizes, self.weights, self.probes, self.seeds
         ):
-            c = RunConfig(
-                **self.base,
+            c = RunConfig.from_dict(self.base).replace(
                 strategy=strat,
                 step_size=float(step),
                 weights=wmode,
@@ -116,9 +130,6 @@ class SweepSpec:
 
 def run_key(config: RunConfig) -> str:
     """A short stable hash of the options that change a run's numbers."""
-    from core.io import content_key
-    from core.results import NON_RESULT_KEYS
-
     d = {k: v for k, v in _key_dict(config).items() if k not in NON_RESULT_KEYS}
     return content_key(d)[:12]
 
@@ -142,8 +153,6 @@ def run_folder(root: Path, config: RunConfig) -> Path:
 def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = None) -> bool:
     """``folder/summary.json`` exists and holds ``config`` (compared on the options given,
     and on the object's mesh content when ``object_sha256`` is given)."""
-    import json
-
     path = folder / "summary.json"
     if not path.is_file():
         return False
@@ -152,8 +161,6 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
     except (OSError, ValueError):
         return False
     want = _key_dict(config)
-    from core.results import config_diff
-
     if config.mesh is not None:
         want.pop("object")  # resolved to the mesh's name
     if config.hypotheses is not None:
@@ -169,8 +176,6 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
 def _run_one(config_dict: dict[str, Any], folder: str) -> dict[str, Any]:
     """Worker entry point (process pool or Ray task): one run into ``folder``."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from core.experiment import run_experiment
-
     t0 = time.perf_counter()
     try:
         res = run_experiment(RunConfig.from_dict(config_dict), folder, quiet=True)
@@ -215,14 +220,12 @@ class SweepResult:
 
 
 def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str, Any]]) -> None:
-    from core.results import write_csv
-
     rows = []
     for i, c in enumerate(configs):
         folder = run_folder(root, c)
         row: dict[str, Any] = {
             "index": i,
-            "object": c.object or Path(str(c.mesh)).stem,
+            "object": c.object_name,
             "strategy": c.strategy,
             "step_size": c.step_size,
             "weights": c.weights,
@@ -241,11 +244,6 @@ def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str,
 
 
 def _check_sweep_json(root: Path, spec: SweepSpec) -> None:
-    import json
-
-    from core.io import atomic_write_json
-    from core.results import config_diff
-
     path = root / SWEEP_JSON
     grid = {"spec": _normalise_spec(spec)}
     if path.is_file():
@@ -265,20 +263,14 @@ def _check_sweep_json(root: Path, spec: SweepSpec) -> None:
                 "choose another --out or remove it"
             )
         return
-    from core.results import versions
-
     atomic_write_json(path, {**grid, "versions": versions()})
 
 
 def _normalise_spec(spec: SweepSpec) -> dict[str, Any]:
-    import json
-
-    from core.io import _json_default
-
     d = spec.to_dict()
     d["step_sizes"] = [float(s) for s in d["step_sizes"]]
     d["meshes"] = [str(Path(m).resolve()) for m in d["meshes"]]
-    return json.loads(json.dumps(d, default=_json_default))
+    return json.loads(json.dumps(d, default=json_default))
 
 
 def default_workers() -> int:
@@ -298,8 +290,6 @@ def run_sweep(
         raise ConfigError(f"--workers must be >= 1, got {workers}")
     configs = spec.configs()
     # resolve objects up front so a bad name fails before anything starts
-    from core.objects import resolve_object
-
     sha: dict[tuple[str | None, str | None], str] = {}
     for c in configs:
         if (c.object, c.mesh) not in sha:
@@ -309,8 +299,6 @@ def run_sweep(
 
     done: dict[int, dict[str, Any]] = {}
     pending: list[int] = []
-    from core.results import read_summary
-
     for i, c in enumerate(configs):
         folder = run_folder(root, c)
         # a run of a since-changed mesh is not finished: the worker then refuses
@@ -322,8 +310,6 @@ def run_sweep(
             pending.append(i)
     skipped = len(done)
     _write_index(root, configs, done)
-
-    from tqdm import tqdm
 
     bar = tqdm(
         total=len(configs),
@@ -343,8 +329,6 @@ def run_sweep(
     finally:
         bar.close()
         _write_index(root, configs, done)
-    from core.results import read_csv
-
     failed = sum(1 for r in done.values() if r.get("status") == "failed")
     return SweepResult(root, read_csv(root / RUNS_CSV), len(pending) - failed, skipped, failed)
 
@@ -374,28 +358,19 @@ def _run_pool(
             row = _run_one(configs[i].to_dict(), str(run_folder(root, configs[i])))
             _finish(root, configs, done, i, row, bar)
         return
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    tasks = [(i, configs[i].to_dict(), str(run_folder(root, configs[i]))) for i in pending]
+    # A failed run is a row, not an exception; on Ctrl-C the ``with`` block
+    # terminates the workers at once (finished run folders are complete,
+    # unfinished ones are redone on restart).
+    with mp.get_context("spawn").Pool(processes=workers) as pool:
+        for i, row in pool.imap_unordered(_run_indexed, tasks):
+            _finish(root, configs, done, i, row, bar)
 
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {
-            pool.submit(_run_one, configs[i].to_dict(), str(run_folder(root, configs[i]))): i
-            for i in pending
-        }
-        try:
-            remaining = set(futures)
-            while remaining:
-                finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    _finish(root, configs, done, futures[fut], fut.result(), bar)
-        except BaseException:
-            # Ctrl-C or a failed run: drop queued runs, stop the workers now
-            # (finished run folders are complete; unfinished ones are redone on restart)
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in list((getattr(pool, "_processes", None) or {}).values()):
-                proc.terminate()
-            raise
+
+def _run_indexed(task: tuple[int, dict[str, Any], str]) -> tuple[int, dict[str, Any]]:
+    """Pool entry point: ``(index, config, folder)`` -> ``(index, runs.csv row)``."""
+    i, config_dict, folder = task
+    return i, _run_one(config_dict, folder)
 
 
 def _run_ray(
@@ -459,3 +434,25 @@ def parse_list(values: Sequence[str] | None, kind: type = str) -> list[Any]:
                         f"{part!r} is not a valid {kind.__name__} in a sweep list"
                     ) from exc
     return out
+
+
+def expand_objects(names: Sequence[str]) -> list[str]:
+    """Bundled object names; ``["all"]`` stands for every bundled object."""
+    if list(names) == ["all"]:
+        return list(list_objects())
+    return list(names)
+
+
+def expand_meshes(paths: Sequence[str]) -> list[str]:
+    """Mesh files; a folder stands for every mesh file in it (sorted)."""
+    meshes: list[str] = []
+    for m in paths:
+        path = Path(m)
+        if path.is_dir():
+            found = sorted(str(f) for f in path.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
+            if not found:
+                raise ConfigError(f"--meshes {path}: folder holds no mesh files")
+            meshes += found
+        else:
+            meshes.append(m)
+    return meshes

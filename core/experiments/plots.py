@@ -9,12 +9,16 @@ voxels marked. One picture at R = 40 takes well under 2 s.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from core.geometry import surface_voxels
+from core.io import atomic_write_bytes
 
 _AXES = ("x", "y", "z")
 
@@ -30,10 +34,6 @@ def _pyplot() -> Any:
 
 def _save(fig: Any, path: str | Path, dpi: int = 100, tight: bool = True) -> None:
     """Save a figure atomically as PNG and close it (``tight`` costs a second draw)."""
-    import io
-
-    from core.io import atomic_write_bytes
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     _pyplot().close(fig)
@@ -103,21 +103,6 @@ def discrepancy_histogram(path: str | Path, distances: Sequence[float], title: s
 
 
 # ---------------------------------------------------------------------- shapes
-def surface_mask(occupied: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Occupied voxels with at least one empty 6-neighbour (outside the grid is empty)."""
-    occ = np.asarray(occupied, dtype=bool)
-    p = np.pad(occ, 1)
-    interior = (
-        p[:-2, 1:-1, 1:-1]
-        & p[2:, 1:-1, 1:-1]
-        & p[1:-1, :-2, 1:-1]
-        & p[1:-1, 2:, 1:-1]
-        & p[1:-1, 1:-1, :-2]
-        & p[1:-1, 1:-1, 2:]
-    )
-    return occ & ~interior
-
-
 def depth_map(occupied: NDArray[np.bool_], axis: int, reverse: bool = False) -> NDArray[np.float64]:
     """Shading in [0, 1] of the first occupied voxel seen along ``axis`` (NaN where none).
 
@@ -190,7 +175,7 @@ def shape_pictures(
     rng = np.random.default_rng(0)
     for r, (name, occ, values) in enumerate(rows):
         ax = fig.add_subplot(3, 4, 4 * r + 1, projection="3d")
-        surf = np.argwhere(surface_mask(occ))
+        surf = np.argwhere(surface_voxels(occ))
         if surf.shape[0] > max_points:
             surf = surf[np.sort(rng.choice(surf.shape[0], max_points, replace=False))]
         if surf.size:

@@ -1,0 +1,390 @@
+"""The options of one run: the one place their names, defaults, ranges and help live.
+
+:class:`RunConfig` holds the run's own options and two nested sections,
+:class:`PhysicalOptions` (the MuJoCo fingertip, with its :class:`CoacdOptions`).
+Each field carries its command-line flag and help in its metadata; the
+``run``, ``compare`` and ``sweep`` parsers are built from them
+(:func:`add_run_options`), so a default is written once. Lengths are metres,
+angles radians, forces newtons, times seconds.
+
+Results files and run keys use the *flat* view (:meth:`RunConfig.to_dict`):
+one key per option, with the names the results contract has always used
+(``object_mode``, ``coacd_max_hulls``, ...), so old results stay comparable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+from core.choices import Fingertip, ObjectMode, ProbeKind, WeightMode, values
+from core.errors import ConfigError
+from core.strategies import STRATEGIES
+
+DEFAULT_STRATEGY = "variance"  # TODO(house): from the strategy registry
+
+
+def option(
+    default: Any,
+    help: str,
+    *,
+    flag: str | None = None,
+    metavar: str | None = None,
+    choices: type[StrEnum] | tuple[str, ...] | None = None,
+    sweepable: bool = False,
+    cli: bool = True,
+) -> Any:
+    """A dataclass field with its command-line flag, help and choices in its metadata.
+
+    ``sweepable`` options are not among ``sweep``'s shared options: it takes them
+    as lists under plural names (``--strategies``, ...) or not at all;
+    ``cli=False`` fields are set by the commands themselves, not by a flag.
+    """
+    return field(
+        default=default,
+        metadata={
+            "help": help,
+            "flag": flag,
+            "metavar": metavar,
+            "choices": choices,
+            "sweepable": sweepable,
+            "cli": cli,
+        },
+    )
+
+
+@dataclass(frozen=True)
+class CoacdOptions:
+    """coacd convex decomposition of the ground-truth mesh (physical probe)."""
+
+    threshold: float = option(
+        0.05, "physical probe: coacd concavity threshold", flag="--coacd-threshold"
+    )
+    max_hulls: int = option(
+        -1,
+        "physical probe: coacd maximum number of convex parts (-1: no limit)",
+        flag="--coacd-max-hulls",
+    )
+    timeout: float = option(
+        120.0,
+        "physical probe: seconds before coacd falls back to the convex hull",
+        flag="--coacd-timeout",
+        metavar="S",
+    )
+
+
+@dataclass(frozen=True)
+class PhysicalOptions:
+    """The MuJoCo fingertip: how it is carried, the object, contact sensing, the arm's base."""
+
+    object_mode: ObjectMode = option(
+        ObjectMode.FIXED,
+        "physical probe: object fixed, or free on the table",
+        choices=ObjectMode,
+    )
+    fingertip: Fingertip = option(
+        Fingertip.ARM,
+        "physical probe: fingertip on the arm, or floating",
+        choices=Fingertip,
+    )
+    tip_radius: float = option(
+        0.005, "physical probe: fingertip sphere radius in metres", metavar="M"
+    )
+    track_object: bool = option(
+        False, "physical probe: re-attach the grid to the object's pose before each touch"
+    )
+    force_threshold: float = option(
+        0.5,
+        "physical probe: contact force that stops the fingertip, newtons",
+        metavar="N",
+    )
+    base_distance: float = option(
+        0.5,
+        "physical probe, arm: distance of the arm's base from the object, metres",
+        metavar="M",
+    )
+    base_yaw: float = option(
+        0.0,
+        "physical probe, arm: where the base stands around the object, radians (0 = -x side)",
+        metavar="RAD",
+    )
+    coacd: CoacdOptions = field(default_factory=CoacdOptions)
+
+    def probe_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``sim.probe.PhysicalProbe`` for these options."""
+        return {
+            "fingertip": self.fingertip,
+            "object_mode": self.object_mode,
+            "tip_radius": float(self.tip_radius),
+            "track_object": bool(self.track_object),
+            "force_threshold": float(self.force_threshold),
+            "base_distance": float(self.base_distance),
+            "base_yaw": float(self.base_yaw),
+            "coacd": {
+                "threshold": float(self.coacd.threshold),
+                "max_convex_hull": int(self.coacd.max_hulls),
+                "timeout_s": float(self.coacd.timeout),
+            },
+        }
+
+
+#: prefix of a section's fields in the flat view ("" = the run's own options)
+_PREFIX = {"": "", "physical": "", "coacd": "coacd_"}
+
+#: order of the flat keys in results files (the order they have always had); keys
+#: not listed follow in declaration order
+_FILE_ORDER = (
+    "object", "mesh", "hypotheses", "probe", "strategy", "touches", "step_size", "weights",
+    "object_mode", "fingertip", "tip_radius", "track_object", "n", "resolution", "seed",
+    "hypotheses_seed", "max_retries", "force_threshold", "coacd_threshold", "coacd_max_hulls",
+    "coacd_timeout", "base_distance", "base_yaw", "snapshots", "plots",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every option of one run.
+
+    ``hypotheses_seed`` seeds the hypothesis generator (default: ``seed``);
+    ``seed`` also seeds the exploration (``random`` strategy draws).
+    ``snapshots`` and ``plots`` change which files are written, not numbers.
+    Build from flat keys with :meth:`from_dict` / :meth:`replace`
+    (``RunConfig.from_dict({"object": "mug", "fingertip": "floating"})``).
+    """
+
+    object: str | None = option(
+        None, "a bundled object (see `tactile-glances objects`)", metavar="NAME", cli=False
+    )
+    mesh: str | None = option(
+        None, "any mesh file (obj, stl, ply, glb, off), metres", metavar="PATH", cli=False
+    )
+    hypotheses: str | None = option(
+        None,
+        "hypotheses file (default: generate N hypotheses from a depth view, cached)",
+        metavar="FILE.npz",
+        sweepable=True,  # not a shared sweep option
+    )
+    probe: ProbeKind = option(
+        ProbeKind.IDEAL,
+        "ideal voxel ray cast, or physical MuJoCo fingertip",
+        choices=ProbeKind,
+        sweepable=True,
+    )
+    strategy: str = option(
+        DEFAULT_STRATEGY,
+        "target strategy (variance: the strongest in our measurements; "
+        "the thesis's example used entropy)",
+        choices=STRATEGIES,
+        sweepable=True,
+    )
+    touches: int = option(10, "touches per run", metavar="K")
+    step_size: float = option(1.0, "weight step size delta in (0, 1]", metavar="D", sweepable=True)
+    weights: WeightMode = option(
+        WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
+    )
+    n: int = option(100, "number of generated hypotheses")
+    resolution: int = option(40, "grid resolution R", metavar="R")
+    seed: int = option(0, "seed of hypotheses and exploration", sweepable=True)
+    hypotheses_seed: int | None = option(
+        None, "seed of the hypothesis generator (default: --seed)", metavar="S"
+    )
+    max_retries: int = option(3, "next-best targets tried after an unreachable one")
+    snapshots: bool = option(
+        False, "physical probe: save an offscreen picture at each contact", cli=False
+    )
+    plots: bool = option(True, "skip PNG plots and shape pictures", flag="--no-plots")
+    physical: PhysicalOptions = field(default_factory=PhysicalOptions)
+
+    # -------------------------------------------------------------- flat view
+    def to_dict(self) -> dict[str, Any]:
+        """The flat view (results files, run keys): one key per option, plain values."""
+        flat = {
+            key: value.value if isinstance(value, StrEnum) else value
+            for _, value, key, _ in _walk(self)
+        }
+        rank = {k: i for i, k in enumerate(_FILE_ORDER)}
+        return dict(sorted(flat.items(), key=lambda kv: rank.get(kv[0], len(rank))))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RunConfig:
+        """A config from flat keys (unknown keys, e.g. resolved extras, are ignored)."""
+        return cls().replace(**{k: v for k, v in d.items() if k in FLAT_KEYS})
+
+    def replace(self, **changes: Any) -> RunConfig:
+        """A copy with options changed, by flat key (``replace(fingertip="floating")``)."""
+        unknown = sorted(set(changes) - set(FLAT_KEYS))
+        if unknown:
+            raise ConfigError(f"unknown run option(s) {', '.join(unknown)}")
+        coacd = {
+            f: changes[k] for k, (sec, f) in FLAT_KEYS.items() if sec == "coacd" and k in changes
+        }
+        phys = {
+            f: changes[k] for k, (sec, f) in FLAT_KEYS.items() if sec == "physical" and k in changes
+        }
+        top = {f: changes[k] for k, (sec, f) in FLAT_KEYS.items() if sec == "" and k in changes}
+        physical = self.physical
+        if coacd:
+            physical = dataclasses.replace(
+                physical, coacd=dataclasses.replace(physical.coacd, **coacd)
+            )
+        if phys:
+            physical = dataclasses.replace(physical, **phys)
+        return dataclasses.replace(self, **top, physical=physical)
+
+    # -------------------------------------------------------------- checks
+    def validate(self) -> RunConfig:
+        """Raise :class:`ConfigError` naming the first bad option; return self."""
+        if (self.object is None) == (self.mesh is None):
+            raise ConfigError("give exactly one of --object NAME or --mesh PATH")
+        for f, value, key, _ in _walk(self):
+            choices = f.metadata.get("choices")
+            if choices is not None:
+                allowed = choices if isinstance(choices, tuple) else values(choices)
+                if value not in allowed:
+                    raise ConfigError(
+                        f"--{_flag(f, key)[2:]}: unknown value {value!r}; "
+                        f"choose from {', '.join(allowed)}"
+                    )
+        p = self.physical
+        checks: tuple[tuple[bool, str], ...] = (
+            (int(self.touches) >= 0, f"--touches must be >= 0, got {self.touches}"),
+            (
+                0.0 < float(self.step_size) <= 1.0,
+                f"--step-size must be in (0, 1], got {self.step_size}",
+            ),
+            (
+                0.0 < float(p.tip_radius) < 0.1,
+                f"--tip-radius must be in (0, 0.1) metres, got {p.tip_radius}",
+            ),
+            (int(self.n) >= 1, f"--n must be >= 1 hypotheses, got {self.n}"),
+            (int(self.resolution) >= 8, f"--resolution must be >= 8 voxels, got {self.resolution}"),
+            (int(self.max_retries) >= 0, f"--max-retries must be >= 0, got {self.max_retries}"),
+            (
+                float(p.force_threshold) > 0,
+                f"--force-threshold must be > 0 N, got {p.force_threshold}",
+            ),
+            (
+                0.0 < float(p.coacd.threshold) <= 1.0,
+                f"--coacd-threshold must be in (0, 1], got {p.coacd.threshold}",
+            ),
+            (
+                float(p.coacd.timeout) > 0,
+                f"--coacd-timeout must be > 0 s, got {p.coacd.timeout}",
+            ),
+            (
+                0.1 <= float(p.base_distance) <= 2.0,
+                f"--base-distance must be in [0.1, 2] metres, got {p.base_distance}",
+            ),
+            (int(self.seed) >= 0, f"--seed must be >= 0, got {self.seed}"),
+        )
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(message)
+        return self
+
+    @property
+    def effective_hypotheses_seed(self) -> int:
+        """The hypothesis generator's seed: ``hypotheses_seed``, else ``seed``."""
+        return int(self.seed if self.hypotheses_seed is None else self.hypotheses_seed)
+
+    @property
+    def object_name(self) -> str:
+        """The bundled object's name, or the mesh file's stem."""
+        return self.object or Path(str(self.mesh)).stem
+
+    @property
+    def label(self) -> str:
+        """Short human-readable name of the run."""
+        return (
+            f"{self.object_name}_{self.strategy}_d{self.step_size:g}_{self.weights}"
+            f"_{self.probe}_s{self.seed}"
+        )
+
+
+def _walk(obj: Any, section: str = "") -> Iterator[tuple[dataclasses.Field[Any], Any, str, str]]:
+    """(field, value, flat key, section) of every leaf option, in declaration order.
+
+    ``section`` is ``""`` (the run's own options), ``"physical"`` or ``"coacd"``.
+    """
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            yield from _walk(value, f.name)
+        else:
+            yield f, value, _PREFIX[section] + f.name, section
+
+
+#: every flat option key of :class:`RunConfig` -> (section, field name)
+FLAT_KEYS: dict[str, tuple[str, str]] = {
+    key: (section, f.name) for f, _, key, section in _walk(RunConfig())
+}
+
+#: defaults by flat key
+DEFAULTS: dict[str, Any] = RunConfig().to_dict()
+
+
+def _flag(f: dataclasses.Field[Any], key: str) -> str:
+    return f.metadata.get("flag") or "--" + key.replace("_", "-")
+
+
+def add_run_options(
+    parser: argparse.ArgumentParser, *, lists: bool = False, exclude: tuple[str, ...] = ()
+) -> None:
+    """Add every command-line option of a run to ``parser`` (flags, defaults, help, choices).
+
+    With ``lists`` (``sweep``), the sweepable options are left out: the sweep
+    takes them as lists under plural names. ``exclude``: flat keys left out.
+    """
+    for f, _, key, _ in _walk(RunConfig()):
+        meta = f.metadata
+        if not meta.get("cli", True) or (lists and meta.get("sweepable")) or key in exclude:
+            continue
+        default = DEFAULTS[key]
+        shown = "none" if default is None else default
+        kwargs: dict[str, Any] = {"dest": key}
+        if isinstance(default, bool):  # a switch: --flag sets True, --no-flag sets False
+            kwargs.update(action="store_false" if default else "store_true", help=meta["help"])
+        else:
+            choices = meta.get("choices")
+            if choices is not None:
+                kwargs["choices"] = choices if isinstance(choices, tuple) else values(choices)
+            kind = _kind(f)
+            if kind is not None:
+                kwargs["type"] = kind
+            if meta.get("metavar"):
+                kwargs["metavar"] = meta["metavar"]
+            text = (
+                meta["help"]
+                if "(default:" in meta["help"]
+                else f"{meta['help']} (default: {shown})"
+            )
+            kwargs.update(default=default, help=text)
+        parser.add_argument(_flag(f, key), **kwargs)
+
+
+def _kind(f: dataclasses.Field[Any]) -> type | None:
+    text = str(f.type)
+    if text.startswith("float"):
+        return float
+    if text.startswith("int"):
+        return int
+    return None
+
+
+def shared_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options a sweep's runs share (flat keys), from a ``sweep`` namespace."""
+    return {
+        key: getattr(args, key)
+        for f, _, key, _ in _walk(RunConfig())
+        if f.metadata.get("cli", True) and not f.metadata.get("sweepable") and hasattr(args, key)
+    }
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """A :class:`RunConfig` from an argparse namespace (options it lacks keep defaults)."""
+    return RunConfig.from_dict({k: getattr(args, k) for k in FLAT_KEYS if hasattr(args, k)})

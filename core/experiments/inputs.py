@@ -1,0 +1,140 @@
+"""What a run starts from: the object, its ground truth and the hypotheses, resolved once.
+
+:class:`Resolver` turns a :class:`~core.experiments.config.RunConfig` into the
+resolved config written to ``summary.json`` (absolute paths, content hashes,
+the actual N and R) and into :class:`Inputs` (the grid, ground truth and
+hypotheses), shared by the two loops of ``compare``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.errors import ConfigError
+from core.experiments.config import RunConfig
+from core.grid import Grid
+from core.hypotheses import HypothesisSet, load_hypotheses, prepare
+from core.objects import ObjectMesh, resolve_object
+from core.view import DepthView
+from core.voxelize import ground_truth_voxels
+
+
+@dataclass
+class Inputs:
+    """What a run starts from, shared by the two loops of ``compare``.
+
+    Attributes:
+        obj: The ground-truth object (mesh in its own frame, metres).
+        grid: The run's voxel grid.
+        ground_truth: (R,R,R) bool.
+        hypotheses: (N,R,R,R) float32 in [0, 1].
+        view: The depth view the generated hypotheses saw (``None`` for a file).
+        info: JSON-ready description (object, hypotheses source, seconds).
+    """
+
+    obj: ObjectMesh
+    grid: Grid
+    ground_truth: NDArray[np.bool_]
+    hypotheses: NDArray[np.float32]
+    view: DepthView | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+def file_sha256(path: Path) -> str:
+    """sha256 hex digest of a file's bytes."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+class Resolver:
+    """Resolves a config's object and hypotheses file (kept for the run itself)."""
+
+    def __init__(self, config: RunConfig) -> None:
+        self.config = config.validate()
+        self.obj = resolve_object(object=config.object, mesh=config.mesh)
+        self.hypothesis_set: HypothesisSet | None = None
+        self.hypotheses_sha256: str | None = None
+        if config.hypotheses is not None:
+            path = Path(config.hypotheses)
+            if not path.is_file():
+                raise ConfigError(f"--hypotheses {path}: no such file (expected an .npz)")
+            self.hypothesis_set = load_hypotheses(path)
+            self.hypotheses_sha256 = file_sha256(path)
+
+    def resolved(self) -> dict[str, Any]:
+        """Every option, resolved: absolute paths, content hashes, the actual N and R."""
+        c = self.config
+        d = c.to_dict()
+        d["object"] = self.obj.name
+        if c.mesh is not None:
+            d["mesh"] = str(Path(c.mesh).resolve())
+        d["object_sha256"] = self.obj.sha256
+        d["hypotheses_seed"] = c.effective_hypotheses_seed
+        d["step_size"] = float(c.step_size)
+        d["tip_radius"] = float(c.physical.tip_radius)
+        if self.hypothesis_set is not None:
+            h = np.asarray(self.hypothesis_set.hypotheses)
+            d["hypotheses"] = str(Path(str(c.hypotheses)).resolve())
+            d["hypotheses_sha256"] = self.hypotheses_sha256
+            d["n"] = int(h.shape[0])
+            d["resolution"] = int(h.shape[1])
+            d["hypotheses_seed"] = None
+        else:
+            d["hypotheses_sha256"] = None
+        return d
+
+    def inputs(self) -> Inputs:
+        """Ground truth and hypotheses on the run's grid (generator results are cached)."""
+        c = self.config
+        t0 = time.perf_counter()
+        extra: dict[str, Any] = {}
+        prepare_info: dict[str, Any] = {}
+        view: DepthView | None = None
+        if self.hypothesis_set is None:
+            prep = prepare(
+                self.obj, resolution=int(c.resolution), n=int(c.n), seed=c.effective_hypotheses_seed
+            )
+            grid, gt, hyps, view = prep.grid, prep.ground_truth, prep.hypotheses, prep.view
+            source = "generated"
+            extra = {"cache_key": prep.key}
+            prepare_info = {
+                "prepare_cache_hit": bool(prep.cache_hit),
+                "prepare_stages_s": dict(prep.timings),
+            }
+        else:
+            hs = self.hypothesis_set
+            grid = hs.grid
+            hyps = np.asarray(hs.hypotheses, dtype=np.float32)
+            gt = ground_truth_voxels(self.obj.mesh, grid)
+            source = "file"
+        seconds = time.perf_counter() - t0
+        info = {
+            "object": {
+                "name": self.obj.name,
+                "category": self.obj.category,
+                "source": self.obj.source,
+                "sha256": self.obj.sha256,
+                "extents_m": np.asarray(self.obj.mesh.extents, dtype=float).tolist(),
+                "ground_truth_voxels": int(np.count_nonzero(gt)),
+            },
+            "hypotheses": {
+                "source": source,
+                "path": c.hypotheses,
+                "n": int(hyps.shape[0]),
+                "seed": None if source == "file" else c.effective_hypotheses_seed,
+                **extra,
+            },
+            "prepare_s": seconds,
+            "prepare_info": prepare_info,
+        }
+        return Inputs(self.obj, grid, np.asarray(gt, dtype=bool), hyps, view, info)

@@ -1,0 +1,311 @@
+"""One run: inputs -> belief -> exploration with one probe and one strategy -> results folder.
+
+``run_loop`` explores and writes a run folder (format in
+:mod:`core.experiments.results`); ``run_experiment`` is ``tactile-glances run``.
+A probe other than the ideal one is wrapped so that every touch's line is
+also cast by the ideal probe (:mod:`core.experiments.same_line`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.linalg  # noqa: F401 - loaded so that threadpoolctl can limit its BLAS
+import scipy.optimize  # noqa: F401
+from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
+
+from core.belief import Belief
+from core.choices import ProbeKind
+from core.experiments import plots
+from core.experiments.config import RunConfig
+from core.experiments.inputs import Inputs, Resolver
+from core.experiments.probes import decomposition_info, make_probe
+from core.experiments.results import (
+    TOUCHES,
+    claim_folder,
+    clear_progress,
+    read_summary,
+    versions,
+    write_progress,
+    write_summary,
+    write_touches_csv,
+)
+from core.experiments.same_line import (
+    LineCall,
+    LineCastingProbe,
+    comparison_rows,
+    discrepancy_stats,
+    same_line_columns,
+)
+from core.explore import Exploration, TouchRecord, explore
+from core.grid import Grid
+from core.io import DiskCache, atomic_save_npz, content_key
+from core.metrics import upper_bounds
+from core.observation import Probe
+from core.probe import IdealProbe
+from core.strategies import make_strategy
+from core.truth import PartialTruth
+
+#: upper bounds per (hypotheses, ground truth, weight mode); v2: oracle never below best single
+UPPER_BOUNDS_CACHE = DiskCache("upper_bounds", ".json")
+
+
+@dataclass
+class LoopResult:
+    """One exploration with its inputs and the summary written for it.
+
+    ``lines``: for a non-ideal probe, per touch the final line and both observations.
+    """
+
+    config: dict[str, Any]
+    exploration: Exploration
+    initial_belief: Belief
+    summary: dict[str, Any]
+    lines: list[LineCall] = field(default_factory=list)
+
+
+@dataclass
+class RunResult:
+    """``status`` is ``"done"`` (computed now) or ``"skipped"`` (already finished)."""
+
+    status: str
+    out: Path | None
+    summary: dict[str, Any]
+    loop: LoopResult | None = None
+
+
+def say(quiet: bool, msg: str) -> None:
+    """Print a progress line to stderr unless ``quiet``."""
+    if not quiet:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict[str, float]:
+    """``core.metrics.upper_bounds``, cached on disk by (hypotheses, ground truth, mode).
+
+    The oracle-weights bound optimises the weights against the full ground
+    truth (seconds at N = 100, R = 40); every run of a sweep on the same
+    object and weight mode shares it.
+    """
+    key = content_key(
+        "upper_bounds-v2",
+        np.ascontiguousarray(belief.hypotheses),
+        np.ascontiguousarray(ground_truth, dtype=bool),
+        str(belief.mode),
+    )
+
+    def read(path: Path) -> dict[str, float]:
+        cached = json.loads(path.read_text())
+        return {
+            "best_single": float(cached["best_single"]),
+            "oracle_weights": float(cached["oracle_weights"]),
+        }
+
+    hit = UPPER_BOUNDS_CACHE.load(key, read)
+    if hit is not None:
+        return hit
+    ub = upper_bounds(belief, ground_truth)
+    out = {"best_single": float(ub["best_single"]), "oracle_weights": float(ub["oracle_weights"])}
+    UPPER_BOUNDS_CACHE.save_json(key, out)
+    return out
+
+
+def single_threaded_blas() -> contextlib.AbstractContextManager[Any]:
+    """Limit BLAS/OpenMP to one thread while a run computes.
+
+    Reductions in multi-threaded BLAS may sum in a different order depending
+    on the thread count, which changes results in the last bits. With one
+    thread everywhere, a run gives bit-identical numbers whether it runs
+    alone, in a process pool or on a Ray worker (Ray sets its own thread
+    counts).
+    """
+    return threadpool_limits(limits=1)
+
+
+def run_loop(
+    config: RunConfig,
+    resolved: dict[str, Any],
+    inputs: Inputs,
+    out: Path | None,
+    probe: Probe,
+    *,
+    quiet: bool = True,
+    on_touch: Callable[[TouchRecord], None] | None = None,
+    upper: dict[str, float] | None = None,
+) -> LoopResult:
+    """Explore with ``probe`` and (if ``out``) write the run's folder.
+
+    A probe other than the ideal one is wrapped in :class:`LineCastingProbe`,
+    so every touch's line is also cast by the ideal probe: ``touches.csv``
+    then has the ideal outcome and contact voxel on the same line and their
+    distance, and the summary a ``discrepancy`` block.
+
+    ``touches.csv``, plots and pictures are written first and ``summary.json``
+    last, each atomically, so a folder with a summary holds a finished run.
+    """
+    belief0 = Belief(inputs.hypotheses, mode=config.weights)
+    strategy = make_strategy(config.strategy)
+    label = f"[{config.probe} {config.strategy}]"
+    curve: list[float] = []
+    lines: list[LineCall] = []
+    line_caster: LineCastingProbe | None = None
+    if probe.name != ProbeKind.IDEAL:
+        line_caster = (
+            probe
+            if isinstance(probe, LineCastingProbe)
+            else LineCastingProbe(probe, IdealProbe(inputs.ground_truth))
+        )
+        probe = line_caster
+
+    def _on_touch(record: TouchRecord, _exploration: Exploration | None = None) -> None:
+        curve.append(float(record.jaccard))
+        if line_caster is not None:
+            lines.append(line_caster.calls[-1])
+            line_caster.calls.clear()
+        say(
+            quiet,
+            f"{label} touch {record.touch}: {record.outcome} jaccard {record.jaccard:.3f}"
+            f" ({record.select_s + record.probe_s + record.update_s:.2f} s)",
+        )
+        if out is not None:
+            write_progress(out, resolved, jaccard=list(curve))
+        if on_touch is not None:
+            on_touch(record)
+
+    t0 = time.perf_counter()
+    exploration = explore(
+        belief0,
+        inputs.ground_truth,
+        probe,
+        strategy,
+        touches=int(config.touches),
+        seed=int(config.seed),
+        step_size=float(config.step_size),
+        max_retries=int(config.max_retries),
+        on_touch=_on_touch,
+    )
+    explore_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    if upper is None:
+        upper = cached_upper_bounds(belief0, inputs.ground_truth)
+    upper_s = time.perf_counter() - t1
+
+    records = list(exploration.records)
+    timings = {
+        "prepare_s": inputs.info.get("prepare_s"),
+        **inputs.info.get("prepare_info", {}),
+        "explore_s": explore_s,
+        "select_s": float(sum(r.select_s for r in records)),
+        "probe_s": float(sum(r.probe_s for r in records)),
+        "update_s": float(sum(r.update_s for r in records)),
+        "upper_bounds_s": upper_s,
+    }
+    summary: dict[str, Any] = {
+        "config": resolved,
+        "versions": versions(),
+        "seed": int(config.seed),
+        "jaccard": [float(j) for j in exploration.jaccard],
+        "global_entropy": [float(h) for h in exploration.global_entropy],
+        "upper_bounds": upper,
+        "outcomes": {str(k): int(v) for k, v in exploration.outcomes.items()},
+        "n_touches": len(records),
+        "conflicts": int(exploration.truth.conflicts),
+        "retries": int(sum(r.retries for r in records)),
+        "final_weights": np.asarray(exploration.belief.weights, dtype=float).tolist(),
+        "timings": timings,
+        "grid": inputs.grid.to_dict(),
+        "object": inputs.info.get("object"),
+        "hypotheses": inputs.info.get("hypotheses"),
+    }
+    line_rows = comparison_rows(records, lines, [], inputs.grid) if lines else []
+    if line_rows:
+        summary["discrepancy"] = discrepancy_stats(line_rows)
+    dec = decomposition_info(probe)
+    if dec is not None:
+        summary["decomposition"] = dec
+    if out is not None:
+        write_run_files(out, config, inputs, belief0, exploration, line_rows)
+        write_summary(out, summary)
+        clear_progress(out)
+    return LoopResult(resolved, exploration, belief0, summary, lines)
+
+
+def write_run_files(
+    out: Path,
+    config: RunConfig,
+    inputs: Inputs,
+    belief0: Belief,
+    exploration: Exploration,
+    line_rows: list[dict[str, Any]] | None = None,
+) -> None:
+    """``touches.csv``, ``weights.npz`` and (unless ``config.plots`` is off) the pictures."""
+    out.mkdir(parents=True, exist_ok=True)
+    same_line = same_line_columns(line_rows) if line_rows else None
+    write_touches_csv(out / TOUCHES, exploration.records, same_line)
+    if exploration.weights_history:
+        # weights after each touch, row 0 = initial (N = number of hypotheses)
+        atomic_save_npz(
+            out / "weights.npz", weights=np.asarray(exploration.weights_history, dtype=np.float64)
+        )
+    if not config.plots:
+        return
+    name = inputs.obj.name
+    plots.jaccard_plot(
+        out / "jaccard.png",
+        {config.probe: exploration.jaccard},
+        title=f"{name}: {config.strategy}, {config.weights}, step {config.step_size:g}",
+    )
+    plots.shape_pictures(
+        out / "shape_touch0.png",
+        inputs.ground_truth,
+        belief0.combined(),
+        belief0.projected(),
+        title=f"{name}, touch 0",
+    )
+    contact, path = truth_voxels(exploration.truth, inputs.grid)
+    plots.shape_pictures(
+        out / "shape_final.png",
+        inputs.ground_truth,
+        exploration.belief.combined(),
+        exploration.belief.projected(),
+        contact_voxels=contact,
+        path_voxels=path,
+        title=f"{name}, after {len(exploration.records)} touches ({config.probe})",
+    )
+
+
+def truth_voxels(truth: PartialTruth, grid: Grid) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Observed-occupied and observed-empty voxel indices (M, 3) of a partial truth."""
+    idx = np.asarray(truth.indices, dtype=np.int64)
+    val = np.asarray(truth.values)
+    return grid.unflat(idx[val >= 0.5]).reshape(-1, 3), grid.unflat(idx[val < 0.5]).reshape(-1, 3)
+
+
+def run_experiment(
+    config: RunConfig,
+    out: str | Path | None = None,
+    *,
+    force: bool = False,
+    quiet: bool = True,
+) -> RunResult:
+    """One run (``tactile-glances run``). Skips a finished run with the same config."""
+    resolver = Resolver(config)
+    resolved = dict(resolver.resolved(), command="run")
+    out_path = Path(out) if out is not None else None
+    if out_path is not None and claim_folder(out_path, resolved, force=force):
+        return RunResult("skipped", out_path, read_summary(out_path))
+    with single_threaded_blas():
+        inputs = resolver.inputs()
+        snap = out_path / "snapshots" if (out_path is not None and config.snapshots) else None
+        with make_probe(config, inputs, snapshot_dir=snap) as probe:
+            loop = run_loop(config, resolved, inputs, out_path, probe, quiet=quiet)
+    return RunResult("done", out_path, loop.summary, loop)
