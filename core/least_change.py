@@ -1,0 +1,209 @@
+"""The least-change weight update: move the weights only as far as the evidence requires.
+
+The thesis's objective, the hard Jaccard of the projected shape on the
+observed voxels (eq. 17), is maximised by many weight vectors and does not
+say which to take. The least-change update takes, among weights in the
+mode's feasible set that explain the observations, the ones closest to the
+old weights (Euclidean):
+
+    minimise    ||w - w_old||^2
+    subject to  c(v) = S_v . w >= 0.5 + m      for observed-occupied v
+                c(v) = S_v . w <= 0.5 - m      for observed-free v
+                0 <= w_i <= 1                  (both modes)
+                sum_i w_i = 1                  (normalized mode)
+
+with a small margin m, solved by daqp (a dual active-set QP solver). Where
+the old weights already explain every observation (``c(v) >= 0.5`` exactly
+on the observed-occupied voxels), nothing moves. Where no weights explain
+every observation (the hypotheses contradict one another or the evidence),
+an elastic LP (HiGHS: the least total violation of the rows) finds the rows
+that can be kept together, and the least change that keeps
+them is taken; it replaces the old weights only if it raises the hard
+partial-truth Jaccard, so the update never lowers it.
+
+``S_v`` is the (N,) vector of hypothesis values at voxel v; ``o(v)`` the
+observed value (1 occupied, 0 free).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import daqp
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linprog
+
+from core.choices import WeightMode
+from core.errors import WeightError
+
+#: default margin m of the explained rows (combined-shape units, c in [0, 1])
+MARGIN = 0.02
+#: daqp exit flag of an optimal solution
+_OPTIMAL = 1
+#: daqp sense code of an equality row
+_EQUALITY = 5
+
+
+class LeastChangeStatus(StrEnum):
+    """How a least-change update ended."""
+
+    UNCHANGED = "unchanged"  # the old weights already explained every observation
+    EXPLAINED = "explained"  # the new weights explain every observation
+    RELAXED = "relaxed"  # no weights explain all: the rows that can be kept together are
+    KEPT = "kept"  # no weights found that raise the hard Jaccard: the old ones stay
+
+
+@dataclass(frozen=True)
+class LeastChange:
+    """Result of :func:`least_change_weights`.
+
+    Attributes:
+        weights: (N,) new weights, in the mode's feasible set.
+        status: How the update ended.
+        unexplained: Observed voxels the new weights do not explain.
+        jaccard_before: Hard partial-truth Jaccard of the old weights.
+        jaccard_after: Hard partial-truth Jaccard of the new weights (>= before).
+    """
+
+    weights: NDArray[np.float64]
+    status: LeastChangeStatus
+    unexplained: int
+    jaccard_before: float
+    jaccard_after: float
+
+
+def explained(c_obs: NDArray[np.float64], observed: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """(M,) bool: does the projected shape ``c >= 0.5`` agree with each observation?"""
+    return (c_obs >= 0.5) == (observed >= 0.5)
+
+
+def partial_jaccard(c_obs: ArrayLike, observed: ArrayLike) -> float:
+    """Hard Jaccard of the projected shape ``c >= 0.5`` on the observed voxels (eq. 17).
+
+    ``sum P o / sum (P + o - P o)`` over the observed voxels; 1 when both are
+    empty there (nothing observed occupied and nothing projected).
+    """
+    p = np.asarray(c_obs, dtype=np.float64) >= 0.5
+    o = np.asarray(observed, dtype=np.float64) >= 0.5
+    union = np.count_nonzero(p | o)
+    return 1.0 if union == 0 else float(np.count_nonzero(p & o) / union)
+
+
+def _signed_rows(
+    s_obs: NDArray[np.float64], observed: NDArray[np.float64], margin: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Rows ``a . w <= b`` of the explained-constraints, duplicates removed."""
+    occupied = observed >= 0.5
+    a = np.where(occupied[:, None], -s_obs, s_obs)
+    b = np.where(occupied, -(0.5 + margin), 0.5 - margin)
+    rows, index = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
+    del rows
+    index = np.sort(index)
+    return a[index], b[index]
+
+
+def _solve(
+    w_old: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    mode: WeightMode,
+) -> NDArray[np.float64] | None:
+    """The least-change QP on rows ``a w <= b``: the new weights, or ``None`` if infeasible."""
+    n, m = w_old.size, a.shape[0]
+    rows, upper, lower = a, b, np.full(m, -1e30)
+    sense = np.zeros(n + m, dtype=np.int32)
+    if mode == WeightMode.NORMALIZED:
+        rows = np.vstack([a, np.ones((1, n))])
+        upper, lower = np.append(b, 1.0), np.append(lower, 1.0)
+        sense = np.append(sense, np.int32(_EQUALITY))
+    x, _, flag, _ = daqp.solve(
+        np.eye(n),
+        -w_old,
+        np.ascontiguousarray(rows),
+        np.concatenate([np.ones(n), upper]),
+        np.concatenate([np.zeros(n), lower]),
+        sense,
+    )
+    if flag != _OPTIMAL:
+        return None
+    w = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
+    return w / w.sum() if mode == WeightMode.NORMALIZED else w
+
+
+def _keepable_rows(
+    a: NDArray[np.float64], b: NDArray[np.float64], mode: WeightMode
+) -> NDArray[np.bool_] | None:
+    """Rows that can hold together: the elastic LP ``min sum s, a w - s <= b, s >= 0``.
+
+    Rows with zero violation at the LP optimum are kept (an L1 relaxation of
+    "drop the fewest rows"). ``None`` if the LP fails.
+    """
+    m, n = a.shape
+    cost = np.concatenate([np.zeros(n), np.ones(m)])
+    a_ub = np.hstack([a, -np.eye(m)])
+    eq = None
+    if mode == WeightMode.NORMALIZED:
+        eq = np.concatenate([np.ones(n), np.zeros(m)])[None]
+    bounds = [(0.0, 1.0)] * n + [(0.0, None)] * m
+    res = linprog(
+        cost, A_ub=a_ub, b_ub=b, A_eq=eq, b_eq=None if eq is None else [1.0], bounds=bounds,
+        method="highs",
+    )  # fmt: skip
+    if res.status != 0:
+        return None
+    return np.asarray(res.x[n:]) <= 1e-9
+
+
+def least_change_weights(
+    s_obs: ArrayLike,
+    observed: ArrayLike,
+    w_old: ArrayLike,
+    *,
+    mode: WeightMode | str,
+    margin: float = MARGIN,
+) -> LeastChange:
+    """The weights closest to ``w_old`` that explain the observations (see module docstring).
+
+    Args:
+        s_obs: (M, N) hypothesis values at the M observed voxels.
+        observed: (M,) observed values, 1 occupied and 0 free.
+        w_old: (N,) current weights (in the mode's feasible set).
+        mode: ``"normalized"`` (sum 1) or ``"unnormalized"`` (box only).
+        margin: m, how far inside the threshold 0.5 an explained row must be.
+
+    Returns:
+        The new weights and how they were found; their hard partial-truth
+        Jaccard is never below the old weights'.
+    """
+    s = np.asarray(s_obs, dtype=np.float64)
+    o = np.asarray(observed, dtype=np.float64).reshape(-1)
+    w0 = np.asarray(w_old, dtype=np.float64).reshape(-1)
+    if s.ndim != 2 or s.shape != (o.size, w0.size):
+        raise WeightError(
+            f"s_obs must be (M, N) = ({o.size}, {w0.size}) for {o.size} observations and "
+            f"{w0.size} weights, got {s.shape}"
+        )
+    if not 0.0 <= float(margin) < 0.5:
+        raise WeightError(f"margin must be in [0, 0.5), got {margin}")
+    mode = WeightMode(mode)
+    c0 = s @ w0
+    j0 = partial_jaccard(c0, o)
+    if o.size == 0 or explained(c0, o).all():
+        return LeastChange(w0.copy(), LeastChangeStatus.UNCHANGED, 0, j0, j0)
+    a, b = _signed_rows(s, o, float(margin))
+    w = _solve(w0, a, b, mode)
+    status = LeastChangeStatus.EXPLAINED
+    if w is None:
+        status = LeastChangeStatus.RELAXED
+        keep = _keepable_rows(a, b, mode)
+        if keep is not None:
+            w = _solve(w0, a[keep], b[keep], mode)
+    if w is not None:
+        j1 = partial_jaccard(s @ w, o)
+        if j1 > j0:
+            unexplained = int(np.count_nonzero(~explained(s @ w, o)))
+            return LeastChange(w, status, unexplained, j0, j1)
+    unexplained = int(np.count_nonzero(~explained(c0, o)))
+    return LeastChange(w0.copy(), LeastChangeStatus.KEPT, unexplained, j0, j0)
