@@ -228,7 +228,7 @@ def clear_progress(folder: str | Path) -> None:
 
 def _normalise(value: Any) -> Any:
     """JSON round-trip so tuples/lists and numpy scalars compare equal."""
-    from core.io import _json_default
+    from core.io import json_default as _json_default
 
     return json.loads(json.dumps(value, default=_json_default))
 

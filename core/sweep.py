@@ -273,7 +273,7 @@ def _check_sweep_json(root: Path, spec: SweepSpec) -> None:
 def _normalise_spec(spec: SweepSpec) -> dict[str, Any]:
     import json
 
-    from core.io import _json_default
+    from core.io import json_default as _json_default
 
     d = spec.to_dict()
     d["step_sizes"] = [float(s) for s in d["step_sizes"]]
