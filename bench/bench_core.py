@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 from scipy.stats import spearmanr  # noqa: E402
 
 from core import Belief, IdealProbe, PartialTruth, approach_vector, make_strategy, update_weights  # noqa: E402
-from core.optimise import _value_and_grad, optimise_weights  # noqa: E402
+from core.optimise import optimise_weights, value_and_grad  # noqa: E402
 from core.strategies import (  # noqa: E402
     ExpectedGlobalEntropyStrategy,
     GlobalEntropyStrategy,
@@ -109,7 +109,7 @@ def bench_update(h, gt, seed):
                     b.weights, s_obs, o, mode, **kw
                 )
             )
-            rows.append((name, sec, _value_and_grad(w, s_obs, o, 7500.0)[0]))
+            rows.append((name, sec, value_and_grad(w, s_obs, o, 7500.0)[0]))
         ref = rows[0][1]
         for name, sec, j in rows:
             print(f"{mode:<13} {name:<34} {sec:8.3f} {ref / sec:6.1f}x {j:14.5f}")

@@ -52,12 +52,12 @@ _LAZY = {
     "DepthView": "core.view",
     "default_camera": "core.view",
     "render_depth_view": "core.view",
-    "HypothesisSet": "core.hypotheses",
-    "Prepared": "core.hypotheses",
-    "generate_hypotheses": "core.hypotheses",
-    "load_hypotheses": "core.hypotheses",
-    "prepare": "core.hypotheses",
-    "save_hypotheses": "core.hypotheses",
+    "HypothesisSet": "core.hypotheses.files",
+    "Prepared": "core.pipeline",
+    "generate_hypotheses": "core.hypotheses.generator",
+    "load_hypotheses": "core.hypotheses.files",
+    "prepare": "core.pipeline",
+    "save_hypotheses": "core.hypotheses.files",
 }
 
 

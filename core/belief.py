@@ -23,9 +23,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from core.choices import WeightMode, values
 from core.errors import ConfigError, HypothesisError, WeightError
 
-MODES = ("normalized", "unnormalized")
+#: The weight modes' names, in :class:`core.choices.WeightMode` order.
+MODES: tuple[str, ...] = values(WeightMode)
 
 _ACCEPTED_DTYPES = (np.float16, np.float32, np.float64, np.bool_)
 
@@ -33,7 +35,8 @@ _ACCEPTED_DTYPES = (np.float16, np.float32, np.float64, np.bool_)
 BIN_EDGES = (1.0 / 3.0, 2.0 / 3.0)
 
 
-def _check_mode(mode: str) -> str:
+def check_mode(mode: str) -> str:
+    """``mode`` if it is a :class:`core.choices.WeightMode` value, else a :class:`ConfigError`."""
     if mode not in MODES:
         raise ConfigError(f"weight mode {mode!r} is unknown, expected one of {MODES}")
     return mode
@@ -107,7 +110,7 @@ class Belief:
         weights: ArrayLike | None = None,
         mode: str = "normalized",
     ) -> None:
-        self.mode = _check_mode(mode)
+        self.mode = check_mode(mode)
         self.hypotheses = validate_hypotheses(hypotheses)
         n = self.hypotheses.shape[0]
         self.weights = validate_weights(

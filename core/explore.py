@@ -11,12 +11,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.belief import Belief
-from core.errors import ConfigError, GridError
+from core.errors import ConfigError, GridError, NoCandidateError
 from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
 from core.optimise import check_step_size, update_weights
 from core.probe import validate_ground_truth
-from core.strategies import NoCandidateError, Strategy, infeasible_candidates
+from core.strategies import Strategy, infeasible_candidates
 from core.truth import PartialTruth
 
 
@@ -86,6 +86,7 @@ def explore(
     ground_truth: ArrayLike,
     probe: Probe,
     strategy: Strategy,
+    *,
     touches: int = 10,
     seed: int = 0,
     step_size: float = 1.0,
@@ -101,12 +102,13 @@ def explore(
     touches: touching the same line again tells nothing new, and a physical
     probe whose contact landed in a neighbour of the target, or which could not
     reach it, would otherwise be sent back to the same place every touch. When
-    that leaves no candidate, the carried-over exclusions are dropped. A probe
-    with a cheap geometric pre-check ``probe.feasible(targets, approaches)`` (the
-    physical probe: no approach from under the table) has the candidates it rules
-    out excluded before a surface strategy chooses (not for ``random``, whose
-    lines are its own); the count is recorded in the record's extras as
-    ``infeasible_candidates``. The observation is
+    that leaves no candidate, the carried-over exclusions are dropped. The
+    probe's cheap geometric pre-check ``probe.feasible(targets, approaches)``
+    (the physical probe: no approach from under the table; by default nothing is
+    ruled out) has the candidates it rules out excluded before a strategy that
+    chooses among the surface candidates (``strategy.uses_candidates``) chooses
+    (not for ``random``, whose lines are its own); the count is recorded in the
+    record's extras as ``infeasible_candidates``. The observation is
     added to the partial truth; the weights are updated (skipped when the
     observation adds nothing); the projected shape is scored against the ground
     truth. ``on_touch(record, exploration_so_far)`` is called after each touch.
@@ -134,17 +136,15 @@ def explore(
         weights_history=[belief.weights.copy()],
     )
     tried: set[int] = set()  # targets of earlier touches, excluded from later ones
-    feasible = getattr(probe, "feasible", None)
-    if getattr(strategy, "name", "") == "random":
-        feasible = None
+    pre_check = strategy.uses_candidates  # the probe's pre-check applies to candidates
     for n in range(1, int(touches) + 1):
         exclude: set[int] = set()
         retries = 0
         select_s = probe_s = 0.0
         t0 = time.perf_counter()
         infeasible: frozenset[int] = frozenset()
-        if callable(feasible):
-            infeasible = infeasible_candidates(ex.belief, truth, feasible, frozenset(tried))
+        if pre_check:
+            infeasible = infeasible_candidates(ex.belief, truth, probe.feasible, frozenset(tried))
             exclude |= infeasible
         select_s += time.perf_counter() - t0
         while True:
@@ -183,8 +183,8 @@ def explore(
         h = ex.belief.global_entropy()
         rec = TouchRecord(
             touch=n,
-            strategy=getattr(strategy, "name", type(strategy).__name__),
-            probe=getattr(probe, "name", type(probe).__name__),
+            strategy=strategy.name,
+            probe=probe.name,
             outcome=str(obs.outcome),
             target=[int(x) for x in sel.target],
             approach=[float(x) for x in sel.approach],
@@ -204,7 +204,7 @@ def explore(
             extras=dict(obs.extras),
             observation=obs,
         )
-        if callable(feasible):
+        if pre_check:
             rec.extras["infeasible_candidates"] = len(infeasible)
         ex.records.append(rec)
         ex.jaccard.append(j)

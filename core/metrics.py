@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core.belief import Belief, _check_mode
+from core.belief import Belief, check_mode
 from core.errors import GridError
-from core.optimise import K_END, K_START, STAGES, optimise_weights
+from core.optimise import DEFAULT_ANNEAL, Anneal, optimise_weights
 from core.probe import validate_ground_truth
 
 
@@ -48,24 +48,23 @@ def best_single(belief: Belief, ground_truth: ArrayLike) -> tuple[int, float]:
 def oracle_weights(
     belief: Belief,
     ground_truth: ArrayLike,
+    *,
     mode: str | None = None,
-    stages: int = STAGES,
-    k_start: float = K_START,
-    k_end: float = K_END,
+    anneal: Anneal = DEFAULT_ANNEAL,
 ) -> tuple[NDArray[np.float64], float]:
     """Weights optimised against the full ground truth (every voxel observed).
 
-    The same annealed soft-Jaccard SLSQP as :func:`core.optimise.update_weights`,
-    in ``mode`` (default: the belief's), started from the belief's weights; if
-    the best single hypothesis (a valid weighting on its own) scores higher, its
-    one-hot weights are returned instead, so the bound is never below
-    :func:`best_single`.
+    The same annealed soft-Jaccard SLSQP as :func:`core.optimise.update_weights`
+    (schedule ``anneal``), in ``mode`` (default: the belief's), started from the
+    belief's weights; if the best single hypothesis (a valid weighting on its
+    own) scores higher, its one-hot weights are returned instead, so the bound
+    is never below :func:`best_single`.
     Voxels where every hypothesis is 0 and the ground truth is empty enter
     as a constant of the objective (exactly), not as columns. Returns the
     weights and the hard Jaccard of their projected shape.
     """
     g = _check_pair(belief, ground_truth).reshape(-1)
-    mode = _check_mode(mode or belief.mode)
+    mode = check_mode(mode or belief.mode)
     flat = belief.flat_hypotheses
     trivial = (flat.max(axis=0) == 0.0) & ~g
     cols = np.flatnonzero(~trivial)
@@ -76,9 +75,7 @@ def oracle_weights(
         s_obs,
         g[cols].astype(np.float64),
         mode,
-        stages,
-        k_start,
-        k_end,
+        anneal=anneal,
         empty_const=int(trivial.sum()),
     )
     j = jaccard((w @ flat) >= 0.5, g)

@@ -14,6 +14,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from core.errors import ConfigError, MeshError
+from core.io import content_key
+
 if TYPE_CHECKING:
     import trimesh
 
@@ -47,8 +50,6 @@ class ObjectMesh:
     def __post_init__(self) -> None:
         self.rest_pose = np.asarray(self.rest_pose, dtype=float).reshape(4, 4)
         if not self.sha256:
-            from core.io import content_key
-
             self.sha256 = content_key(
                 np.asarray(self.mesh.vertices, dtype=np.float64),
                 np.asarray(self.mesh.faces, dtype=np.int64),
@@ -100,8 +101,6 @@ def load_object(name: str) -> ObjectMesh:
     import warnings
     from importlib.resources import files
 
-    from core.errors import ConfigError
-
     entries = {entry["name"]: entry for entry in _manifest()}
     if name not in entries:
         raise ConfigError(f"unknown object {name!r}; bundled objects: {', '.join(entries)}")
@@ -138,8 +137,6 @@ def load_mesh(path: str | os.PathLike) -> ObjectMesh:
         MeshError: missing, unreadable, unknown format, empty, degenerate, or not
             watertight after repair (a one-line message naming the file).
     """
-    from core.errors import MeshError
-
     p = Path(path)
     if not p.exists():
         raise MeshError(f"{p}: no such mesh file")
@@ -164,8 +161,6 @@ def load_meshes(folder: str | os.PathLike) -> list[ObjectMesh]:
     Raises:
         MeshError: the folder is missing or holds no mesh file, or any file fails to load.
     """
-    from core.errors import MeshError
-
     d = Path(folder)
     if not d.is_dir():
         raise MeshError(f"{d}: no such folder of meshes")
@@ -185,8 +180,6 @@ def resolve_object(object: str | None = None, mesh: str | os.PathLike | None = N
         ConfigError: neither or both given, or an unknown bundled name.
         MeshError: the mesh file cannot be used.
     """
-    from core.errors import ConfigError, MeshError
-
     if (object is None) == (mesh is None):
         raise ConfigError("give exactly one of an object name (--object) or a mesh file (--mesh)")
     if object is not None:
@@ -202,8 +195,6 @@ def _mesh_from_bytes(data: bytes, file_type: str, label: str, resolver_dir: Path
     import warnings
 
     import trimesh
-
-    from core.errors import MeshError
 
     if not data.strip():
         raise MeshError(f"{label}: empty file")

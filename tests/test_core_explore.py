@@ -11,6 +11,7 @@ from core import (
     GroundTruthError,
     IdealProbe,
     Observation,
+    Probe,
     best_single,
     explore,
     jaccard,
@@ -18,6 +19,7 @@ from core import (
     oracle_weights,
     upper_bounds,
 )
+from core.optimise import Anneal
 
 R = 16
 
@@ -104,7 +106,7 @@ def test_records_fields_and_determinism():
     assert [x.target for x in other.records] != [x.target for x in runs[0].records]
 
 
-class UnreachableFirst:
+class UnreachableFirst(Probe):
     """A probe that refuses its first two touches (as a physical arm might)."""
 
     name = "flaky"
@@ -136,7 +138,7 @@ def test_unreachable_targets_are_excluded_and_retried():
     assert ex2.records[0].update_s == 0.0 and ex2.jaccard[1] == ex2.jaccard[0]
 
 
-class NeighbourContact:
+class NeighbourContact(Probe):
     """A probe whose contact lands beside the target, as a 5 mm fingertip may: the
     target itself never enters the partial truth."""
 
@@ -167,7 +169,7 @@ def test_targets_of_earlier_touches_are_not_chosen_again():
     assert len(set(targets)) == 5, targets
 
 
-class NoApproachFromBelow:
+class NoApproachFromBelow(Probe):
     """An ideal probe with a physical probe's pre-check: no approach pointing up (+z),
     as a pre-approach point under the table would need."""
 
@@ -261,7 +263,7 @@ def test_oracle_falls_back_to_the_best_single_hypothesis():
     h, gt, true_i = truth_among_distractors(n=10)
     b = Belief(h)
     assert jaccard(b.projected(), gt) < 1.0
-    w, jo = oracle_weights(b, gt, stages=1, k_start=1e-3, k_end=1e-3)
+    w, jo = oracle_weights(b, gt, anneal=Anneal(stages=1, k_start=1e-3, k_end=1e-3))
     assert jo == 1.0
     np.testing.assert_array_equal(w, np.eye(10)[true_i])
     with pytest.raises(GridError):

@@ -12,7 +12,8 @@ from core import (
     soft_jaccard_grad,
     update_weights,
 )
-from core.optimise import LookaheadProblem, lookahead_weights, optimise_weights, project_simplex
+from core.lookahead import LookaheadProblem, lookahead_weights, project_simplex
+from core.optimise import Anneal, optimise_weights
 
 
 def problem(seed=0, n=12, m=60):
@@ -99,8 +100,10 @@ def test_empty_truth_leaves_weights_and_bad_step_size():
 def test_analytic_and_finite_difference_slsqp_agree():
     w, s, o = problem(4, n=8, m=40)
     w = np.full(8, 1 / 8)
-    a = optimise_weights(w, s, o, "normalized", stages=6)
-    f = optimise_weights(w, s, o, "normalized", stages=6, gradient="finite-difference")
+    a = optimise_weights(w, s, o, "normalized", anneal=Anneal(stages=6))
+    f = optimise_weights(
+        w, s, o, "normalized", anneal=Anneal(stages=6), gradient="finite-difference"
+    )
     assert soft_jaccard(a, s, o, 7500.0) >= soft_jaccard(f, s, o, 7500.0) - 1e-3
 
 
@@ -126,13 +129,20 @@ def test_lookahead_rows_are_independent_and_feasible(mode):
     o_extra = (rng.random((c, L)) < 0.5).astype(float)
     valid = rng.random((c, L)) < 0.8
     keep = rng.random((c, 30)) < 0.9
-    prob = LookaheadProblem(s, o, keep, s_extra, o_extra, valid)
-    wb = lookahead_weights(w, prob, mode, stages=8, iters=3)
+    prob = LookaheadProblem(
+        s_shared=s, o_shared=o, keep=keep, s_extra=s_extra, o_extra=o_extra, valid=valid
+    )
+    wb = lookahead_weights(w, prob, mode, anneal=Anneal(stages=8), iters=3)
     for i in range(c):
         one = LookaheadProblem(
-            s, o, keep[i : i + 1], s_extra[i : i + 1], o_extra[i : i + 1], valid[i : i + 1]
+            s_shared=s,
+            o_shared=o,
+            keep=keep[i : i + 1],
+            s_extra=s_extra[i : i + 1],
+            o_extra=o_extra[i : i + 1],
+            valid=valid[i : i + 1],
         )
-        assert np.allclose(lookahead_weights(w, one, mode, stages=8, iters=3)[0], wb[i], atol=1e-12)
+        assert np.allclose(lookahead_weights(w, one, mode, anneal=Anneal(stages=8), iters=3)[0], wb[i], atol=1e-12)
     assert wb.min() >= 0 and wb.max() <= 1
     if mode == "normalized":
         assert np.allclose(wb.sum(axis=1), 1.0)

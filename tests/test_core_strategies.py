@@ -15,7 +15,8 @@ from core import (
 )
 from core.errors import NoCandidateError
 from core.geometry import approach_vector, surface_voxels
-from core.optimise import LookaheadProblem, lookahead_weights
+from core.lookahead import LookaheadProblem, lookahead_weights
+from core.optimise import Anneal
 from core.strategies import ExpectedGlobalEntropyStrategy, GlobalEntropyStrategy, candidate_targets
 
 
@@ -50,24 +51,58 @@ def test_registry_and_unknown_name():
         make_strategy("entropy", foo=1)
 
 
-@pytest.mark.parametrize("name", ["variance", "entropy"])
-def test_local_strategies_pick_argmax_and_respect_exclude(name):
-    b, _ = small_belief()
+def hand_built_belief():
+    """Four hypotheses on a 6^3 grid, all 1 on the cube [1, 5)^3 (so P is that cube)
+    except at four voxels, where (hand-computed, p = 1/4 each):
+
+    * A (4, 3, 2), surface: values (1, 1, 0, 0): variance 0.25, entropy 1 bit;
+    * B (3, 1, 3), surface: (1, 1, 1, 0.5): variance 0.046875, entropy 0.8113 bits;
+    * C (1, 3, 3), surface: (1, 1, 1, 0.8): variance 0.0075, entropy 0 (one bin);
+    * D (2, 2, 2), inside the cube (not a candidate): (1, 1, 0, 0), as A, and a
+      lower flat index, so it would win the tie if interior voxels counted.
+
+    Every other voxel has variance and entropy 0.
+    """
+    h = np.zeros((4, 6, 6, 6), np.float32)
+    h[:, 1:5, 1:5, 1:5] = 1.0
+    for voxel, values in (
+        ((4, 3, 2), (1, 1, 0, 0)),
+        ((3, 1, 3), (1, 1, 1, 0.5)),
+        ((1, 3, 3), (1, 1, 1, 0.8)),
+        ((2, 2, 2), (1, 1, 0, 0)),
+    ):
+        h[(slice(None), *voxel)] = values
+    return Belief(h)
+
+
+@pytest.mark.parametrize(
+    "name, best, score, second, second_score",
+    [
+        ("variance", (4, 3, 2), 0.25, (3, 1, 3), 0.046875),
+        ("entropy", (4, 3, 2), 1.0, (3, 1, 3), -(0.75 * np.log2(0.75) + 0.25 * np.log2(0.25))),
+    ],
+)
+def test_local_strategies_pick_argmax_and_respect_exclude(name, best, score, second, second_score):
+    b = hand_built_belief()
     p = b.projected()
-    s = surface_voxels(p).reshape(-1)
-    metric = (b.variance() if name == "variance" else b.entropy()).reshape(-1)
-    masked = np.where(s, metric, -np.inf)
-    best = int(np.argmax(masked))
+    assert p.sum() == 64 and not surface_voxels(p)[2, 2, 2]
     sel = make_strategy(name).select(b, PartialTruth(b.shape), np.random.default_rng(0))
-    assert np.ravel_multi_index(tuple(sel.target), b.shape) == best
-    assert sel.score == pytest.approx(metric[best])
+    assert tuple(sel.target) == best  # not the interior D, though it ties and comes first
+    assert sel.score == pytest.approx(score, rel=1e-6)
     assert np.allclose(sel.approach, approach_vector(p, sel.target))
-    # excluded: the next best (lowest flat index among equal values)
+    flat = int(np.ravel_multi_index(best, b.shape))
     sel2 = make_strategy(name).select(
-        b, PartialTruth(b.shape), np.random.default_rng(0), exclude=frozenset({best})
+        b, PartialTruth(b.shape), np.random.default_rng(0), exclude=frozenset({flat})
     )
-    masked[best] = -np.inf
-    assert np.ravel_multi_index(tuple(sel2.target), b.shape) == int(np.argmax(masked))
+    assert tuple(sel2.target) == second
+    assert sel2.score == pytest.approx(second_score, rel=1e-6)
+    # with A and B excluded: entropy ties at 0 everywhere -> the lowest flat index,
+    # the cube's corner (1, 1, 1); variance still prefers C
+    two = frozenset({flat, int(np.ravel_multi_index(second, b.shape))})
+    sel3 = make_strategy(name).select(
+        b, PartialTruth(b.shape), np.random.default_rng(0), exclude=two
+    )
+    assert tuple(sel3.target) == ((1, 3, 3) if name == "variance" else (1, 1, 1))
 
 
 def test_random_strategy_contact_guarantee_and_seed():
@@ -100,7 +135,7 @@ def observed_truth(b, gt):
     return t
 
 
-def brute_force_global_entropy(b, truth, iters, first_iters, stages):
+def brute_force_global_entropy(b, truth, iters, first_iters, anneal):
     """Per candidate: cast on P, copy the truth, add, run the look-ahead update
     on that truth alone, H_all. The same semantics as the fast path, one at a time."""
     p, cand = candidate_targets(b)
@@ -113,15 +148,15 @@ def brute_force_global_entropy(b, truth, iters, first_iters, stages):
         t2.add(obs)
         s = b.flat_hypotheses[:, t2.indices].astype(float)
         prob = LookaheadProblem(
-            s,
-            t2.values,
-            np.ones((1, len(t2)), bool),
-            np.zeros((1, 1, b.n)),
-            np.zeros((1, 1)),
-            np.zeros((1, 1), bool),
+            s_shared=s,
+            o_shared=t2.values,
+            keep=np.ones((1, len(t2)), bool),
+            s_extra=np.zeros((1, 1, b.n)),
+            o_extra=np.zeros((1, 1)),
+            valid=np.zeros((1, 1), bool),
         )
         w = lookahead_weights(
-            b.weights, prob, b.mode, stages=stages, iters=iters, first_iters=first_iters
+            b.weights, prob, b.mode, anneal=anneal, iters=iters, first_iters=first_iters
         )[0]
         out.append(b.with_weights(w).global_entropy())
     return cand, np.array(out)
@@ -131,7 +166,7 @@ def brute_force_global_entropy(b, truth, iters, first_iters, stages):
 def test_global_entropy_fast_path_equals_brute_force(mode):
     b, gt = small_belief(mode)
     truth = observed_truth(b, gt)
-    opts = dict(iters=3, first_iters=10, stages=12)
+    opts = dict(iters=3, first_iters=10, anneal=Anneal(stages=12))
     fast = GlobalEntropyStrategy(**opts)
     p, cand = candidate_targets(b)
     h_fast = fast.scores(b, truth, p, cand)
@@ -150,11 +185,12 @@ def test_global_entropy_fast_path_equals_brute_force(mode):
 def test_expected_global_entropy_fast_equals_loop_and_probabilities():
     b, gt = small_belief()
     truth = observed_truth(b, gt)
-    opts = dict(iters=2, first_iters=5, stages=6)
+    opts = dict(iters=2, first_iters=5, anneal=Anneal(stages=6))
     p, cand = candidate_targets(b)
     sub = cand[::9]
     s = ExpectedGlobalEntropyStrategy(min_probability=0.0, **opts)
-    owner, prob, flats, vals, valid = s.outcomes(b, p, sub)
+    owner, prob, scenarios = s.outcomes(b, p, sub)
+    assert len(scenarios) == owner.size
     # first-contact probabilities c_k prod_{j<k}(1 - c_j) and the miss sum to 1 per line
     assert np.allclose(np.bincount(owner, weights=prob, minlength=sub.size), 1.0)
     fast = ExpectedGlobalEntropyStrategy(**opts).scores(b, truth, p, sub)
@@ -164,13 +200,45 @@ def test_expected_global_entropy_fast_equals_loop_and_probabilities():
     assert surface_voxels(p)[tuple(sel.target)]
 
 
-def test_global_entropy_thesis_loop_runs():
-    # the SLSQP per-candidate loop (the benchmark's reference) on a few candidates
-    b, gt = small_belief(r=8, n=5)
+def two_slabs():
+    """Two binary hypotheses on a 6^3 grid: S1 the slab [1, 5) x [1, 5) x [1, 3), S2
+    the same plus the layer z = 3 on top. At p = (1/2, 1/2) the 16 voxels of that
+    layer have entropy 1 bit and all others 0: H_all = 16. P = S1 u S2 = S2."""
+    h = np.zeros((2, 6, 6, 6), np.float32)
+    h[:, 1:5, 1:5, 1:3] = 1.0
+    h[1, 1:5, 1:5, 3] = 1.0
+    return Belief(h)
+
+
+def test_global_entropy_thesis_loop_knows_the_answer():
+    # A simulated touch on P whose contact lands in the top layer (S2 only) is
+    # explained by S2 alone: the SLSQP update goes to w = (0, 1), H_all = 0. A
+    # contact anywhere else (both hypotheses 1 there, both 0 on the path) leaves
+    # the soft Jaccard constant in normalized mode: w stays (1/2, 1/2), H_all = 16.
+    b = two_slabs()
+    assert b.global_entropy() == pytest.approx(16.0)
     truth = PartialTruth(b.shape)
     p, cand = candidate_targets(b)
-    h = GlobalEntropyStrategy(lookahead="slsqp", stages=4).scores(b, truth, p, cand[:3])
-    assert h.shape == (3,) and np.all(np.isfinite(h)) and np.all(h >= 0)
+    assert np.array_equal(p, b.flat_hypotheses[1].reshape(b.shape) > 0)
+    thesis = GlobalEntropyStrategy(lookahead="slsqp", anneal=Anneal(stages=20))
+    h = thesis.scores(b, truth, p, cand)
+    _, _, scenarios = thesis.simulate(p, cand)
+    contact_z = []
+    for row in range(cand.size):
+        hit = scenarios.flats[row][scenarios.valid[row] & (scenarios.vals[row] == 1)]
+        assert hit.size == 1
+        contact_z.append(np.unravel_index(int(hit[0]), b.shape)[2])
+    top = np.array(contact_z) == 3
+    assert 0 < top.sum() < cand.size
+    assert np.allclose(h[top], 0.0, atol=1e-3)
+    assert np.allclose(h[~top], 16.0, atol=1e-6)
+    # the thesis loop and the batched look-ahead choose the same target: the
+    # first candidate (lowest flat index) whose touch lands in the top layer
+    first_top = int(cand[np.flatnonzero(top)[0]])
+    for strategy in (thesis, GlobalEntropyStrategy()):
+        sel = strategy.select(b, truth, np.random.default_rng(0))
+        assert np.ravel_multi_index(tuple(sel.target), b.shape) == first_top
+        assert sel.score == pytest.approx(0.0, abs=1e-3)
 
 
 def test_all_excluded_raises():

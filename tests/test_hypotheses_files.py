@@ -98,3 +98,19 @@ def test_grid_mismatch(tmp_path):
     np.savez(tmp_path / "neg.npz", hypotheses=_h(), origin=np.zeros(3), pitch=-0.01)
     with pytest.raises(GridError, match="neg.npz"):
         load_hypotheses(tmp_path / "neg.npz")
+
+
+def test_pickled_object_arrays_are_a_one_line_error(tmp_path):
+    objects = np.empty(2, dtype=object)
+    objects[:] = [np.zeros((2, 2, 2)), "not a hypothesis"]
+    np.savez(tmp_path / "pickled.npz", hypotheses=objects, origin=np.zeros(3), pitch=0.01)
+    with pytest.raises(HypothesisError, match=r"pickled.npz: 'hypotheses' holds pickled Python"):
+        load_hypotheses(tmp_path / "pickled.npz")
+    np.save(tmp_path / "pickled.npy", objects, allow_pickle=True)
+    with pytest.raises(HypothesisError, match=r"pickled.npy: holds pickled Python objects"):
+        load_hypotheses(tmp_path / "pickled.npy", grid=G)
+    # the message is one line and names what was expected
+    try:
+        load_hypotheses(tmp_path / "pickled.npz")
+    except HypothesisError as exc:
+        assert "\n" not in str(exc) and "numeric" in str(exc)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from core.cli import main as cli
-from core.hypotheses import load_hypotheses, prepare
+from core.hypotheses import load_hypotheses
+from core.pipeline import prepare
 from core.objects import list_objects, load_mesh, load_object
 from core.view import default_camera
 

@@ -1,4 +1,4 @@
-"""Shape hypotheses: a view-conditioned generator, hypothesis files, and the cached pipeline.
+"""Shape hypotheses: the view-conditioned generator and its priors.
 
 The generator stands in for the thesis's shape-completion network: it gets one
 :class:`core.view.DepthView` (the seen surface, the free space in front of it and
@@ -36,17 +36,15 @@ voxels and hypotheses (hypotheses in chunks to bound memory).
 
 from __future__ import annotations
 
-import os
-import time
-from dataclasses import dataclass, field
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import fft as sfft
 
-from core.errors import GridError, HypothesisError
+from core.errors import HypothesisError
 from core.grid import Grid
-from core.view import Camera, DepthView
+from core.view import DepthView
 
 GENERATOR_VERSION = 1
 FAMILIES = ("extrude", "mirror", "revolve", "ellipsoid", "column")
@@ -318,7 +316,6 @@ def _smooth_fields(
     lo, hi = PARAMS["noise_length_voxels"]
     length = np.exp(rng.uniform(np.log(lo), np.log(hi), size=n))
     amp = rng.uniform(*PARAMS["noise_amplitude_voxels"], size=n)
-    from scipy import fft as sfft
 
     full = tuple(sfft.next_fast_len(int(s) + int(np.ceil(1.5 * hi)), real=True) for s in shape)
     k2 = sum(
@@ -345,262 +342,3 @@ def _smooth_fields(
 
 def _sigmoid(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return 0.5 * (1.0 + np.tanh(0.5 * x))
-
-
-# ----------------------------------------------------------------------------- files
-@dataclass
-class HypothesisSet:
-    """Hypotheses loaded from a file, with the grid they live on.
-
-    Attributes:
-        hypotheses: (N, R, R, R) float32 in [0, 1].
-        grid: Their grid (object frame of the mesh file).
-        view_occupied, view_free: (R, R, R) bool masks if the file has them, else None.
-        path: The file they came from.
-    """
-
-    hypotheses: NDArray[np.float32]
-    grid: Grid
-    view_occupied: NDArray[np.bool_] | None = None
-    view_free: NDArray[np.bool_] | None = None
-    path: Path | None = None
-
-    @property
-    def n(self) -> int:
-        return int(self.hypotheses.shape[0])
-
-
-def save_hypotheses(
-    path: str | os.PathLike, hypotheses: NDArray, grid: Grid, view: DepthView | None = None
-) -> Path:
-    """Write hypotheses (N, R, R, R) in [0, 1] to an ``.npz`` atomically; returns the path.
-
-    Keys: ``hypotheses`` (float32), ``origin`` (3,: centre of voxel (0,0,0), metres),
-    ``pitch`` (metres), and with a view also ``view_occupied`` / ``view_free`` (bool)
-    and ``camera`` (JSON text).
-    """
-    import json
-
-    from core.io import atomic_save_npz
-
-    h = _validate(np.asarray(hypotheses), "hypotheses", grid)
-    arrays = {
-        "hypotheses": h.astype(np.float32),
-        "origin": np.asarray(grid.origin, dtype=np.float64),
-        "pitch": np.float64(grid.pitch),
-    }
-    if view is not None:
-        grid.check_array(view.view_occupied, "view_occupied")
-        arrays["view_occupied"] = np.asarray(view.view_occupied, dtype=bool)
-        arrays["view_free"] = np.asarray(view.view_free, dtype=bool)
-        arrays["camera"] = np.array(json.dumps(view.camera.to_dict()))
-    p = Path(path)
-    if p.suffix != ".npz":
-        p = p.with_name(p.name + ".npz")
-    atomic_save_npz(p, **arrays)
-    return p
-
-
-def load_hypotheses(path: str | os.PathLike, grid: Grid | None = None) -> HypothesisSet:
-    """Read and validate a hypothesis file.
-
-    ``.npz`` files carry their grid (``origin``, ``pitch``); if ``grid`` is given it
-    must match (within 1e-6 of the pitch). ``.npy`` files hold only the array
-    (N, R, R, R), so ``grid`` is required for them.
-
-    Raises:
-        HypothesisError: missing/unreadable file, missing keys, wrong shape or dtype,
-            values outside [0, 1] or NaN (the message names the file).
-        GridError: the file's grid differs from ``grid``, or ``.npy`` without a grid.
-    """
-    p = Path(path)
-    if not p.is_file():
-        raise HypothesisError(f"{p}: no such hypothesis file")
-    try:
-        data = np.load(p, allow_pickle=False)
-    except Exception as exc:
-        raise HypothesisError(
-            f"{p}: unreadable as .npz/.npy ({type(exc).__name__}: {exc})"
-        ) from exc
-    occ = free = None
-    if isinstance(data, np.ndarray):
-        if grid is None:
-            raise GridError(
-                f"{p}: a .npy file holds no grid; give the grid (origin, pitch) it lives on"
-            )
-        h = data
-        file_grid = grid
-    else:
-        with data:
-            missing = [k for k in ("hypotheses", "origin", "pitch") if k not in data.files]
-            if missing:
-                raise HypothesisError(
-                    f"{p}: missing key(s) {', '.join(missing)} (has {', '.join(data.files)})"
-                )
-            h = data["hypotheses"]
-            origin = np.asarray(data["origin"], dtype=float).reshape(-1)
-            pitch = np.asarray(data["pitch"], dtype=float).reshape(-1)
-            if origin.shape != (3,) or pitch.shape != (1,):
-                raise HypothesisError(
-                    f"{p}: origin must have 3 values and pitch 1, got {origin.shape}, {pitch.shape}"
-                )
-            if h.ndim != 4:
-                raise HypothesisError(f"{p}: hypotheses must be (N, R, R, R), got shape {h.shape}")
-            try:
-                file_grid = Grid(tuple(h.shape[1:]), tuple(origin), float(pitch[0]))
-            except GridError as exc:
-                raise GridError(f"{p}: {exc}") from exc
-            if "view_occupied" in data.files:
-                occ = np.asarray(data["view_occupied"], dtype=bool)
-            if "view_free" in data.files:
-                free = np.asarray(data["view_free"], dtype=bool)
-        if grid is not None and not file_grid.is_close(grid):
-            raise GridError(
-                f"{p}: hypotheses live on grid shape {file_grid.shape} origin "
-                f"{np.round(file_grid.origin, 6).tolist()} pitch {file_grid.pitch:.6g}, expected shape "
-                f"{grid.shape} origin {np.round(grid.origin, 6).tolist()} pitch {grid.pitch:.6g}"
-            )
-    h = _validate(h, str(p), file_grid)
-    for name, mask in (("view_occupied", occ), ("view_free", free)):
-        if mask is not None and mask.shape != file_grid.shape:
-            raise HypothesisError(f"{p}: {name} has shape {mask.shape}, expected {file_grid.shape}")
-    return HypothesisSet(h.astype(np.float32, copy=False), file_grid, occ, free, p)
-
-
-def _validate(h: np.ndarray, label: str, grid: Grid) -> NDArray[np.float32]:
-    if h.ndim != 4 or h.shape[0] < 1:
-        raise HypothesisError(
-            f"{label}: hypotheses must be (N, R, R, R) with N >= 1, got shape {h.shape}"
-        )
-    if tuple(h.shape[1:]) != grid.shape:
-        raise GridError(
-            f"{label}: hypotheses have voxel shape {tuple(h.shape[1:])}, expected the grid's {grid.shape}"
-        )
-    if not (
-        np.issubdtype(h.dtype, np.floating) or h.dtype == bool or np.issubdtype(h.dtype, np.integer)
-    ):
-        raise HypothesisError(f"{label}: hypotheses must be floats in [0, 1], got dtype {h.dtype}")
-    h = h.astype(np.float32, copy=False)
-    if np.isnan(h).any():
-        raise HypothesisError(f"{label}: hypotheses contain NaN")
-    lo, hi = float(h.min()), float(h.max())
-    if lo < 0.0 or hi > 1.0:
-        raise HypothesisError(
-            f"{label}: hypothesis values must lie in [0, 1], got range [{lo:.3g}, {hi:.3g}]"
-        )
-    return h
-
-
-# ----------------------------------------------------------------------------- pipeline
-@dataclass
-class Prepared:
-    """Everything a run needs before the first touch.
-
-    Attributes:
-        grid: Grid.fit(mesh bounds, resolution, span) in the mesh's own frame.
-        ground_truth: (R, R, R) bool.
-        view: The depth view the hypotheses were conditioned on.
-        hypotheses: (N, R, R, R) float32.
-        seconds: Wall time of this call (computing, or loading from the cache).
-        cache_hit: Whether it came from the on-disk cache.
-        timings: Seconds per stage when computed (ground_truth, view, hypotheses).
-        key: The cache key.
-    """
-
-    grid: Grid
-    ground_truth: NDArray[np.bool_]
-    view: DepthView
-    hypotheses: NDArray[np.float32]
-    seconds: float
-    cache_hit: bool = False
-    timings: dict[str, float] = field(default_factory=dict)
-    key: str = ""
-
-
-def prepare(
-    obj,
-    resolution: int = 40,
-    n: int = 100,
-    seed: int = 0,
-    camera: Camera | None = None,
-    span: int | None = None,
-    use_cache: bool = True,
-) -> Prepared:
-    """Grid, ground truth, depth view and hypotheses for an :class:`core.objects.ObjectMesh`.
-
-    Cached under ``core.io.cache_dir()/prepared/`` keyed by the mesh content
-    (``obj.sha256``), the grid, the camera, the generator version and parameters,
-    ``n`` and ``seed``. ``span`` (voxels spanned by the largest extent) defaults to
-    ``round(0.8 * resolution)``: 32 for the default 40, a 4-voxel margin.
-    ``camera`` defaults to :func:`core.view.default_camera` of the mesh bounds.
-    """
-    import json
-
-    from core.io import atomic_save_npz, cache_dir, content_key
-    from core.view import default_camera, render_depth_view
-    from core.voxelize import ground_truth_voxels
-
-    t0 = time.perf_counter()
-    span = int(round(0.8 * resolution)) if span is None else int(span)
-    grid = Grid.fit(obj.mesh.bounds, resolution=resolution, span=span)
-    cam = camera if camera is not None else default_camera(obj.mesh.bounds)
-    key = content_key(
-        "prepare",
-        GENERATOR_VERSION,
-        PARAMS,
-        obj.sha256,
-        grid.to_dict(),
-        cam.to_dict(),
-        int(n),
-        int(seed),
-    )
-    path = cache_dir() / "prepared" / f"{key[:32]}.npz"
-    if use_cache and path.is_file():
-        try:
-            with np.load(path, allow_pickle=False) as d:
-                view = DepthView(
-                    Camera.from_dict(json.loads(str(d["camera"]))),
-                    d["depth"],
-                    d["points"],
-                    d["view_occupied"],
-                    d["view_free"],
-                    d["pixels"],
-                )
-                out = Prepared(
-                    grid,
-                    d["ground_truth"],
-                    view,
-                    d["hypotheses"],
-                    0.0,
-                    True,
-                    json.loads(str(d["timings"])),
-                    key,
-                )
-            out.seconds = time.perf_counter() - t0
-            return out
-        except Exception:  # a corrupt cache entry is recomputed, never fatal
-            pass
-    timings: dict[str, float] = {}
-    t = time.perf_counter()
-    gt = ground_truth_voxels(obj.mesh, grid)
-    timings["ground_truth"] = time.perf_counter() - t
-    t = time.perf_counter()
-    view = render_depth_view(obj.mesh, grid, cam)
-    timings["view"] = time.perf_counter() - t
-    t = time.perf_counter()
-    hyps = generate_hypotheses(view, grid, n=n, seed=seed)
-    timings["hypotheses"] = time.perf_counter() - t
-    if use_cache:
-        atomic_save_npz(
-            path,
-            ground_truth=gt,
-            hypotheses=hyps,
-            depth=view.depth,
-            points=view.points,
-            view_occupied=view.view_occupied,
-            view_free=view.view_free,
-            pixels=view.pixels,
-            camera=np.array(json.dumps(cam.to_dict())),
-            timings=np.array(json.dumps(timings)),
-        )
-    return Prepared(grid, gt, view, hyps, time.perf_counter() - t0, False, timings, key)

@@ -1,0 +1,184 @@
+"""What every target strategy shares: the selection, the base class, the registry
+and the candidate targets (see :mod:`core.strategies` for the strategies).
+
+Candidates are the surface voxels of the projected shape ``P`` (if ``P`` is
+empty: the surface of ``c >= max(c) / 2``) not yet in the partial truth
+(re-touching an observed voxel tells nothing new; if every surface voxel is
+observed, all are candidates), minus ``exclude`` (flat indices of targets
+already found unreachable this touch). Ties break by lowest flat index.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from core.belief import Belief
+from core.errors import ConfigError, NoCandidateError
+from core.geometry import approach_vectors, start_voxel, surface_voxels
+from core.truth import PartialTruth
+
+#: A probe's cheap pre-check: ``feasible(targets (M, 3), approaches (M, 3)) -> (M,) bool``.
+Feasible = Callable[[NDArray[np.int64], NDArray[np.float64]], ArrayLike]
+
+
+@dataclass(frozen=True)
+class Selection:
+    """A chosen touch.
+
+    Attributes:
+        target: (3,) int64 target voxel v_t.
+        approach: (3,) unit approach direction a (voxel coordinates); the probe
+            moves along +a.
+        start: (3,) int64 start voxel v_s (where ``v_t - t a`` leaves the grid).
+        score: the strategy's criterion at the target: variance, entropy (bits),
+            predicted / expected ``H_all`` (bits), NaN for random.
+    """
+
+    target: NDArray[np.int64]
+    approach: NDArray[np.float64]
+    start: NDArray[np.int64]
+    score: float
+
+
+class Strategy(abc.ABC):
+    """Where to touch next.
+
+    Attributes:
+        name: The strategy's registry name (spelled here, in its class, only).
+        uses_candidates: Whether it chooses among the belief's surface
+            candidates (:func:`candidate_targets`), so that a probe's pre-check
+            can rule some out first; false for a strategy that draws its own lines.
+    """
+
+    name: ClassVar[str] = ""
+    uses_candidates: ClassVar[bool] = True
+
+    @abc.abstractmethod
+    def select(
+        self,
+        belief: Belief,
+        truth: PartialTruth,
+        rng: np.random.Generator,
+        *,
+        exclude: frozenset[int] = frozenset(),
+        ground_truth: NDArray[np.bool_] | None = None,
+    ) -> Selection:
+        """The next touch for ``belief`` given the partial truth; ``exclude``: flat
+        indices not to choose; ``ground_truth``: only for strategies that need it."""
+
+
+# ---------------------------------------------------------------------- registry
+_REGISTRY: dict[str, type[Strategy]] = {}
+
+S = TypeVar("S", bound=type[Strategy])
+
+
+def register(cls: S) -> S:
+    """Class decorator: add a strategy class to the registry under its ``name``."""
+    name = cls.name
+    if not name:
+        raise TypeError(f"strategy class {cls.__name__} has no name")
+    if name in _REGISTRY and _REGISTRY[name] is not cls:
+        raise TypeError(f"strategy name {name!r} is registered twice")
+    _REGISTRY[name] = cls
+    return cls
+
+
+def registered_names() -> tuple[str, ...]:
+    """Names of the registered strategies, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def make_strategy(name: str, **opts: Any) -> Strategy:
+    """Build a registered strategy by name with its options."""
+    cls = _REGISTRY.get(name)
+    if cls is None:
+        raise ConfigError(
+            f"strategy {name!r} is unknown, expected one of {', '.join(registered_names())}"
+        )
+    try:
+        return cls(**opts)
+    except TypeError as exc:
+        raise ConfigError(
+            f"strategy {name!r} does not take options {sorted(opts)}: {exc}"
+        ) from None
+
+
+# ---------------------------------------------------------------------- candidates
+def candidate_targets(
+    belief: Belief, exclude: frozenset[int] = frozenset(), truth: PartialTruth | None = None
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """The shape used for targets (``P``, or the fallback) and candidate flat indices (ascending).
+
+    Voxels already in ``truth`` are left out (touching them again tells nothing
+    new), unless that would leave no candidate.
+    """
+    c = belief.combined()
+    shape = c >= 0.5
+    if not shape.any():
+        shape = c >= 0.5 * float(c.max()) if c.max() > 0 else np.ones_like(shape)
+    cand = np.flatnonzero(surface_voxels(shape))
+    if truth is not None and len(truth):
+        fresh = cand[truth.state[cand] < 0]
+        if fresh.size:
+            cand = fresh
+    if exclude:
+        cand = cand[~np.isin(cand, np.fromiter(exclude, dtype=np.int64))]
+    if cand.size == 0:
+        raise NoCandidateError(
+            f"no candidate target left: all surface voxels excluded ({len(exclude)} excluded)"
+        )
+    return shape, cand.astype(np.int64)
+
+
+def flat_to_voxels(shape: tuple[int, ...], flat: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Voxel indices (M, 3) int64 of flat indices (M,) on a grid of ``shape``."""
+    return np.stack(np.unravel_index(flat, shape), axis=-1).astype(np.int64)
+
+
+def make_selection(
+    p: NDArray[np.bool_],
+    target_flat: int,
+    *,
+    score: float,
+    approach: ArrayLike | None = None,
+) -> Selection:
+    """The selection of target ``target_flat`` on shape ``p``: the approach vector of
+    :func:`core.geometry.approach_vectors` on ``p`` unless given, and its start voxel."""
+    target = np.asarray(np.unravel_index(int(target_flat), p.shape), dtype=np.int64)
+    a = (
+        approach_vectors(p, target[None])[0]
+        if approach is None
+        else np.asarray(approach, dtype=float)
+    )
+    return Selection(target, a, start_voxel(p.shape, target, a), float(score))
+
+
+def infeasible_candidates(
+    belief: Belief,
+    truth: PartialTruth,
+    feasible: Feasible,
+    exclude: frozenset[int] = frozenset(),
+) -> frozenset[int]:
+    """Flat indices of candidate targets that a probe's cheap pre-check rules out.
+
+    ``feasible(targets (M, 3), approaches (M, 3)) -> (M,) bool`` is a probe's
+    geometric pre-check (the physical probe's: the pre-approach point would be
+    under the table). Returns the empty set when it would rule out every
+    candidate, so a strategy always has something to choose.
+    """
+    try:
+        p, cand = candidate_targets(belief, exclude, truth)
+    except NoCandidateError:
+        return frozenset()
+    targets = flat_to_voxels(p.shape, cand)
+    ok = np.asarray(feasible(targets, approach_vectors(p, targets)), dtype=bool).reshape(-1)
+    if not ok.any():
+        return frozenset()
+    return frozenset(int(x) for x in cand[~ok])

@@ -1,0 +1,387 @@
+"""The global-entropy strategies: the touch that would leave the least uncertainty.
+
+* ``global-entropy``: for each candidate, simulate the touch with ``P`` as the
+  ground truth (the touch line of :func:`core.geometry.approach_line`, cast on
+  ``P``: path voxels 0 up to the first ``P`` voxel, which is 1), apply the
+  look-ahead weight update to the partial truth plus that observation (latest
+  value wins, as in :class:`core.truth.PartialTruth`), and take the candidate
+  with the lowest ``H_all`` afterwards.
+* ``expected-global-entropy``: along each candidate's touch line, voxel ``k`` is
+  the first contact with probability ``pi_k = c_k prod_{j<k} (1 - c_j)``, the
+  line misses with ``prod_j (1 - c_j)``; each outcome is simulated as above and
+  the expected ``H_all`` is ``sum pi H / sum pi`` over the outcomes with
+  ``pi >= min_probability`` (default 0.01; the rest are dropped and the kept
+  probabilities renormalised).
+
+The look-ahead update (``lookahead="batched"``, the default) is
+:func:`core.lookahead.lookahead_weights`: the same annealed soft Jaccard as the
+real update, optimised for all candidates at once by a batched projected
+gradient method (glued to the belief by :func:`lookahead_global_entropy`).
+``lookahead="loop"`` runs exactly those semantics one candidate at a time (the
+brute-force reference of the tests); ``lookahead="slsqp"`` is the thesis's
+loop (per candidate: cast, full :func:`core.optimise.update_weights` with
+SLSQP, ``H_all``), very slow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.belief import Belief, frequency_weights
+from core.errors import ConfigError
+from core.geometry import approach_lines, approach_vectors, traverse_many
+from core.lookahead import LookaheadProblem, lookahead_weights
+from core.optimise import DEFAULT_ANNEAL, Anneal, check_step_size, update_weights
+from core.probe import IdealProbe, first_hits
+from core.strategies.base import (
+    Selection,
+    Strategy,
+    candidate_targets,
+    flat_to_voxels,
+    make_selection,
+    register,
+)
+from core.truth import PartialTruth
+
+
+@dataclass(frozen=True)
+class Scenarios:
+    """C simulated observations: scenario ``c`` observes the flat voxel indices
+    ``flats[c, valid[c]]`` with values ``vals[c, valid[c]]`` (all arrays (C, K))."""
+
+    flats: NDArray[np.int64]
+    vals: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+
+    @classmethod
+    def of(cls, flats: NDArray[np.int64], vals: NDArray[np.float64], valid: NDArray[np.bool_]) -> Scenarios:
+        """The rows as arrays of the right dtypes (int64, float, bool)."""
+        return cls(
+            np.asarray(flats, dtype=np.int64),
+            np.asarray(vals, dtype=float),
+            np.asarray(valid, dtype=bool),
+        )
+
+    def __len__(self) -> int:
+        return int(self.flats.shape[0])
+
+    def take(self, rows: NDArray[np.int64] | slice) -> Scenarios:
+        """The scenarios ``rows`` only."""
+        return Scenarios(self.flats[rows], self.vals[rows], self.valid[rows])
+
+
+def candidate_lines(
+    p: NDArray[np.bool_], cand: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Targets (C, 3), approach vectors (C, 3) and traversed touch lines ((C, K, 3),
+    counts (C,)) of candidates ``cand`` on ``p``."""
+    targets = flat_to_voxels(p.shape, cand)
+    a = approach_vectors(p, targets)
+    entry, d = approach_lines(p.shape, targets, a)
+    vox, counts = traverse_many(entry, d, p.shape)
+    return targets, a, vox, counts
+
+
+def _encode_rows(scenarios: Scenarios) -> NDArray[np.int64]:
+    """Order-free row codes (C, L) of scenario voxel sets for deduplication."""
+    code = np.where(
+        scenarios.valid,
+        scenarios.flats * 2 + (scenarios.vals > 0.5),
+        np.iinfo(np.int64).max,
+    )
+    return np.sort(code, axis=1)
+
+
+def lookahead_global_entropy(
+    belief: Belief,
+    truth: PartialTruth,
+    scenarios: Scenarios,
+    *,
+    step_size: float = 1.0,
+    anneal: Anneal = DEFAULT_ANNEAL,
+    iters: int = 4,
+    dedup: bool = True,
+    chunk: int = 256,
+    first_iters: int | None = 50,
+    ftol: float = 1e-9,
+) -> NDArray[np.float64]:
+    """``H_all`` (C,) after the look-ahead update for C simulated observations.
+
+    Each scenario observes its voxels on top of ``truth`` (its values override).
+    Identical scenarios are computed once (``dedup``); rows are processed in
+    chunks of ``chunk``.
+    """
+    scenarios = Scenarios.of(scenarios.flats, scenarios.vals, scenarios.valid)
+    flats, vals, valid = scenarios.flats, scenarios.vals, scenarios.valid
+    c = flats.shape[0]
+    if c == 0:
+        return np.zeros(0)
+    if dedup:
+        codes = _encode_rows(scenarios)
+        _, first, inverse = np.unique(codes, axis=0, return_index=True, return_inverse=True)
+        h_u = lookahead_global_entropy(
+            belief,
+            truth,
+            scenarios.take(first),
+            step_size=step_size,
+            anneal=anneal,
+            iters=iters,
+            dedup=False,
+            chunk=chunk,
+            first_iters=first_iters,
+            ftol=ftol,
+        )
+        return h_u[inverse.reshape(-1)]
+    flat_h = belief.flat_hypotheses
+    null = belief.null_voxels()  # every hypothesis 0: c = 0 for any weights
+    state = truth.state
+    t_all = truth.indices
+    t_idx = t_all[~null[t_all]]  # informative shared columns
+    t_null_vals = state[t_all[null[t_all]]]
+    z0 = float(np.count_nonzero(t_null_vals == 0))
+    z1 = float(np.count_nonzero(t_null_vals == 1))
+    s_shared = flat_h[:, t_idx].astype(np.float64)
+    o_shared = state[t_idx].astype(np.float64)
+    pos = np.full(belief.size, -1, dtype=np.int64)
+    pos[t_idx] = np.arange(t_idx.size)
+    tables = belief.entropy_tables()
+    out = np.empty(c)
+    # rows in order of their number of informative voxels, so that each chunk
+    # pads its own voxels only to its own longest row
+    n_inf = (valid & ~null[np.where(valid, flats, 0)]).sum(axis=1)
+    by_len = np.argsort(n_inf, kind="stable")
+    for i in range(0, c, chunk):
+        sel = by_len[i : i + chunk]
+        ok = valid[sel]
+        f = np.where(ok, flats[sel], 0)
+        v = np.where(ok, vals[sel], 0.0)
+        rows = f.shape[0]
+        # shared columns this scenario re-observes are replaced by its own value
+        keep = np.ones((rows, t_idx.size), dtype=bool)
+        pp = np.where(ok, pos[f], -1)
+        r, col = np.nonzero(pp >= 0)
+        keep[r, pp[r, col]] = False
+        # null voxels become constant counts: shared ones (minus those re-observed) + own
+        isnull = null[f] & ok
+        old = np.where(isnull, state[f], -1)
+        null0 = z0 - (old == 0).sum(axis=1) + (isnull & (v < 0.5)).sum(axis=1)
+        null1 = z1 - (old == 1).sum(axis=1) + (isnull & (v >= 0.5)).sum(axis=1)
+        # pack the informative own voxels to the left
+        m = ok & ~isnull
+        width = max(int(m.sum(axis=1).max()), 1)
+        order = np.argsort(~m, axis=1, kind="stable")[:, :width]
+        fp = np.take_along_axis(f, order, axis=1)
+        vp = np.take_along_axis(v, order, axis=1)
+        mp = np.take_along_axis(m, order, axis=1)
+        s_extra = np.ascontiguousarray(
+            np.moveaxis(flat_h[:, fp], 0, -1), dtype=np.float64
+        )  # (C, L, N)
+        problem = LookaheadProblem(
+            s_shared=s_shared,
+            o_shared=o_shared,
+            keep=keep,
+            s_extra=s_extra,
+            o_extra=vp,
+            valid=mp,
+            null0=null0,
+            null1=null1,
+        )
+        w = lookahead_weights(
+            belief.weights,
+            problem,
+            belief.mode,
+            step_size,
+            anneal=anneal,
+            iters=iters,
+            first_iters=first_iters,
+            ftol=ftol,
+        )
+        out[sel] = tables.global_entropy(frequency_weights(w))
+    return out
+
+
+@register
+class GlobalEntropyStrategy(Strategy):
+    """Lowest ``H_all`` after a simulated touch on ``P`` (see module docstring).
+
+    Options: ``step_size`` (look-ahead blend, default 1.0), ``anneal`` (the
+    steepness schedule, :class:`core.optimise.Anneal`), ``iters`` /
+    ``first_iters`` (gradient steps per stage / in the first stage of the
+    batched look-ahead), ``lookahead`` in ``("batched", "loop", "slsqp")``.
+    """
+
+    name = "global-entropy"
+    LOOKAHEADS: tuple[str, ...] = ("batched", "loop", "slsqp")
+
+    def __init__(
+        self,
+        *,
+        step_size: float = 1.0,
+        anneal: Anneal = DEFAULT_ANNEAL,
+        iters: int = 4,
+        first_iters: int = 50,
+        lookahead: str = "batched",
+    ) -> None:
+        if lookahead not in self.LOOKAHEADS:
+            raise ConfigError(
+                f"lookahead {lookahead!r} is unknown, expected one of {self.LOOKAHEADS}"
+            )
+        if int(iters) < 1:
+            raise ConfigError(f"iters must be a positive integer, got {iters!r}")
+        self.step_size = check_step_size(step_size)
+        self.anneal = anneal
+        self.iters = int(iters)
+        self.first_iters = int(first_iters)
+        self.lookahead = lookahead
+
+    def _global_entropy(
+        self, belief: Belief, truth: PartialTruth, scenarios: Scenarios, *, dedup: bool = True
+    ) -> NDArray[np.float64]:
+        """:func:`lookahead_global_entropy` with this strategy's options."""
+        return lookahead_global_entropy(
+            belief,
+            truth,
+            scenarios,
+            step_size=self.step_size,
+            anneal=self.anneal,
+            iters=self.iters,
+            dedup=dedup,
+            first_iters=self.first_iters,
+        )
+
+    def simulate(
+        self, p: NDArray[np.bool_], cand: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], Scenarios]:
+        """Simulated observations of candidates on ``p``: targets (C, 3), approaches
+        (C, 3) and one scenario per candidate."""
+        targets, a, vox, counts = candidate_lines(p, cand)
+        first = first_hits(p, vox, counts)
+        k = vox.shape[1]
+        pos = np.arange(k)[None, :]
+        last = np.where(first >= 0, first, counts - 1)
+        valid = pos <= last[:, None]
+        vals = (pos == first[:, None]).astype(float)
+        flats = np.where(
+            valid,
+            np.ravel_multi_index(tuple(np.moveaxis(np.clip(vox, 0, None), -1, 0)), p.shape),
+            0,
+        )
+        return targets, a, Scenarios(flats, vals, valid)
+
+    def _lookahead_one(
+        self, belief: Belief, truth: PartialTruth, scenarios: Scenarios, i: int
+    ) -> float:
+        """The batched look-ahead run on scenario ``i`` alone (the reference loops)."""
+        one = scenarios.take(slice(i, i + 1))
+        return float(self._global_entropy(belief, truth, one, dedup=False)[0])
+
+    def scores(
+        self, belief: Belief, truth: PartialTruth, p: NDArray[np.bool_], cand: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        """Predicted ``H_all`` (C,) for candidates ``cand`` with this strategy's look-ahead."""
+        targets, a, scenarios = self.simulate(p, cand)
+        if self.lookahead == "batched":
+            return self._global_entropy(belief, truth, scenarios)
+        out = np.empty(cand.size)
+        if self.lookahead == "loop":  # reference loop: one candidate at a time
+            for i in range(cand.size):
+                out[i] = self._lookahead_one(belief, truth, scenarios, i)
+            return out
+        probe = IdealProbe(p)  # the thesis's loop: cast, full SLSQP update, H_all
+        for i in range(cand.size):
+            obs = probe.touch(targets[i], a[i])
+            t2 = truth.copy()
+            t2.add(obs)
+            out[i] = update_weights(belief, t2, self.step_size, anneal=self.anneal).global_entropy()
+        return out
+
+    def select(
+        self,
+        belief: Belief,
+        truth: PartialTruth,
+        rng: np.random.Generator,
+        *,
+        exclude: frozenset[int] = frozenset(),
+        ground_truth: NDArray[np.bool_] | None = None,
+    ) -> Selection:
+        p, cand = candidate_targets(belief, exclude, truth)
+        h = self.scores(belief, truth, p, cand)
+        i = int(np.argmin(h))  # first minimum = lowest flat index
+        return make_selection(p, int(cand[i]), score=float(h[i]))
+
+
+@register
+class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
+    """Lowest expected ``H_all`` over first-contact outcomes along each line."""
+
+    name = "expected-global-entropy"
+    LOOKAHEADS = ("batched", "loop")
+
+    def __init__(
+        self,
+        *,
+        min_probability: float = 1e-2,
+        step_size: float = 1.0,
+        anneal: Anneal = DEFAULT_ANNEAL,
+        iters: int = 4,
+        first_iters: int = 50,
+        lookahead: str = "batched",
+    ) -> None:
+        super().__init__(
+            step_size=step_size,
+            anneal=anneal,
+            iters=iters,
+            first_iters=first_iters,
+            lookahead=lookahead,
+        )
+        if not (0.0 <= float(min_probability) < 1.0):
+            raise ConfigError(f"min_probability must be in [0, 1), got {min_probability!r}")
+        self.min_probability = float(min_probability)
+
+    def outcomes(
+        self, belief: Belief, p: NDArray[np.bool_], cand: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], Scenarios]:
+        """Outcome rows for every candidate: ``(owner (S,), prob (S,), scenarios (S))``."""
+        _, _, vox, counts = candidate_lines(p, cand)
+        c_flat = belief.combined().reshape(-1)
+        k = vox.shape[1]
+        pos = np.arange(k)[None, :]
+        on = pos < counts[:, None]
+        flats = np.where(
+            on, np.ravel_multi_index(tuple(np.moveaxis(np.clip(vox, 0, None), -1, 0)), p.shape), 0
+        )
+        cl = np.where(on, np.clip(c_flat[flats], 0.0, 1.0), 0.0)
+        surv = np.cumprod(1.0 - cl, axis=1)
+        before = np.concatenate([np.ones((cand.size, 1)), surv[:, :-1]], axis=1)
+        pi = np.where(on, cl * before, 0.0)  # (C, K) first contact at k
+        miss = surv[:, -1] if k else np.ones(cand.size)
+        keep = pi >= max(self.min_probability, 1e-300)
+        owner, kk = np.nonzero(keep)
+        prob = pi[owner, kk]
+        rows_valid = pos <= kk[:, None]
+        rows_vals = (pos == kk[:, None]).astype(float)
+        mo = np.flatnonzero(miss >= max(self.min_probability, 1e-300))
+        owner = np.concatenate([owner, mo])
+        prob = np.concatenate([prob, miss[mo]])
+        valid = np.concatenate([rows_valid, on[mo]], axis=0)
+        vals = np.concatenate([rows_vals, np.zeros((mo.size, k))], axis=0)
+        fl = np.concatenate([flats[owner[: owner.size - mo.size]], flats[mo]], axis=0)
+        valid &= np.arange(k)[None, :] < counts[owner][:, None]
+        return owner, prob, Scenarios(fl, vals, valid)
+
+    def scores(
+        self, belief: Belief, truth: PartialTruth, p: NDArray[np.bool_], cand: NDArray[np.int64]
+    ) -> NDArray[np.float64]:
+        owner, prob, scenarios = self.outcomes(belief, p, cand)
+        if self.lookahead == "batched":
+            h = self._global_entropy(belief, truth, scenarios)
+        else:
+            h = np.array(
+                [self._lookahead_one(belief, truth, scenarios, i) for i in range(owner.size)]
+            )
+        num = np.bincount(owner, weights=prob * h, minlength=cand.size)
+        den = np.bincount(owner, weights=prob, minlength=cand.size)
+        return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.inf)
