@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.optimise import DEFAULT_ANNEAL, Anneal
 
+
 def project_simplex(v: NDArray[np.float64]) -> NDArray[np.float64]:
     """Euclidean projection of each row of ``v`` (C, N) onto the probability simplex."""
     n = v.shape[1]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -184,6 +184,7 @@ def resolve_object(object: str | None = None, mesh: str | os.PathLike | None = N
         raise ConfigError("give exactly one of an object name (--object) or a mesh file (--mesh)")
     if object is not None:
         return load_object(object)
+    assert mesh is not None  # exactly one of the two is given
     if Path(mesh).is_dir():
         raise MeshError(f"{mesh}: is a folder; pass one mesh file (a sweep can take a folder)")
     return load_mesh(mesh)
@@ -206,11 +207,13 @@ def _mesh_from_bytes(data: bytes, file_type: str, label: str, resolver_dir: Path
             f"{label}: unreadable as {file_type} ({type(exc).__name__}: {exc})"
         ) from exc
     if isinstance(loaded, trimesh.Scene):
-        geoms = loaded.dump() if hasattr(loaded, "dump") else list(loaded.geometry.values())
+        geoms: list[Any] = (
+            loaded.dump() if hasattr(loaded, "dump") else list(loaded.geometry.values())
+        )
         geoms = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces)]
         if not geoms:
             raise MeshError(f"{label}: contains no triangle geometry")
-        mesh = trimesh.util.concatenate(geoms)
+        mesh: Any = trimesh.util.concatenate(geoms)
     elif isinstance(loaded, trimesh.Trimesh):
         mesh = loaded
     else:

@@ -177,12 +177,14 @@ def _slsqp(
     fun: Objective,
     x0: NDArray[np.float64],
     *,
+    jac: bool,
     n_free: int,
     mode: str,
     fixed_sum: float,
     maxiter: int,
 ) -> NDArray[np.float64]:
-    """One SLSQP solve over ``n_free`` variables in [0, 1] (normalized: sum = 1 - fixed_sum)."""
+    """One SLSQP solve over ``n_free`` variables in [0, 1] (normalized: sum = 1 - fixed_sum);
+    ``jac``: ``fun`` returns the value and its gradient, else the value only."""
     cons: list[dict[str, Any]] = []
     if mode == "normalized":
         ones = np.ones(n_free)
@@ -191,7 +193,7 @@ def _slsqp(
     res = minimize(
         fun,
         x0,
-        jac=True if fun.__name__ == "fun_grad" else None,
+        jac=True if jac else None,
         method="SLSQP",
         # normalized: w >= 0 and sum w = 1 already imply w <= 1, and SLSQP is
         # cheaper per iteration without the redundant upper bound rows
@@ -279,13 +281,15 @@ def optimise_weights(
                     v, g = value_and_grad(x, s_obs, observed, k, empty_const=empty_const)
                     return -v, -g
 
-                w = _slsqp(fun_grad, w, n_free=n, mode=mode, fixed_sum=0.0, maxiter=maxiter)
+                w = _slsqp(
+                    fun_grad, w, jac=True, n_free=n, mode=mode, fixed_sum=0.0, maxiter=maxiter
+                )
             else:
 
                 def fun(x: NDArray[np.float64], k: float = k) -> float:
                     return -value_and_grad(x, s_obs, observed, k, empty_const=empty_const)[0]
 
-                w = _slsqp(fun, w, n_free=n, mode=mode, fixed_sum=0.0, maxiter=maxiter)
+                w = _slsqp(fun, w, jac=False, n_free=n, mode=mode, fixed_sum=0.0, maxiter=maxiter)
             continue
         v, g = value_and_grad(w, s_obs, observed, k, empty_const=empty_const)
         tol = 1e-6 * max(1.0, float(np.abs(g).max()))
@@ -297,7 +301,7 @@ def optimise_weights(
                 break
             base = w.copy()
 
-            def fun_grad(
+            def fun_grad_free(
                 x: NDArray[np.float64],
                 k: float = k,
                 idx: NDArray[np.int64] = idx,
@@ -310,8 +314,9 @@ def optimise_weights(
 
             w = base.copy()
             w[idx] = _slsqp(
-                fun_grad,
+                fun_grad_free,
                 base[idx],
+                jac=True,
                 n_free=idx.size,
                 mode=mode,
                 fixed_sum=float(base[~free].sum()),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -35,7 +37,8 @@ class PartialTruth:
         if v.size and (np.any(v < 0) or np.any(v >= np.asarray(self.shape))):
             bad = v[np.any((v < 0) | (v >= np.asarray(self.shape)), axis=1)][0]
             raise GridError(f"{what} voxel {bad.tolist()} lies outside the grid {self.shape}")
-        return np.ravel_multi_index(tuple(v.T), self.shape).astype(np.int64)
+        flat = np.ravel_multi_index(tuple(v.T), self.shape)
+        return cast(NDArray[np.int64], flat.astype(np.int64))
 
     def add(self, observation: Observation) -> int:
         """Add an observation; return the number of new conflicts it caused."""

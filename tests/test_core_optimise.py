@@ -142,7 +142,9 @@ def test_lookahead_rows_are_independent_and_feasible(mode):
             o_extra=o_extra[i : i + 1],
             valid=valid[i : i + 1],
         )
-        assert np.allclose(lookahead_weights(w, one, mode, anneal=Anneal(stages=8), iters=3)[0], wb[i], atol=1e-12)
+        assert np.allclose(
+            lookahead_weights(w, one, mode, anneal=Anneal(stages=8), iters=3)[0], wb[i], atol=1e-12
+        )
     assert wb.min() >= 0 and wb.max() <= 1
     if mode == "normalized":
         assert np.allclose(wb.sum(axis=1), 1.0)

@@ -7,8 +7,8 @@ import pytest
 
 from core.cli import main as cli
 from core.hypotheses import load_hypotheses
-from core.pipeline import prepare
 from core.objects import list_objects, load_mesh, load_object
+from core.pipeline import prepare
 from core.view import default_camera
 
 

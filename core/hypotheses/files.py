@@ -25,6 +25,7 @@ from core.view import DepthView
 _PICKLED = "Object arrays cannot be loaded"  # numpy: an object array, allow_pickle=False
 _NUMERIC = "a numeric (not object) array"
 
+
 @dataclass
 class HypothesisSet:
     """Hypotheses loaded from a file, with the grid they live on.

@@ -54,7 +54,7 @@ _REVOLVE_ANGLES = 6
 _CHUNK = 25
 
 # Sampling ranges of the priors (documented in the module docstring; part of the cache key).
-PARAMS = {
+PARAMS: dict[str, Any] = {
     "family_weights": dict(zip(FAMILIES, FAMILY_WEIGHTS, strict=True)),
     "thickness_voxels_min": 1.5,
     "thickness_of_width": (0.15, 1.1),  # extrude: max thickness as a fraction of the seen width
@@ -71,6 +71,12 @@ PARAMS = {
     "hollow_probability": 0.2,  # any family's solid may be a shell (mugs, bowls, boxes)
     "wall_voxels": (1.5, 3.5),
 }
+
+
+def _range(key: str) -> tuple[float, float]:
+    """The sampling range ``PARAMS[key]`` as two floats."""
+    lo, hi = PARAMS[key]
+    return float(lo), float(hi)
 
 
 # ----------------------------------------------------------------------------- generator
@@ -111,10 +117,10 @@ def generate_hypotheses(
     choice = rng.choice(len(fams), size=n, p=weights / weights.sum())
     out = np.empty((n, ctx.m), dtype=np.float32)
     noise = _smooth_fields(grid.shape, n, rng)  # (n, M), voxels
-    temp = rng.uniform(*PARAMS["temperature_voxels"], size=n)
-    floor = ctx.floor_field(rng.uniform(*PARAMS["floor_drop_of_height"], size=n))  # (n, M)
+    temp = rng.uniform(*_range("temperature_voxels"), size=n)
+    floor = ctx.floor_field(rng.uniform(*_range("floor_drop_of_height"), size=n))  # (n, M)
     hollow = rng.random(n) < PARAMS["hollow_probability"]
-    wall = np.where(hollow, rng.uniform(*PARAMS["wall_voxels"], size=n), np.inf)
+    wall = np.where(hollow, rng.uniform(*_range("wall_voxels"), size=n), np.inf)
     for fam_index, fam in enumerate(fams):
         rows = np.nonzero(choice == fam_index)[0]
         for s in range(0, len(rows), _CHUNK):
@@ -163,14 +169,19 @@ class _Context:
         self.s0 = self.behind(self.centres)  # (M,) signed depth behind the seen surface
         ramp = PARAMS["noise_ramp_voxels"]
         self.noise_ramp = np.clip(self.s0 / ramp, 0.25, 1.0)
-        self._heights = None
+        self._heights: NDArray[np.float64] | None = None
 
     # -- the seen surface: signed depth behind it, voxels (positive behind, _OUT off the object)
     def behind(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         p = np.asarray(points) - np.asarray(self.cam.position, dtype=np.asarray(points).dtype)
         return self.behind_camera(p @ self.cam_r, p @ self.cam_u, p @ self.cam_f)
 
-    def behind_camera(self, xr, yu, zf) -> NDArray[np.float64]:
+    def behind_camera(
+        self,
+        xr: NDArray[np.floating[Any]],
+        yu: NDArray[np.floating[Any]],
+        zf: NDArray[np.floating[Any]],
+    ) -> NDArray[np.float64]:
         """Same, from camera-frame coordinates (right, up, forward), metres."""
         h, w = self.depth_img.shape
         zs = np.where(zf > 1e-12, zf, 1e-12)
@@ -187,13 +198,15 @@ class _Context:
         z_floor = self.z_low - drop_of_height * self.height
         return (z[None, :] - z_floor[:, None]) / self.grid.pitch
 
-    def _reflect(self, normals: NDArray, points_on: NDArray) -> NDArray:
+    def _reflect(
+        self, normals: NDArray[np.float64], points_on: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """Reflect all voxel centres about k planes -> (k, M, 3)."""
         x = self.centres[None]
         d = np.einsum("kmd,kd->km", x - points_on[:, None, :], normals)
         return x - 2 * d[..., None] * normals[:, None, :]
 
-    def _rotate_about_up(self, k: int, rng: np.random.Generator):
+    def _rotate_about_up(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
         tilt = np.deg2rad(PARAMS["mirror_tilt_deg"]) * rng.standard_normal(k)
         c, s = np.cos(tilt), np.sin(tilt)
         return c[:, None] * self.fh[None] + s[:, None] * self.side[None]
@@ -201,7 +214,7 @@ class _Context:
     # -- families: each returns (k, M) signed fields in voxels
     def field_extrude(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
         lo = PARAMS["thickness_voxels_min"]
-        frac = rng.uniform(*PARAMS["thickness_of_width"], size=k)
+        frac = rng.uniform(*_range("thickness_of_width"), size=k)
         hi = np.maximum(frac * self.size / self.grid.pitch, lo * 1.01)
         thick = np.exp(rng.uniform(np.log(lo), np.log(hi)))
         s = self.s0[None, :]
@@ -209,14 +222,14 @@ class _Context:
 
     def field_mirror(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
         normals = self._rotate_about_up(k, rng)
-        offset = rng.uniform(*PARAMS["mirror_offset_of_width"], size=k) * self.size
+        offset = rng.uniform(*_range("mirror_offset_of_width"), size=k) * self.size
         on = self.middle[None] + offset[:, None] * self.fh[None]
         mirrored = self._reflect(normals, on)
         s = self.s0[None, :]
         return np.minimum(s, self.behind(mirrored))
 
-    def field_revolve(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
-        offset = rng.uniform(*PARAMS["axis_offset_of_width"], size=k) * self.size
+    def field_revolve(self, k: int, rng: np.random.Generator) -> NDArray[np.floating[Any]]:
+        offset = rng.uniform(*_range("axis_offset_of_width"), size=k) * self.size
         axis = self.middle[None] + offset[:, None] * self.fh[None]  # (k, 3) point on the axis
         phase = rng.uniform(0, 2 * np.pi, size=k)
         g = np.full((k, self.m), np.inf, dtype=np.float32)
@@ -242,7 +255,7 @@ class _Context:
         return g
 
     def field_ellipsoid(self, k: int, rng: np.random.Generator) -> NDArray[np.float64]:
-        depth = rng.uniform(*PARAMS["ellipsoid_depth_of_width"], size=k) * self.size
+        depth = rng.uniform(*_range("ellipsoid_depth_of_width"), size=k) * self.size
         offset = rng.uniform(0.0, 0.5, size=k) * depth
         half_w = 0.5 * self.width * rng.uniform(0.9, 1.3, size=k)
         z_mid = 0.5 * (self.z_low + self.z_high)
@@ -264,7 +277,7 @@ class _Context:
         highest seen point in it, and the footprint reaches a sampled distance further
         back along the horizontal viewing direction (the top's height carried along)."""
         tops = self._swept_tops()  # (T, M) top height (voxels) after sweeping t voxels back
-        reach = rng.uniform(*PARAMS["column_reach_of_width"], size=k) * self.size / self.grid.pitch
+        reach = rng.uniform(*_range("column_reach_of_width"), size=k) * self.size / self.grid.pitch
         t = np.clip(np.rint(reach).astype(np.int64), 0, len(tops) - 1)
         z = (self.centres @ self.up) / self.grid.pitch
         return np.minimum(self.s0[None, :], tops[t] + 0.5 - z[None, :])
@@ -315,10 +328,10 @@ def _smooth_fields(
     """
     lo, hi = PARAMS["noise_length_voxels"]
     length = np.exp(rng.uniform(np.log(lo), np.log(hi), size=n))
-    amp = rng.uniform(*PARAMS["noise_amplitude_voxels"], size=n)
+    amp = rng.uniform(*_range("noise_amplitude_voxels"), size=n)
 
     full = tuple(sfft.next_fast_len(int(s) + int(np.ceil(1.5 * hi)), real=True) for s in shape)
-    k2 = sum(
+    k2: NDArray[np.float64] = sum(  # type: ignore[assignment]
         np.meshgrid(
             *(
                 np.fft.fftfreq(f) ** 2 if d < 2 else np.fft.rfftfreq(f) ** 2

@@ -57,7 +57,9 @@ class Scenarios:
     valid: NDArray[np.bool_]
 
     @classmethod
-    def of(cls, flats: NDArray[np.int64], vals: NDArray[np.float64], valid: NDArray[np.bool_]) -> Scenarios:
+    def of(
+        cls, flats: NDArray[np.int64], vals: NDArray[np.float64], valid: NDArray[np.bool_]
+    ) -> Scenarios:
         """The rows as arrays of the right dtypes (int64, float, bool)."""
         return cls(
             np.asarray(flats, dtype=np.int64),

@@ -10,6 +10,8 @@ choose among the belief's surface candidates.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -38,7 +40,7 @@ class RandomStrategy(Strategy):
 
     def draw_lines(
         self, shape: tuple[int, ...], rng: np.random.Generator, m: int
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    ) -> tuple[NDArray[np.floating[Any]], NDArray[np.float64]]:
         """``m`` random lines: entry points on the grid's border faces (centre of a
         border voxel's outer face) and unit directions into the grid."""
         s = np.asarray(shape)
