@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from core.cli import main as cli
-from core.hypotheses import load_hypotheses, prepare
+from core.hypotheses import load_hypotheses
 from core.objects import list_objects, load_mesh, load_object
+from core.pipeline import prepare
 from core.view import default_camera
 
 
