@@ -178,10 +178,10 @@ class Belief:
 
     def entropy_tables(self) -> EntropyTables:
         """Weight-independent bin tables for the entropy (computed once, shared)."""
-        tables = self._cache.get("entropy")
+        tables = self._cache.get("entropy_tables")
         if tables is None:
             tables = EntropyTables.build(self.flat_hypotheses)
-            self._cache["entropy"] = tables
+            self._cache["entropy_tables"] = tables
         return tables
 
     def null_voxels(self) -> NDArray[np.bool_]:

@@ -50,8 +50,8 @@ def test_sim_never_imports_the_experiment_runner():
     for path in (ROOT / "sim").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             names = imported(node)
-            assert not any(n.startswith(("core.experiments", "core.commands")) for n in names), (
-                rel(path)
+            assert not any(n.startswith(("core.experiments", "core.commands")) for n in names), rel(
+                path
             )
 
 

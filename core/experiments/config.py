@@ -24,9 +24,7 @@ from typing import Any
 
 from core.choices import Fingertip, ObjectMode, ProbeKind, WeightMode, values
 from core.errors import ConfigError
-from core.strategies import STRATEGIES
-
-DEFAULT_STRATEGY = "variance"  # TODO(house): from the strategy registry
+from core.strategies import DEFAULT_STRATEGY, STRATEGIES
 
 
 def option(

@@ -56,6 +56,7 @@ from core.experiments.results import (
 from core.experiments.run import run_experiment
 from core.io import atomic_write_json, content_key, json_default
 from core.objects import MESH_SUFFIXES, list_objects, resolve_object
+from core.strategies import DEFAULT_STRATEGY
 
 SWEEP_JSON = "sweep.json"
 RUNS_CSV = "runs.csv"
@@ -92,7 +93,7 @@ class SweepSpec:
     """The grid and the options every run shares (see :class:`core.experiment.RunConfig`)."""
 
     objects: list[str]
-    strategies: list[str] = field(default_factory=lambda: ["variance"])
+    strategies: list[str] = field(default_factory=lambda: [DEFAULT_STRATEGY])
     step_sizes: list[float] = field(default_factory=lambda: [1.0])
     weights: list[str] = field(default_factory=lambda: ["normalized"])
     probes: list[str] = field(default_factory=lambda: ["ideal"])

@@ -42,8 +42,11 @@ from core.errors import NoCandidateError
 
 #: Names of the registered strategies, in registration order.
 STRATEGIES: tuple[str, ...] = registered_names()
+#: The default strategy of a run: the strongest in our measurements (README).
+DEFAULT_STRATEGY: str = VarianceStrategy.name
 
 __all__ = [
+    "DEFAULT_STRATEGY",
     "STRATEGIES",
     "EntropyStrategy",
     "ExpectedGlobalEntropyStrategy",
