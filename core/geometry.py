@@ -245,3 +245,45 @@ def traverse(start_coords: ArrayLike, direction: ArrayLike, shape: ArrayLike) ->
         np.asarray(start_coords).reshape(1, 3), np.asarray(direction).reshape(1, 3), shape
     )
     return vox[0, : counts[0]]
+
+
+def traverse_segments(
+    starts: ArrayLike, ends: ArrayLike, shape: ArrayLike
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Voxels many segments pass through, in order: :func:`traverse_many` cut at the end points.
+
+    Args:
+        starts: (M, 3) segment start points in continuous voxel coordinates.
+        ends: (M, 3) segment end points.
+        shape: grid shape.
+
+    Returns:
+        ``voxels`` (M, K, 3) int64 padded with -1 and ``counts`` (M,): segment
+        ``m`` passes through ``voxels[m, :counts[m]]`` in order. These are the
+        voxels :func:`traverse_many` lists for the line from ``starts[m]``
+        along ``ends[m] - starts[m]`` (same rules at planes, edges and corners,
+        clipped to the grid) that the line enters before it reaches
+        ``ends[m]``: a voxel entered exactly at (or within the tie tolerance
+        of) the end point is not listed. A zero-length segment lists the voxel
+        its point is in (if inside the grid).
+    """
+    p0 = np.asarray(starts, dtype=float).reshape(-1, 3)
+    p1 = np.asarray(ends, dtype=float).reshape(-1, 3)
+    delta = p1 - p0
+    length = np.linalg.norm(delta, axis=1)
+    moving = length > 0.0
+    d = np.where(moving[:, None], delta, np.array([1.0, 0.0, 0.0]))
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    vox, counts = traverse_many(p0, d, shape)
+    # where the line enters each listed voxel (t along the unit direction, >= 0)
+    plane = np.where(d[:, None, :] > 0, vox, vox + 1).astype(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(d[:, None, :] == 0.0, -np.inf, (plane - p0[:, None, :]) / d[:, None, :])
+    t_in = np.maximum(ta.max(axis=2), 0.0)
+    listed = np.arange(vox.shape[1])[None, :] < counts[:, None]
+    keep = listed & ((t_in < length[:, None] - _TIE) | (t_in == 0.0))
+    # the kept voxels are a prefix of each line's list (entry times increase along it)
+    n = keep.sum(axis=1).astype(np.int64)
+    out = np.where((np.arange(vox.shape[1])[None, :] < n[:, None])[..., None], vox, -1)
+    k = int(n.max()) if len(n) else 0
+    return out[:, :k], n

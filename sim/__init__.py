@@ -17,7 +17,9 @@ _EXPORTS = {
     "build_scene": "sim.scene",
     "ArmIK": "sim.arm",
     "PhysicalProbe": "sim.probe",
-    "path_voxels": "sim.voxels",
+    "path_voxels": "sim.probe",
+    "Driver": "sim.drivers",
+    "make_driver": "sim.drivers",
 }
 
 __all__ = sorted(_EXPORTS)

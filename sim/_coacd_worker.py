@@ -11,7 +11,10 @@ from __future__ import annotations
 import ast
 import sys
 
+import coacd
 import numpy as np
+
+from core.io import atomic_save_npz
 
 
 def main(argv: list[str]) -> int:
@@ -20,8 +23,6 @@ def main(argv: list[str]) -> int:
         vertices = np.asarray(z["vertices"], dtype=np.float64)
         faces = np.asarray(z["faces"], dtype=np.int32)
         params = ast.literal_eval(str(z["params"]))
-    import coacd
-
     coacd.set_log_level("error")
     parts = coacd.run_coacd(
         coacd.Mesh(vertices, faces),
@@ -34,8 +35,6 @@ def main(argv: list[str]) -> int:
     )
     vs = [np.asarray(p[0], dtype=np.float64).reshape(-1, 3) for p in parts]
     fs = [np.asarray(p[1], dtype=np.int64).reshape(-1, 3) for p in parts]
-    from core.io import atomic_save_npz
-
     atomic_save_npz(
         dst,
         vertices=np.concatenate(vs) if vs else np.zeros((0, 3)),

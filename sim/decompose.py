@@ -43,12 +43,18 @@ from typing import Any
 import numpy as np
 import trimesh
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from core.errors import ConfigError, MeshError
-from core.io import atomic_save_npz, cache_dir, content_key
+from core.io import DiskCache, content_key
 
 #: Parts whose volume is below this fraction of the whole mesh's volume are dropped.
 MIN_PART_VOLUME_FRACTION = 1e-5
+
+#: Successful decompositions: ``cache_dir()/coacd/<sha256 key>.npz``.
+CACHE = DiskCache("coacd", ".npz")
+
+_RawPart = tuple[NDArray[np.float64], NDArray[np.int64]]
 
 
 @dataclass
@@ -98,6 +104,7 @@ def coacd_version() -> str:
 
 def decompose(
     mesh: trimesh.Trimesh,
+    *,
     threshold: float = 0.05,
     max_convex_hull: int = -1,
     seed: int = 0,
@@ -157,16 +164,17 @@ def decompose(
     }
     t0 = time.perf_counter()
     key = content_key(vertices, faces, params, coacd_version())
-    path = cache_dir() / "coacd" / f"{key}.npz"
-    if cache and path.is_file():
-        try:
-            parts = _load_parts(path)
-            with np.load(path) as z:
-                reason = str(z["reason"])
-            if parts:
-                return Decomposition(parts, False, reason, time.perf_counter() - t0, True, params)
-        except (OSError, KeyError, ValueError):
-            pass  # unreadable cache entry: recompute and overwrite
+    if cache:
+        hit = CACHE.load(key, _load_parts)  # None if missing or unreadable: recompute and overwrite
+        if hit is not None and hit[0]:
+            return Decomposition(
+                parts=hit[0],
+                fallback=False,
+                reason=hit[1],
+                seconds=time.perf_counter() - t0,
+                cache_hit=True,
+                params=params,
+            )
 
     raw, failure = _run_child(vertices, faces, params, float(timeout_s))
     volume = float(abs(mesh.volume)) if mesh.is_volume else float(mesh.convex_hull.volume)
@@ -181,17 +189,24 @@ def decompose(
     if failure is not None:
         hull = mesh.convex_hull
         return Decomposition(
-            [hull],
-            True,
-            f"convex-hull fallback: {failure}",
-            time.perf_counter() - t0,
-            False,
-            params,
+            parts=[hull],
+            fallback=True,
+            reason=f"convex-hull fallback: {failure}",
+            seconds=time.perf_counter() - t0,
+            cache_hit=False,
+            params=params,
         )
     reason = "; ".join(notes)
     if cache:
-        _save_parts(path, parts, reason)
-    return Decomposition(parts, False, reason, time.perf_counter() - t0, False, params)
+        _save_parts(key, parts, reason)
+    return Decomposition(
+        parts=parts,
+        fallback=False,
+        reason=reason,
+        seconds=time.perf_counter() - t0,
+        cache_hit=False,
+        params=params,
+    )
 
 
 # ---------------------------------------------------------------------- fidelity
@@ -262,6 +277,7 @@ def decomposition_fidelity(
     mesh: trimesh.Trimesh,
     parts: list[trimesh.Trimesh],
     rng: np.random.Generator,
+    *,
     n_volume: int = 100_000,
     n_surface: int = 20_000,
     n_dense: int = 300_000,
@@ -282,8 +298,6 @@ def decomposition_fidelity(
     Raises:
         MeshError: ``parts`` is empty or ``mesh`` is not a volume.
     """
-    from scipy.spatial import cKDTree
-
     if not parts:
         raise MeshError("decomposition_fidelity needs at least one convex part, got none")
     if not mesh.is_volume:
@@ -320,7 +334,7 @@ def _run_child(
     faces: NDArray[np.int64],
     params: dict[str, Any],
     timeout_s: float,
-) -> tuple[list[tuple[np.ndarray, np.ndarray]], str | None]:
+) -> tuple[list[_RawPart], str | None]:
     """Run coacd in ``python -m sim._coacd_worker``; return (parts, failure reason or None).
 
     A subprocess (not multiprocessing) so it also works from daemonic pool workers.
@@ -346,7 +360,7 @@ def _run_child(
                 v, f, nv, nf = z["vertices"], z["faces"], z["nv"], z["nf"]
         except (OSError, KeyError, ValueError) as exc:
             return [], f"coacd output unreadable: {exc}"
-    out = []
+    out: list[_RawPart] = []
     vo = np.concatenate([[0], np.cumsum(nv)])
     fo = np.concatenate([[0], np.cumsum(nf)])
     for i in range(len(nv)):
@@ -354,9 +368,7 @@ def _run_child(
     return out, None
 
 
-def _clean_parts(
-    raw: list[tuple[np.ndarray, np.ndarray]], total_volume: float
-) -> tuple[list[trimesh.Trimesh], int]:
+def _clean_parts(raw: list[_RawPart], total_volume: float) -> tuple[list[trimesh.Trimesh], int]:
     """Convex-hull each raw part and drop degenerate ones; return (parts, n_dropped)."""
     parts: list[trimesh.Trimesh] = []
     dropped = 0
@@ -384,9 +396,9 @@ def _clean_parts(
 
 
 # ---------------------------------------------------------------------- cache files
-def _save_parts(path: Path, parts: list[trimesh.Trimesh], reason: str) -> None:
-    atomic_save_npz(
-        path,
+def _save_parts(key: str, parts: list[trimesh.Trimesh], reason: str) -> None:
+    CACHE.save_npz(
+        key,
         vertices=np.concatenate([p.vertices for p in parts]).astype(np.float64),
         faces=np.concatenate([p.faces for p in parts]).astype(np.int64),
         nv=np.array([len(p.vertices) for p in parts], dtype=np.int64),
@@ -395,12 +407,15 @@ def _save_parts(path: Path, parts: list[trimesh.Trimesh], reason: str) -> None:
     )
 
 
-def _load_parts(path: Path) -> list[trimesh.Trimesh]:
+def _load_parts(path: Path) -> tuple[list[trimesh.Trimesh], str]:
+    """The parts and the ``reason`` note stored in a cache entry."""
     with np.load(path) as z:
         v, f, nv, nf = z["vertices"], z["faces"], z["nv"], z["nf"]
+        reason = str(z["reason"])
     vo = np.concatenate([[0], np.cumsum(nv)])
     fo = np.concatenate([[0], np.cumsum(nf)])
-    return [
+    parts = [
         trimesh.Trimesh(v[vo[i] : vo[i + 1]], f[fo[i] : fo[i + 1]], process=False)
         for i in range(len(nv))
     ]
+    return parts, reason

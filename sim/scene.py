@@ -36,19 +36,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from importlib.resources import files
-from typing import Literal
+from typing import Any
 
 import mujoco
 import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
+from core.choices import Fingertip, ObjectMode
 from core.errors import ConfigError
 from core.objects import ObjectMesh
 from sim.decompose import Decomposition
-
-Fingertip = Literal["arm", "floating"]
-ObjectMode = Literal["fixed", "free"]
 
 ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
 #: Fingertip centre of the unmodified arm, along the last link's z axis (m).
@@ -88,8 +86,8 @@ class Scene:
 
     model: mujoco.MjModel
     data: mujoco.MjData
-    fingertip: str
-    object_mode: str
+    fingertip: Fingertip
+    object_mode: ObjectMode
     tip_radius: float
     ik_model: mujoco.MjModel | None
     tip_geom: int
@@ -110,7 +108,7 @@ class Scene:
     home_tip: NDArray[np.float64]
     rest_pose: NDArray[np.float64]
     decomposition: Decomposition
-    info: dict = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
 
     def object_pose(self) -> NDArray[np.float64]:
         """Current 4x4 object->world pose."""
@@ -124,10 +122,10 @@ class Scene:
         return self.data.site_xpos[self.tip_site].copy()
 
 
-def _apply_tip(spec: mujoco.MjSpec, fingertip: str, tip_radius: float) -> None:
+def _apply_tip(spec: mujoco.MjSpec, fingertip: Fingertip, tip_radius: float) -> None:
     spec.geom("tip").size[0] = tip_radius
     spec.site("tip_site").size[0] = 1.1 * tip_radius
-    if fingertip == "arm":
+    if fingertip == Fingertip.ARM:
         stylus = spec.geom("stylus")
         stylus.size[0] = min(0.003, 0.6 * tip_radius)
         stylus.fromto = [0.0, 0.0, STYLUS_START, 0.0, 0.0, TIP_OFFSET - tip_radius]
@@ -140,7 +138,7 @@ def _arm_spec(
     if kinematic:  # the IK model: no passive fingertip spring
         spec.delete(spec.joint("tip_slide"))
     spec.compiler.degree = False
-    _apply_tip(spec, "arm", tip_radius)
+    _apply_tip(spec, Fingertip.ARM, tip_radius)
     base = spec.body("arm_base")
     base.pos = np.asarray(base_pos, dtype=float)
     base.quat = [np.cos(base_yaw / 2), 0.0, 0.0, np.sin(base_yaw / 2)]
@@ -156,8 +154,9 @@ def _mat2quat(r: NDArray[np.float64]) -> NDArray[np.float64]:
 def build_scene(
     obj: ObjectMesh,
     decomposition: Decomposition,
-    fingertip: Fingertip = "arm",
-    object_mode: ObjectMode = "fixed",
+    *,
+    fingertip: Fingertip | str = Fingertip.ARM,
+    object_mode: ObjectMode | str = ObjectMode.FIXED,
     tip_radius: float = 0.005,
     base_distance: float = 0.5,
     base_yaw: float = 0.0,
@@ -178,22 +177,27 @@ def build_scene(
     Raises:
         ConfigError: an unknown ``fingertip`` / ``object_mode`` or a radius out of range.
     """
-    if fingertip not in ("arm", "floating"):
-        raise ConfigError(f"fingertip must be 'arm' or 'floating', got {fingertip!r}")
-    if object_mode not in ("fixed", "free"):
-        raise ConfigError(f"object_mode must be 'fixed' or 'free', got {object_mode!r}")
+    try:
+        tip_kind = Fingertip(fingertip)
+    except ValueError:
+        raise ConfigError(f"fingertip must be 'arm' or 'floating', got {fingertip!r}") from None
+    try:
+        mode = ObjectMode(object_mode)
+    except ValueError:
+        raise ConfigError(f"object_mode must be 'fixed' or 'free', got {object_mode!r}") from None
     if not 0.001 <= float(tip_radius) <= 0.02:
         raise ConfigError(f"tip_radius must be between 0.001 and 0.02 m, got {tip_radius!r}")
     tip_radius = float(tip_radius)
     base_pos = -base_distance * np.array([np.cos(base_yaw), np.sin(base_yaw), 0.0])
 
-    if fingertip == "arm":
+    ik_model: mujoco.MjModel | None
+    if tip_kind == Fingertip.ARM:
         spec = _arm_spec(tip_radius, base_pos, base_yaw)
         ik_model = _arm_spec(tip_radius, base_pos, base_yaw, kinematic=True).compile()
     else:
         spec = mujoco.MjSpec.from_file(scene_file("floating.xml"))
         spec.compiler.degree = False
-        _apply_tip(spec, "floating", tip_radius)
+        _apply_tip(spec, Fingertip.FLOATING, tip_radius)
         ik_model = None
 
     env = spec.find_default("env")
@@ -218,7 +222,7 @@ def build_scene(
         inertia[0, 2],
         inertia[1, 2],
     ]
-    if object_mode == "free":
+    if mode == ObjectMode.FREE:
         body.add_freejoint(name="object_free")
     for i, part in enumerate(decomposition.parts):
         name = f"object_part{i}"
@@ -255,7 +259,7 @@ def build_scene(
     robot_geom[(model.geom_contype & 2) > 0] = True
     object_body = model.body("object").id
     object_geom = (model.geom_bodyid == object_body) & (model.geom_contype > 0)
-    if fingertip == "arm":
+    if tip_kind == Fingertip.ARM:
         arm_qpos = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS], dtype=np.int64)
         arm_dof = np.array([model.joint(j).dofadr[0] for j in ARM_JOINTS], dtype=np.int64)
         mocap = -1
@@ -266,7 +270,7 @@ def build_scene(
         mocap = int(model.body("tip_target").mocapid[0])
         tip_free_qpos = int(model.joint("tip_free").qposadr[0])
         tip_free_dof = int(model.joint("tip_free").dofadr[0])
-    if object_mode == "free":
+    if mode == ObjectMode.FREE:
         object_qpos = int(model.joint("object_free").qposadr[0])
         object_dof = int(model.joint("object_free").dofadr[0])
     else:
@@ -277,8 +281,8 @@ def build_scene(
     scene = Scene(
         model=model,
         data=data,
-        fingertip=fingertip,
-        object_mode=object_mode,
+        fingertip=tip_kind,
+        object_mode=mode,
         tip_radius=tip_radius,
         ik_model=ik_model,
         tip_geom=model.geom("tip").id,
