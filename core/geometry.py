@@ -248,42 +248,82 @@ def traverse(start_coords: ArrayLike, direction: ArrayLike, shape: ArrayLike) ->
 
 
 def traverse_segments(
-    starts: ArrayLike, ends: ArrayLike, shape: ArrayLike
+    starts: ArrayLike, ends: ArrayLike
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Voxels many segments pass through, in order: :func:`traverse_many` cut at the end points.
+    """Voxels (unclipped) many segments ``starts[m] -> ends[m]`` pass through, in order.
+
+    The rules are those of the sampled-path voxelisation of the physical
+    probe, kept exactly (its results files depend on them). They differ from
+    :func:`traverse_many` in three ways:
+
+    * a crossing of voxel planes is located by its segment parameter
+      ``t`` in ``[0, 1]`` rounded to 12 decimals, so two crossings are
+      simultaneous (the axes step together) only when their rounded ``t`` are
+      equal. A line through a voxel edge or corner in exact arithmetic is, in
+      floating point, usually a few ulps off, and then the voxels touching
+      only that edge or corner are listed too (:func:`traverse_many` merges
+      crossings within ``1e-9`` voxel lengths);
+    * both end points' voxels (``floor``) are included, so a segment ending
+      exactly on a plane includes the voxel beyond it; crossings within
+      ``1e-9`` (in ``t``) of either end are ignored;
+    * nothing is clipped to a grid (no ``shape``): the caller drops voxels
+      outside it.
 
     Args:
         starts: (M, 3) segment start points in continuous voxel coordinates.
         ends: (M, 3) segment end points.
-        shape: grid shape.
 
     Returns:
-        ``voxels`` (M, K, 3) int64 padded with -1 and ``counts`` (M,): segment
-        ``m`` passes through ``voxels[m, :counts[m]]`` in order. These are the
-        voxels :func:`traverse_many` lists for the line from ``starts[m]``
-        along ``ends[m] - starts[m]`` (same rules at planes, edges and corners,
-        clipped to the grid) that the line enters before it reaches
-        ``ends[m]``: a voxel entered exactly at (or within the tie tolerance
-        of) the end point is not listed. A zero-length segment lists the voxel
-        its point is in (if inside the grid).
+        ``voxels`` (M, K, 3) int64 padded with -1 and ``counts`` (M,):
+        segment ``m`` passes through ``voxels[m, :counts[m]]`` in order (no
+        voxel twice in a row).
     """
-    p0 = np.asarray(starts, dtype=float).reshape(-1, 3)
-    p1 = np.asarray(ends, dtype=float).reshape(-1, 3)
-    delta = p1 - p0
-    length = np.linalg.norm(delta, axis=1)
-    moving = length > 0.0
-    d = np.where(moving[:, None], delta, np.array([1.0, 0.0, 0.0]))
-    d = d / np.linalg.norm(d, axis=1, keepdims=True)
-    vox, counts = traverse_many(p0, d, shape)
-    # where the line enters each listed voxel (t along the unit direction, >= 0)
-    plane = np.where(d[:, None, :] > 0, vox, vox + 1).astype(float)
+    u0 = np.asarray(starts, dtype=float).reshape(-1, 3)
+    u1 = np.asarray(ends, dtype=float).reshape(-1, 3)
+    m = u0.shape[0]
+    d = u1 - u0
+    v0 = np.floor(u0).astype(np.int64)
+    v1 = np.floor(u1).astype(np.int64)
+    n_ax = np.abs(v1 - v0)  # planes crossed per axis
+    kmax = int(n_ax.max()) if m else 0
+    j = np.arange(kmax, dtype=np.int64)
+    # plane j (0-based) crossed along each axis: v0 + 1 + j moving up, v0 - j moving down
+    planes = np.where((d > 0)[:, :, None], v0[:, :, None] + 1 + j, v0[:, :, None] - j).astype(
+        float
+    )  # (M, 3, kmax)
+    valid = j[None, None, :] < n_ax[:, :, None]
     with np.errstate(divide="ignore", invalid="ignore"):
-        ta = np.where(d[:, None, :] == 0.0, -np.inf, (plane - p0[:, None, :]) / d[:, None, :])
-    t_in = np.maximum(ta.max(axis=2), 0.0)
-    listed = np.arange(vox.shape[1])[None, :] < counts[:, None]
-    keep = listed & ((t_in < length[:, None] - _TIE) | (t_in == 0.0))
-    # the kept voxels are a prefix of each line's list (entry times increase along it)
-    n = keep.sum(axis=1).astype(np.int64)
-    out = np.where((np.arange(vox.shape[1])[None, :] < n[:, None])[..., None], vox, -1)
-    k = int(n.max()) if len(n) else 0
-    return out[:, :k], n
+        tc = (planes - u0[:, :, None]) / d[:, :, None]
+    tc = np.where(valid, np.round(tc, 12), np.inf).reshape(m, 3 * kmax)
+    tc = np.sort(tc, axis=1)
+    dup = np.zeros_like(tc, dtype=bool)
+    dup[:, 1:] = tc[:, 1:] == tc[:, :-1]
+    eps = 1e-9
+    inner = ~dup & (tc > eps) & (tc < 1.0 - eps)
+    tc = np.sort(np.where(inner, tc, np.inf), axis=1)
+    nt = inner.sum(axis=1)
+    kt = int(nt.max()) if m else 0
+    # interval bounds 0, t_1 .. t_n, 1 and the voxel of each interval's midpoint
+    bounds = np.concatenate([np.zeros((m, 1)), tc[:, :kt], np.full((m, 1), np.inf)], axis=1)
+    bounds[np.arange(m), nt + 1] = 1.0
+    mids = 0.5 * (bounds[:, :-1] + bounds[:, 1:])  # (M, kt + 1)
+    ok = np.arange(kt + 1)[None, :] <= nt[:, None]
+    with np.errstate(invalid="ignore"):
+        pts = u0[:, None, :] + np.where(ok, mids, 0.0)[:, :, None] * d[:, None, :]
+    vox = np.floor(pts).astype(np.int64)
+    same = np.all(v0 == v1, axis=1)
+    vox[same, 0] = v0[same]
+    ok[same, 1:] = False
+    keep = ok.copy()
+    keep[:, 1:] &= np.any(vox[:, 1:] != vox[:, :-1], axis=2)
+    # then the end point's voxel, if the last listed one is not it
+    last = np.take_along_axis(vox, (nt[:, None, None] * ~same[:, None, None]), axis=1)[:, 0]
+    add_end = np.any(last != v1, axis=1)
+    vox = np.concatenate([vox, v1[:, None, :]], axis=1)
+    keep = np.concatenate([keep, add_end[:, None]], axis=1)
+    counts = keep.sum(axis=1).astype(np.int64)
+    k = int(counts.max()) if m else 0
+    order = np.argsort(~keep, axis=1, kind="stable")[:, :k]
+    out = np.take_along_axis(vox, order[:, :, None], axis=1)
+    out[~(np.arange(k)[None, :] < counts[:, None])] = -1
+    return out, counts

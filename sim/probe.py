@@ -97,7 +97,7 @@ def path_voxels(
 ) -> NDArray[np.int64]:
     """Ordered unique voxels (M, 3) inside the grid that a sampled polyline passes through.
 
-    The voxel of every sample, and between consecutive samples in different
+    The first sample's voxel, then for consecutive samples in different
     voxels the voxels of the segment joining them
     (:func:`core.geometry.traverse_segments`), in travel order.
 
@@ -115,13 +115,9 @@ def path_voxels(
         return np.zeros((0, 3), dtype=np.int64)
     vox_all = np.floor(u).astype(np.int64)
     change = np.flatnonzero(np.any(vox_all[1:] != vox_all[:-1], axis=1))
-    seg, counts = traverse_segments(u[change], u[change + 1], shape)
-    # per segment: its voxels, then its end sample's voxel (a segment ending
-    # exactly on a voxel plane does not enter the voxel beyond; the sample is in it)
+    seg, counts = traverse_segments(u[change], u[change + 1])
     listed = np.arange(seg.shape[1])[None, :] < counts[:, None]
-    pieces = np.concatenate([seg, vox_all[change + 1][:, None, :]], axis=1)
-    mask = np.concatenate([listed, np.ones((len(change), 1), dtype=bool)], axis=1)
-    vox = np.concatenate([vox_all[:1], pieces[mask]])
+    vox = np.concatenate([vox_all[:1], seg[listed]])
     s = np.asarray(shape)
     inside = np.all((vox >= 0) & (vox < s), axis=1)
     if max_distance is not None and len(vox):

@@ -49,27 +49,37 @@ def test_segments_handle_planes_and_corners():
     )
 
 
-def test_core_segment_traversal_stops_at_the_end_point():
+def test_core_segment_traversal_known_answers():
     starts = np.array([[0.5, 0.5, 0.5], [0.5, 0.5, 0.5], [0.5, 0.5, 0.5], [-1.0, 0.5, 0.5]])
     ends = np.array([[2.5, 0.5, 0.5], [1.0, 0.5, 0.5], [1.5, 1.5, 0.5], [0.5, 0.5, 0.5]])
-    vox, counts = traverse_segments(starts, ends, (10, 10, 10))
-    np.testing.assert_array_equal(counts, [3, 1, 2, 1])
+    vox, counts = traverse_segments(starts, ends)
+    np.testing.assert_array_equal(counts, [3, 2, 2, 2])
     np.testing.assert_array_equal(vox[0, :3], [[0, 0, 0], [1, 0, 0], [2, 0, 0]])
-    # a segment ending exactly on a plane does not enter the voxel beyond it
-    np.testing.assert_array_equal(vox[1, :1], [[0, 0, 0]])
+    # ends exactly on a plane: the end voxel is included
+    np.testing.assert_array_equal(vox[1, :2], [[0, 0, 0], [1, 0, 0]])
+    # through a corner: the axes step together
     np.testing.assert_array_equal(vox[2, :2], [[0, 0, 0], [1, 1, 0]])
-    # a segment from outside the grid is clipped to it
-    np.testing.assert_array_equal(vox[3, :1], [[0, 0, 0]])
-    # the voxels are the line traversal's, cut where the segment ends
+    # not clipped to any grid
+    np.testing.assert_array_equal(vox[3, :2], [[-1, 0, 0], [0, 0, 0]])
+    # a fingertip step along (1, 1, -1) through a voxel corner, a few ulps off in floating
+    # point (a real sampled path): the voxel touching only the corner's edge is listed too
+    v, n = traverse_segments(
+        [[0.9903777694319877, 0.9903777694319877, 38.009622230560225]],
+        [[1.0081423931140416, 1.0081423931140416, 37.99185760688377]],
+    )
+    np.testing.assert_array_equal(v[0, : n[0]], [[0, 0, 38], [0, 0, 37], [1, 1, 37]])
+    empty, k = traverse_segments(np.zeros((0, 3)), np.zeros((0, 3)))
+    assert empty.shape == (0, 0, 3) and k.shape == (0,)
+
+
+def test_segments_agree_with_core_line_traversal_away_from_edges():
     rng = np.random.default_rng(3)
-    p0 = rng.uniform(-2.0, 12.0, (50, 3))
-    p1 = p0 + rng.normal(size=(50, 3)) * 3.0
-    vox, counts = traverse_segments(p0, p1, (10, 10, 10))
+    p0 = rng.uniform(0.0, 10.0, (50, 3))
+    p1 = np.clip(p0 + rng.normal(size=(50, 3)) * 3.0, 0.0, 9.999)
+    vox, counts = traverse_segments(p0, p1)
     for m in range(50):
         line = traverse(p0[m], p1[m] - p0[m], (10, 10, 10))
         np.testing.assert_array_equal(vox[m, : counts[m]], line[: counts[m]])
-    empty, n = traverse_segments(np.zeros((0, 3)), np.zeros((0, 3)), (10, 10, 10))
-    assert empty.shape == (0, 0, 3) and n.shape == (0,)
 
 
 def test_distance_filter_keeps_only_voxels_whose_centre_the_sphere_covered():
