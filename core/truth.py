@@ -27,7 +27,7 @@ class PartialTruth:
         s = tuple(int(x) for x in np.asarray(shape).reshape(-1))
         if len(s) != 3 or min(s) < 1:
             raise GridError(f"partial truth shape must be three positive integers, got {shape!r}")
-        self.shape: tuple[int, int, int] = s  # type: ignore[assignment]
+        self.shape: tuple[int, int, int] = s
         self._state = np.full(int(np.prod(s)), _UNSEEN, dtype=np.int8)
         self.conflicts = 0
         self._indices: NDArray[np.int64] | None = None

@@ -55,8 +55,8 @@ def jaccard_plot(
     """
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
-    for label, ys in curves.items():
-        ys = np.asarray(ys, dtype=float)
+    for label, values in curves.items():
+        ys = np.asarray(values, dtype=float)
         x = np.arange(ys.size)
         ax.plot(x, ys, marker="o", ms=3, label=label)
         if spreads is not None and label in spreads:

@@ -119,7 +119,7 @@ def find_runs(root: str | Path) -> list[RunSummary]:
                 object=str(cfg.get("object")),
                 probe=probe_label(cfg),
                 weights=str(cfg.get("weights")),
-                step_size=float(cfg.get("step_size")),
+                step_size=float(cfg.get("step_size", 1.0)),
                 strategy=str(cfg.get("strategy")),
                 seed=int(data.get("seed", cfg.get("seed", 0))),
                 jaccard=[float(j) for j in jac],
@@ -175,8 +175,8 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
 
         outcomes: dict[str, int] = defaultdict(int)
         for r in members:
-            for k, v in r.outcomes.items():
-                outcomes[k] += v
+            for name, count in r.outcomes.items():
+                outcomes[name] += count
         disc = [r.discrepancy for r in members if r.discrepancy.get("both_contact")]
         rows.append(
             GroupRow(
