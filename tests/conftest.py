@@ -14,7 +14,9 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
+import trimesh
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -46,3 +48,23 @@ def shared_objects() -> Path:
     if not SHARED_OBJECTS.is_dir() or not any(SHARED_OBJECTS.glob("*.obj")):
         pytest.skip(f"{SHARED_OBJECTS} with real YCB meshes is not available")
     return SHARED_OBJECTS
+
+
+# ---------------------------------------------------------------------- shared helpers
+# Plain functions (``from conftest import box_voxels``): tests build small known cases
+# with them, so the same recipe is not written in every module.
+def voxel_centres(r: int) -> np.ndarray:
+    """(r, r, r, 3) continuous voxel coordinates of every voxel centre (i + 0.5, ...)."""
+    return np.stack(np.meshgrid(*[np.arange(r) + 0.5] * 3, indexing="ij"), -1)
+
+
+def box_voxels(shape: tuple[int, int, int], lo, hi) -> np.ndarray:
+    """Bool voxels of shape ``shape`` set on the index box ``lo <= (i, j, k) < hi``."""
+    p = np.zeros(shape, bool)
+    p[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] = True
+    return p
+
+
+def box_mesh(extents=(0.05, 0.04, 0.03)) -> trimesh.Trimesh:
+    """A watertight box mesh centred on the origin, extents in metres."""
+    return trimesh.creation.box(extents)

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import voxel_centres
 
 from core import (
     Belief,
@@ -24,12 +25,8 @@ from core.optimise import Anneal
 R = 16
 
 
-def grid():
-    return np.stack(np.meshgrid(*[np.arange(R) + 0.5] * 3, indexing="ij"), -1)
-
-
 def box(lo, hi):
-    g = grid()
+    g = voxel_centres(R)
     return np.all((g >= lo) & (g < hi), axis=-1)
 
 
@@ -44,7 +41,9 @@ def truth_among_distractors(n=16, seed=3):
         if i % 3:
             h = box(lo + rng.integers(-2, 3, 3), hi + rng.integers(-2, 3, 3))
         else:
-            h = np.linalg.norm(grid() - (8 + rng.normal(0, 1, 3)), axis=-1) <= rng.uniform(3, 5)
+            h = np.linalg.norm(
+                voxel_centres(R) - (8 + rng.normal(0, 1, 3)), axis=-1
+            ) <= rng.uniform(3, 5)
         hyps.append(h.astype(np.float32))
     perm = rng.permutation(n)
     return np.array(hyps)[perm], gt, int(np.argmax(perm == 0))

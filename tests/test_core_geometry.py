@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import box_voxels
 
 from core import (
     approach_line,
@@ -14,14 +15,8 @@ from core import (
 from core.geometry import DEFAULT_APPROACH, approach_vectors
 
 
-def box(shape, lo, hi):
-    p = np.zeros(shape, bool)
-    p[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] = True
-    return p
-
-
-def test_surface_voxels_of_a_box():
-    p = box((10, 10, 10), (2, 2, 2), (7, 7, 7))  # 5^3 box
+def test_surface_voxels_of_a_box_voxels():
+    p = box_voxels((10, 10, 10), (2, 2, 2), (7, 7, 7))  # 5^3 box
     s = surface_voxels(p)
     assert s.sum() == 5**3 - 3**3
     assert not s[4, 4, 4] and s[2, 4, 4] and s[6, 6, 6]
@@ -33,7 +28,7 @@ def test_surface_voxels_of_a_box():
 @pytest.mark.parametrize("axis", [0, 1, 2])
 @pytest.mark.parametrize("side", [0, 1])
 def test_approach_vector_at_flat_wall_is_inward_normal(axis, side):
-    p = box((16, 16, 16), (3, 3, 3), (13, 13, 13))
+    p = box_voxels((16, 16, 16), (3, 3, 3), (13, 13, 13))
     t = np.array([8, 8, 8])
     t[axis] = 3 if side == 0 else 12  # a face voxel, away from edges
     a = approach_vector(p, t)
@@ -43,7 +38,7 @@ def test_approach_vector_at_flat_wall_is_inward_normal(axis, side):
 
 
 def test_approach_vector_at_an_edge_bisects():
-    p = box((16, 16, 16), (3, 3, 3), (13, 13, 13))
+    p = box_voxels((16, 16, 16), (3, 3, 3), (13, 13, 13))
     a = approach_vector(p, [3, 3, 8])
     assert np.allclose(a, [1 / np.sqrt(2), 1 / np.sqrt(2), 0.0])
 

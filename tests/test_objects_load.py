@@ -7,18 +7,15 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from conftest import box_mesh
 
 from core.errors import MeshError
 from core.objects import load_mesh, load_meshes, resolve_object
 
 
-def _box(size=(0.05, 0.04, 0.03)):
-    return trimesh.creation.box(size)
-
-
 @pytest.mark.parametrize("ext", ["obj", "stl", "ply", "glb", "off"])
 def test_formats_round_trip(tmp_path, ext):
-    m = _box()
+    m = box_mesh()
     m.apply_translation([0.1, 0.2, 0.3])
     path = tmp_path / f"thing.{ext}"
     m.export(path)
@@ -32,8 +29,8 @@ def test_formats_round_trip(tmp_path, ext):
 
 
 def test_gltf_scene_with_two_geometries_is_concatenated(tmp_path):
-    a = _box()
-    b = _box()
+    a = box_mesh()
+    b = box_mesh()
     b.apply_translation([0.2, 0, 0])
     scene = trimesh.Scene([a, b])
     path = tmp_path / "pair.glb"
@@ -44,7 +41,7 @@ def test_gltf_scene_with_two_geometries_is_concatenated(tmp_path):
 
 def test_folder_loads_sorted(tmp_path):
     for name in ("b", "a", "c"):
-        _box().export(tmp_path / f"{name}.stl")
+        box_mesh().export(tmp_path / f"{name}.stl")
     (tmp_path / "notes.txt").write_text("not a mesh")
     assert [o.name for o in load_meshes(tmp_path)] == ["a", "b", "c"]
     with pytest.raises(MeshError, match="folder"):
@@ -108,7 +105,7 @@ def test_millimetre_meshes_warn(tmp_path):
     assert obj.mesh.extents.max() == pytest.approx(120.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        load_mesh(_write(tmp_path / "m.stl", _box()))
+        load_mesh(_write(tmp_path / "m.stl", box_mesh()))
 
 
 def test_shared_ycb_meshes_load(shared_objects):
