@@ -40,6 +40,13 @@ class ObjectMode(StrEnum):
     FREE = "free"
 
 
+class UpdateMethod(StrEnum):
+    """How the weights are re-fitted after a touch (see :func:`core.optimise.update_weights`)."""
+
+    LEAST_CHANGE = "least-change"  # the closest weights that explain the observations
+    THESIS = "thesis"  # the thesis's annealed soft-Jaccard SQP
+
+
 def values(choice: type[StrEnum]) -> tuple[str, ...]:
     """The string values of a choice, in definition order (for argparse ``choices``)."""
     return tuple(member.value for member in choice)

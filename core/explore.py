@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.belief import Belief
+from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, NoCandidateError
 from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
@@ -41,6 +42,7 @@ class TouchRecord:
     retries: int  # re-selections after unreachable targets
     conflicts: int  # new conflicts this touch added to the partial truth
     score: float = float("nan")  # the strategy's criterion at the target
+    jaccard_hidden: float = float("nan")  # Jaccard on the voxels the view did not observe
     extras: dict[str, Any] = field(default_factory=dict)
     observation: Observation | None = field(default=None, repr=False, compare=False)
 
@@ -67,8 +69,9 @@ def _jsonable(x: Any) -> Any:
 class Exploration:
     """The result of :func:`explore`.
 
-    ``jaccard`` and ``global_entropy`` have ``touches + 1`` entries, index 0
-    before any touch. ``weights_history`` holds the weights after each touch
+    ``jaccard``, ``jaccard_hidden`` and ``global_entropy`` have ``touches + 1``
+    entries, index 0 before any touch (``jaccard_hidden`` is NaN without a
+    hidden mask). ``weights_history`` holds the weights after each touch
     (index 0 = initial).
     """
 
@@ -79,6 +82,7 @@ class Exploration:
     truth: PartialTruth
     outcomes: dict[str, int]
     weights_history: list[NDArray[np.float64]] = field(default_factory=list)
+    jaccard_hidden: list[float] = field(default_factory=list)
 
 
 def explore(
@@ -91,6 +95,8 @@ def explore(
     seed: int = 0,
     step_size: float = 1.0,
     max_retries: int = 3,
+    update: UpdateMethod | str = UpdateMethod.THESIS,
+    hidden: ArrayLike | None = None,
     on_touch: Callable[[TouchRecord, Exploration], None] | None = None,
 ) -> Exploration:
     """Run ``touches`` touches and record each one.
@@ -111,7 +117,10 @@ def explore(
     record's extras as ``infeasible_candidates``. The observation is
     added to the partial truth; the weights are updated (skipped when the
     observation adds nothing); the projected shape is scored against the ground
-    truth. ``on_touch(record, exploration_so_far)`` is called after each touch.
+    truth (and, with a ``hidden`` mask, the voxels the view did not observe,
+    as ``jaccard_hidden``: what the touches taught beyond the view). The
+    weights are re-fitted by ``update`` (:func:`core.optimise.update_weights`).
+    ``on_touch(record, exploration_so_far)`` is called after each touch.
     The same seed gives the same records (timings aside).
     """
     g = validate_ground_truth(ground_truth)
@@ -124,6 +133,16 @@ def explore(
     if int(max_retries) < 0:
         raise ConfigError(f"max_retries must be a non-negative integer, got {max_retries!r}")
     step = check_step_size(step_size)
+    method = UpdateMethod(update)
+    hidden_mask = None if hidden is None else np.asarray(hidden, dtype=bool)
+    if hidden_mask is not None and hidden_mask.shape != g.shape:
+        raise GridError(f"hidden mask has shape {hidden_mask.shape}, expected {g.shape}")
+
+    def hidden_jaccard(b: Belief) -> float:
+        if hidden_mask is None:
+            return float("nan")
+        return jaccard(b.projected()[hidden_mask], g[hidden_mask])
+
     rng = np.random.default_rng(seed)
     truth = PartialTruth(belief.shape)
     ex = Exploration(
@@ -134,6 +153,7 @@ def explore(
         truth=truth,
         outcomes={},
         weights_history=[belief.weights.copy()],
+        jaccard_hidden=[hidden_jaccard(belief)],
     )
     tried: set[int] = set()  # targets of earlier touches, excluded from later ones
     pre_check = strategy.uses_candidates  # the probe's pre-check applies to candidates
@@ -177,7 +197,7 @@ def explore(
         update_s = 0.0
         if changed:
             t3 = time.perf_counter()
-            ex.belief = update_weights(ex.belief, truth, step_size=step)
+            ex.belief = update_weights(ex.belief, truth, step_size=step, method=method)
             update_s = time.perf_counter() - t3
         j = jaccard(ex.belief.projected(), g)
         h = ex.belief.global_entropy()
@@ -201,6 +221,7 @@ def explore(
             retries=retries,
             conflicts=conflicts,
             score=float(sel.score),
+            jaccard_hidden=hidden_jaccard(ex.belief),
             extras=dict(obs.extras),
             observation=obs,
         )
@@ -208,6 +229,7 @@ def explore(
             rec.extras["infeasible_candidates"] = len(infeasible)
         ex.records.append(rec)
         ex.jaccard.append(j)
+        ex.jaccard_hidden.append(rec.jaccard_hidden)
         ex.global_entropy.append(h)
         ex.outcomes[rec.outcome] = ex.outcomes.get(rec.outcome, 0) + 1
         ex.weights_history.append(ex.belief.weights.copy())

@@ -38,7 +38,9 @@ from scipy.optimize import minimize
 from scipy.special import expit
 
 from core.belief import Belief, check_mode
+from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, WeightError
+from core.least_change import least_change_weights
 from core.truth import PartialTruth
 
 if TYPE_CHECKING:  # the deprecated re-exports, resolved lazily by __getattr__ below
@@ -340,14 +342,23 @@ def update_weights(
     truth: PartialTruth,
     step_size: float = 1.0,
     *,
+    method: UpdateMethod | str = UpdateMethod.THESIS,
     anneal: Anneal = DEFAULT_ANNEAL,
 ) -> Belief:
-    """New belief whose weights maximise the soft Jaccard on the partial truth.
+    """New belief whose weights fit the partial truth, by ``method``.
 
-    ``w_new = w_old + step_size (w_p - w_old)``, ``w_p`` from the annealed SLSQP
-    (module docstring) with the schedule ``anneal``. An empty partial truth, or
-    one without an occupied voxel, leaves the weights unchanged.
+    ``w_new = w_old + step_size (w_p - w_old)``, with ``w_p`` from
+
+    * ``"thesis"``: the annealed SLSQP on the soft Jaccard (module docstring)
+      with the schedule ``anneal``; a partial truth without an occupied voxel
+      leaves the weights unchanged;
+    * ``"least-change"``: :func:`core.least_change.least_change_weights`, the
+      weights closest to the old ones that explain the observations (unchanged
+      when the old ones already do; never a lower hard partial-truth Jaccard).
+
+    An empty partial truth leaves the weights unchanged.
     """
+    method = UpdateMethod(method)
     step = check_step_size(step_size)
     if tuple(truth.shape) != tuple(belief.shape):
         raise GridError(
@@ -358,7 +369,10 @@ def update_weights(
     s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64)
     observed = truth.values
     w_old = belief.weights
-    w_p = optimise_weights(w_old, s_obs, observed, belief.mode, anneal=anneal)
+    if method == UpdateMethod.LEAST_CHANGE:
+        w_p = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode).weights
+    else:
+        w_p = optimise_weights(w_old, s_obs, observed, belief.mode, anneal=anneal)
     w_new = np.clip(w_old + step * (w_p - w_old), 0.0, 1.0)
     if w_new.sum() <= 0:  # cannot happen with a contact observed; keep the belief valid
         w_new = w_old

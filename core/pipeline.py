@@ -20,7 +20,7 @@ from core.grid import Grid
 from core.hypotheses.generator import GENERATOR_VERSION, PARAMS, generate_hypotheses
 from core.io import DiskCache, content_key
 from core.objects import ObjectMesh
-from core.view import Camera, DepthView, default_camera, render_depth_view
+from core.view import VIEW_VERSION, Camera, DepthView, default_camera, render_depth_view
 from core.voxelize import ground_truth_voxels
 
 #: ``cache_dir()/prepared/<first 32 characters of the key>.npz``
@@ -105,6 +105,7 @@ def prepare(
     key = content_key(
         "prepare",
         GENERATOR_VERSION,
+        VIEW_VERSION,
         PARAMS,
         obj.sha256,
         grid.to_dict(),

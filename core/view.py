@@ -9,12 +9,13 @@ passes through the pixel centre.
   first surface hit, NaN where the ray misses the object.
 * ``points`` (P, 3): the hit points (one per hit pixel, row-major order).
 * ``view_occupied`` (R, R, R): voxels containing a hit point.
-* ``view_free`` (R, R, R): voxels the camera rays cross before reaching the
-  surface, sampled every pitch/3 along each ray from where it enters the grid
-  to one pitch in front of its hit (or to where it leaves the grid, for a miss).
-  A sample counts only in the central part of its voxel (at least 0.25 voxel
-  from every face), so a ray grazing a voxel's corner does not clear it; voxels
-  in ``view_occupied`` are never free.
+* ``view_free`` (R, R, R): voxels seen entirely in front of the surface, a
+  conservative rule: a voxel is free only if its whole image footprint (the
+  pixels its eight corners project into, grown by one pixel) lies inside the
+  image, and every one of those pixels saw the surface (or nothing) farther
+  than the voxel's farthest corner plus half a pitch. So every camera ray near
+  the voxel passes it entirely before its hit, and a voxel whose centre is
+  inside the object is never free. Voxels in ``view_occupied`` are never free.
 """
 
 from __future__ import annotations
@@ -30,9 +31,10 @@ from core.grid import Grid
 DEFAULT_ELEVATION_DEG = 30.0
 DEFAULT_DISTANCE_FACTOR = 2.5
 DEFAULT_IMAGE = 96
-FREE_MARGIN_VOXELS = 1.0
-FREE_STEP_VOXELS = 1.0 / 3.0
-FREE_CORE = 0.25  # samples closer than this (voxels) to a voxel face do not count
+#: version of the view's rules (part of the prepare cache key); 2: conservative free space
+VIEW_VERSION = 2
+FREE_MARGIN_VOXELS = 0.5  # the surface must be this far (voxels) behind a free voxel
+FREE_FOOTPRINT_GROW = 1  # pixels added around a voxel's projected footprint
 
 
 @dataclass(frozen=True)
@@ -213,8 +215,6 @@ def render_depth_view(mesh, grid: Grid, camera: Camera | None = None) -> DepthVi
     index_ray, locations = index_ray[order], np.asarray(locations, dtype=float)[order]
     depth = np.full(cam.height * cam.width, np.nan)
     depth[index_ray] = (locations - np.asarray(cam.position)) @ f
-    ray_len = np.full(len(dirs), np.inf)
-    ray_len[index_ray] = np.linalg.norm(locations - origins[index_ray], axis=1)
 
     occupied = np.zeros(grid.shape, dtype=bool)
     # nudge each hit a hair into the surface so a hit on a voxel face lands in the solid's voxel
@@ -222,42 +222,47 @@ def render_depth_view(mesh, grid: Grid, camera: Camera | None = None) -> DepthVi
     idx = grid.points_to_indices(locations + 1e-4 * grid.pitch * hit_dirs)
     idx = idx[grid.contains(idx)]
     occupied[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-    free = _free_space(grid, origins, dirs, ray_len) & ~occupied
+    free = free_in_front(grid, cam, depth.reshape(cam.height, cam.width)) & ~occupied
     pixels = np.stack(np.unravel_index(index_ray, (cam.height, cam.width)), axis=1).astype(np.int64)
     return DepthView(cam, depth.reshape(cam.height, cam.width), locations, occupied, free, pixels)
 
 
-def _free_space(
-    grid: Grid,
-    origins: NDArray[np.float64],
-    dirs: NDArray[np.float64],
-    ray_len: NDArray[np.float64],
-    chunk: int = 2048,
-) -> NDArray[np.bool_]:
-    """Voxels crossed by each ray before ``ray_len - margin`` (inf: the whole grid)."""
-    free = np.zeros(grid.shape, dtype=bool)
-    lo, hi = grid.bounds
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / dirs
-        t1 = (lo[None] - origins) * inv
-        t2 = (hi[None] - origins) * inv
-    tmin = np.nan_to_num(np.minimum(t1, t2), nan=-np.inf).max(axis=1)
-    tmax = np.nan_to_num(np.maximum(t1, t2), nan=np.inf).min(axis=1)
-    tmin = np.maximum(tmin, 0.0)
-    tend = np.minimum(tmax, ray_len - FREE_MARGIN_VOXELS * grid.pitch)
-    step = FREE_STEP_VOXELS * grid.pitch
-    live = np.nonzero(tend > tmin)[0]
-    shape = np.asarray(grid.shape)
-    for s in range(0, len(live), chunk):
-        rays = live[s : s + chunk]
-        n = int(np.ceil((tend[rays] - tmin[rays]).max() / step)) + 1
-        t = tmin[rays, None] + step * np.arange(n)[None, :]
-        valid = t <= tend[rays, None]
-        pts = origins[rays, None, :] + t[..., None] * dirs[rays, None, :]
-        u = grid.to_voxel_coords(pts[valid])
-        frac = u - np.floor(u)
-        core = np.all((frac >= FREE_CORE) & (frac <= 1 - FREE_CORE), axis=1)
-        idx = np.floor(u[core]).astype(np.int64)
-        idx = idx[np.all((idx >= 0) & (idx < shape), axis=1)]
-        free[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-    return free
+def free_in_front(grid: Grid, camera: Camera, depth: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Voxels seen entirely in front of the surface (the conservative rule of the module doc).
+
+    Args:
+        grid: The voxel grid (object frame).
+        camera: The camera that took ``depth``.
+        depth: (H, W) z-depth of the first hit per pixel, metres; NaN = no hit.
+
+    Returns:
+        (R, R, R) bool: the voxel's whole grown footprint is in the image and
+        every pixel there saw the surface (or nothing) beyond the voxel's
+        farthest corner plus ``FREE_MARGIN_VOXELS`` pitches.
+    """
+    h, w = depth.shape
+    seen = np.where(np.isnan(depth), np.inf, depth)
+    # min-filter the depth over the pixel neighbourhood added around each footprint
+    g = FREE_FOOTPRINT_GROW
+    padded = np.pad(seen, g, constant_values=-np.inf)  # outside the image: never free
+    near = np.full_like(seen, np.inf)
+    for dr in range(2 * g + 1):
+        for dc in range(2 * g + 1):
+            near = np.minimum(near, padded[dr : dr + h, dc : dc + w])
+    centres = grid.indices_to_points(np.indices(grid.shape).reshape(3, -1).T)
+    half = grid.pitch / 2
+    corners = np.array(np.meshgrid([-half, half], [-half, half], [-half, half])).reshape(3, -1).T
+    pix, z = camera.project(centres[:, None, :] + corners[None, :, :])  # (V, 8, 2), (V, 8)
+    lo = np.floor(pix.min(axis=1)).astype(np.int64)  # (V, 2) first row, col
+    hi = np.floor(pix.max(axis=1)).astype(np.int64)  # (V, 2) last row, col
+    far = z.max(axis=1) + FREE_MARGIN_VOXELS * grid.pitch
+    ok = (z.min(axis=1) > 0) & (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] < h) & (hi[:, 1] < w)
+    span = np.where(ok[:, None], hi - lo, 0)
+    free = ok.copy()
+    for dr in range(int(span[:, 0].max(initial=0)) + 1):
+        for dc in range(int(span[:, 1].max(initial=0)) + 1):
+            inside = ok & (dr <= span[:, 0]) & (dc <= span[:, 1])
+            r = np.clip(lo[:, 0] + dr, 0, h - 1)
+            c = np.clip(lo[:, 1] + dc, 0, w - 1)
+            free &= ~inside | (near[r, c] > far)
+    return free.reshape(grid.shape)

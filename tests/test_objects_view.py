@@ -84,7 +84,8 @@ def test_view_masks_agree_with_the_ground_truth():
     # the back of the box is not seen, and most of the grid in front of it is free
     assert not view.view_occupied[:, 12, :11].any()
     assert view.view_occupied[5:15, 6:13, 11].mean() > 0.9  # the top is seen
-    assert view.view_free[5:15, 2:5, 3:12].mean() > 0.9
+    # (conservative free space: the voxels right in front of the face stay unknown at the rim)
+    assert view.view_free[5:15, 2:5, 3:12].mean() > 0.85
     # unknown = shadow: the inside of the box is unknown
     assert view.view_unknown[6:14, 8:12, 4:10].all()
 
@@ -97,4 +98,27 @@ def test_thin_and_scanned_objects(shared_objects):
     gt = ground_truth_voxels(mug, g)
     view = render_depth_view(mug, g)
     assert (view.view_occupied & ~gt).sum() <= 0.01 * view.view_occupied.sum()
-    assert (view.view_free & gt).sum() <= 0.1 * gt.sum()
+    assert not (view.view_free & gt).any()
+
+
+def _free_centres_inside(mesh, resolution=40):
+    g = Grid.fit(mesh.bounds, resolution=resolution, span=32)
+    view = render_depth_view(mesh, g)
+    free = np.argwhere(view.view_free)
+    return int(mesh.contains(g.indices_to_points(free)).sum()), len(free)
+
+
+def test_no_free_voxel_has_its_centre_inside_a_bundled_object():
+    from core.objects import list_objects, load_object
+
+    for name in list_objects():
+        inside, free = _free_centres_inside(load_object(name).mesh)
+        assert inside == 0 and free > 0, name
+
+
+def test_no_free_voxel_has_its_centre_inside_a_scan(shared_objects):
+    from core.objects import load_mesh
+
+    for path in sorted(shared_objects.glob("*.obj")):
+        inside, free = _free_centres_inside(load_mesh(path).mesh)
+        assert inside == 0 and free > 0, path.name

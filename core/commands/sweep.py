@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core.choices import ProbeKind, WeightMode, values
+from core.choices import ProbeKind, UpdateMethod, WeightMode, values
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
 from core.strategies import STRATEGIES
 
@@ -27,6 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         ("--strategies", "NAME", f"strategies, from {', '.join(STRATEGIES)}", "strategy"),
         ("--step-sizes", "D", "step sizes", "step_size"),
         ("--weights", "MODE", f"weight modes: {', '.join(values(WeightMode))}", "weights"),
+        ("--update", "METHOD", f"weight updates: {', '.join(values(UpdateMethod))}", "update"),
         ("--probes", "PROBE", f"probes: {', '.join(values(ProbeKind))}", "probe"),
         ("--seeds", "S", "seeds", "seed"),
     )
@@ -69,6 +70,7 @@ def main(args: argparse.Namespace) -> int:
         strategies=parse_list(args.strategies),
         step_sizes=parse_list(args.step_sizes, float),
         weights=parse_list(args.weights),
+        updates=parse_list(args.update),
         probes=parse_list(args.probes),
         seeds=parse_list(args.seeds, int),
         base=shared_options(args),

@@ -22,7 +22,7 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from core.choices import Fingertip, ObjectMode, ProbeKind, WeightMode, values
+from core.choices import Fingertip, ObjectMode, ProbeKind, UpdateMethod, WeightMode, values
 from core.errors import ConfigError
 from core.strategies import DEFAULT_STRATEGY, STRATEGIES
 
@@ -185,6 +185,13 @@ class RunConfig:
     weights: WeightMode = option(
         WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
     )
+    update: UpdateMethod = option(
+        UpdateMethod.THESIS,
+        "weight update: least-change (move only as far as the evidence requires) or thesis "
+        "(annealed soft-Jaccard SQP)",
+        choices=UpdateMethod,
+        sweepable=True,
+    )
     n: int = option(100, "number of generated hypotheses")
     resolution: int = option(40, "grid resolution R", metavar="R")
     seed: int = option(0, "seed of hypotheses and exploration", sweepable=True)
@@ -300,7 +307,7 @@ class RunConfig:
         """Short human-readable name of the run."""
         return (
             f"{self.object_name}_{self.strategy}_d{self.step_size:g}_{self.weights}"
-            f"_{self.probe}_s{self.seed}"
+            f"_{self.update}_{self.probe}_s{self.seed}"
         )
 
 

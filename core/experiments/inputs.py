@@ -36,6 +36,8 @@ class Inputs:
         ground_truth: (R,R,R) bool.
         hypotheses: (N,R,R,R) float32 in [0, 1].
         view: The depth view the generated hypotheses saw (``None`` for a file).
+        hidden: (R,R,R) bool, voxels the view did not observe (neither seen occupied
+            nor seen free), or ``None`` when unknown (a file without view masks).
         info: JSON-ready description (object, hypotheses source, seconds).
     """
 
@@ -44,6 +46,7 @@ class Inputs:
     ground_truth: NDArray[np.bool_]
     hypotheses: NDArray[np.float32]
     view: DepthView | None = None
+    hidden: NDArray[np.bool_] | None = None
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -100,11 +103,13 @@ class Resolver:
         extra: dict[str, Any] = {}
         prepare_info: dict[str, Any] = {}
         view: DepthView | None = None
+        hidden: NDArray[np.bool_] | None = None
         if self.hypothesis_set is None:
             prep = prepare(
                 self.obj, resolution=int(c.resolution), n=int(c.n), seed=c.effective_hypotheses_seed
             )
             grid, gt, hyps, view = prep.grid, prep.ground_truth, prep.hypotheses, prep.view
+            hidden = view.view_unknown
             source = "generated"
             extra = {"cache_key": prep.key}
             prepare_info = {
@@ -116,6 +121,8 @@ class Resolver:
             grid = hs.grid
             hyps = np.asarray(hs.hypotheses, dtype=np.float32)
             gt = ground_truth_voxels(self.obj.mesh, grid)
+            if hs.view_occupied is not None and hs.view_free is not None:
+                hidden = ~(hs.view_occupied | hs.view_free)
             source = "file"
         seconds = time.perf_counter() - t0
         info = {
@@ -137,4 +144,4 @@ class Resolver:
             "prepare_s": seconds,
             "prepare_info": prepare_info,
         }
-        return Inputs(self.obj, grid, np.asarray(gt, dtype=bool), hyps, view, info)
+        return Inputs(self.obj, grid, np.asarray(gt, dtype=bool), hyps, view, hidden, info)

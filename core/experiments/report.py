@@ -51,6 +51,7 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "both_contact",
     "within_26_fraction",
     "mean_distance_voxels",
+    "update",
 )
 
 
@@ -67,11 +68,12 @@ class RunSummary:
     upper_bounds: dict[str, float]
     outcomes: dict[str, int] = field(default_factory=dict)
     discrepancy: dict[str, Any] = field(default_factory=dict)
+    update: str = "thesis"  # results from before the option existed used the thesis update
 
 
 @dataclass
 class GroupRow:
-    """One table row: a (probe, weights, step size, strategy) group."""
+    """One table row: a (probe, weights, step size, strategy, update) group."""
 
     probe: str
     weights: str
@@ -85,6 +87,7 @@ class GroupRow:
     best_single_mean: float
     oracle_weights_mean: float
     objects: list[str]
+    update: str = "thesis"
     outcomes: dict[str, int] = field(default_factory=dict)  # summed over runs
     both_contact: int = 0  # touches where the probe and the ideal re-cast both made contact
     equal_voxel: int = 0
@@ -123,6 +126,7 @@ def find_runs(root: str | Path) -> list[RunSummary]:
                 strategy=str(cfg.get("strategy")),
                 seed=int(data.get("seed", cfg.get("seed", 0))),
                 jaccard=[float(j) for j in jac],
+                update=str(cfg.get("update", "thesis")),
                 upper_bounds=dict(data.get("upper_bounds") or {}),
                 outcomes={str(k): int(v) for k, v in (data.get("outcomes") or {}).items()},
                 discrepancy=dict(data.get("discrepancy") or {}),
@@ -153,9 +157,9 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
     """Aggregate runs into table rows (see the module docstring for the statistics)."""
     groups: dict[tuple, list[RunSummary]] = defaultdict(list)
     for r in runs:
-        groups[(r.probe, r.weights, r.step_size, r.strategy)].append(r)
+        groups[(r.probe, r.weights, r.step_size, r.strategy, r.update)].append(r)
     rows = []
-    for (probe, weights, step, strategy), members in groups.items():
+    for (probe, weights, step, strategy, update), members in groups.items():
         k = min(len(r.jaccard) for r in members)
         by_obj: dict[str, list[RunSummary]] = defaultdict(list)
         for r in members:
@@ -192,6 +196,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                 best_single_mean=_ub("best_single"),
                 oracle_weights_mean=_ub("oracle_weights"),
                 objects=objs,
+                update=update,
                 outcomes=dict(outcomes),
                 both_contact=sum(int(d["both_contact"]) for d in disc),
                 equal_voxel=sum(int(d.get("equal_voxel", 0)) for d in disc),
@@ -205,6 +210,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
     rows.sort(
         key=lambda g: (
             g.weights,
+            g.update,
             -g.step_size,
             order.get(g.strategy, 99),
             g.strategy,
@@ -235,11 +241,11 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
         "Upper bounds: best single hypothesis, and weights optimised on the full ground truth.",
         "",
     ]
-    sections: dict[tuple[str, float], list[GroupRow]] = defaultdict(list)
+    sections: dict[tuple[str, float, str], list[GroupRow]] = defaultdict(list)
     for r in rows:
-        sections[(r.weights, r.step_size)].append(r)
-    for (weights, step), members in sections.items():
-        lines += [f"## {weights} weights, step size {step:g}", ""]
+        sections[(r.weights, r.step_size, r.update)].append(r)
+    for (weights, step, update), members in sections.items():
+        lines += [f"## {weights} weights, step size {step:g}, {update} update", ""]
         # side by side: ideal vs physical per strategy
         probes = sorted({m.probe for m in members}, key=lambda p: (p != "ideal", p))
         head = ["strategy", "objects"]
@@ -354,11 +360,12 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
     data, cols = csv_rows(rows)
     write_csv(files[1], data, cols)
     if plots:
-        sections: dict[tuple[str, float], list[GroupRow]] = defaultdict(list)
+        plot_sections: dict[tuple[str, float, str], list[GroupRow]] = defaultdict(list)
         for r in rows:
-            sections[(r.weights, r.step_size)].append(r)
-        for (weights, step), members in sections.items():
-            name = f"report_{weights}_d{step:g}.png".replace(".png", "").replace(".", "p") + ".png"
+            plot_sections[(r.weights, r.step_size, r.update)].append(r)
+        for (weights, step, update), members in plot_sections.items():
+            stem = f"report_{weights}_d{step:g}" + ("" if update == "thesis" else f"_{update}")
+            name = stem.replace(".", "p") + ".png"
             path = root / name
             jaccard_plot(
                 path,
@@ -367,7 +374,8 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
                     "best_single": float(np.mean([m.best_single_mean for m in members])),
                     "oracle_weights": float(np.mean([m.oracle_weights_mean for m in members])),
                 },
-                title=f"mean Jaccard over objects: {weights} weights, step size {step:g}",
+                title=f"mean Jaccard over objects: {weights} weights, step size {step:g}, "
+                f"{update} update",
             )
             files.append(path)
     return rows, files

@@ -4,7 +4,8 @@ A run's folder holds (a stable contract; outside scripts read these):
 
 ``summary.json``
     ``config`` (every option, resolved), ``versions``, ``seed``, ``jaccard``
-    (list, index 0 = before any touch), ``upper_bounds`` (``best_single``,
+    (list, index 0 = before any touch), ``jaccard_hidden`` (the same on the
+    voxels the view did not observe; NaN without view masks), ``upper_bounds`` (``best_single``,
     ``oracle_weights``), ``outcomes`` (counts per outcome), ``global_entropy``
     (list like ``jaccard``), ``timings`` (seconds), ``grid``, ``object`` and,
     for the physical probe, ``decomposition``. Written last: a folder with a
@@ -14,9 +15,11 @@ A run's folder holds (a stable contract; outside scripts read these):
     then :data:`EXTRA_COLUMNS`. Vectors (voxel indices, directions, points)
     are space-separated numbers in one cell (``"12 3 40"``); an empty cell
     means "not applicable" (no contact voxel after a miss; physical readings
-    of the ideal probe). For the physical probe the last three columns give
-    the ideal probe's outcome and contact voxel on the same line and the
-    Euclidean distance (voxels) between the two contact voxels. Floats are written with ``repr`` so they round-trip
+    of the ideal probe). For the physical probe ``ideal_outcome_same_line``,
+    ``ideal_contact_voxel_same_line`` and ``contact_distance_voxels`` give the
+    ideal probe's outcome and contact voxel on the same line and the Euclidean
+    distance (voxels) between the two contact voxels. ``jaccard_hidden`` is the
+    Jaccard after the touch on the voxels the view did not observe. Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -88,6 +91,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "ideal_outcome_same_line",
     "ideal_contact_voxel_same_line",
     "contact_distance_voxels",
+    "jaccard_hidden",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -151,6 +155,7 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "sim_time_s": extras.get("sim_time_s"),
         "wall_time_s": extras.get("wall_time_s"),
         "retract_ok": extras.get("retract_ok"),
+        "jaccard_hidden": record.jaccard_hidden,
     }
     return {k: format_cell(v) for k, v in values.items()}
 

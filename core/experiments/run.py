@@ -191,6 +191,8 @@ def run_loop(
         seed=int(config.seed),
         step_size=float(config.step_size),
         max_retries=int(config.max_retries),
+        update=config.update,
+        hidden=inputs.hidden,
         on_touch=_on_touch,
     )
     explore_s = time.perf_counter() - t0
@@ -214,6 +216,7 @@ def run_loop(
         "versions": versions(),
         "seed": int(config.seed),
         "jaccard": [float(j) for j in exploration.jaccard],
+        "jaccard_hidden": [None if np.isnan(j) else float(j) for j in exploration.jaccard_hidden],
         "global_entropy": [float(h) for h in exploration.global_entropy],
         "upper_bounds": upper,
         "outcomes": {str(k): int(v) for k, v in exploration.outcomes.items()},

@@ -44,7 +44,7 @@ from typing import Any
 from tqdm import tqdm
 
 from core.errors import ConfigError, ResultsError
-from core.experiments.config import RunConfig
+from core.experiments.config import DEFAULTS, RunConfig
 from core.experiments.results import (
     NON_RESULT_KEYS,
     config_diff,
@@ -82,10 +82,11 @@ RUNS_COLUMNS: tuple[str, ...] = (
     "key",
     "seconds",
     "error",
+    "update",
 )
 
 #: Options of a grid point that vary across the sweep.
-GRID_KEYS = ("object", "strategy", "step_size", "weights", "probe", "seed")
+GRID_KEYS = ("object", "strategy", "step_size", "weights", "update", "probe", "seed")
 
 
 @dataclass
@@ -95,7 +96,8 @@ class SweepSpec:
     objects: list[str]
     strategies: list[str] = field(default_factory=lambda: [DEFAULT_STRATEGY])
     step_sizes: list[float] = field(default_factory=lambda: [1.0])
-    weights: list[str] = field(default_factory=lambda: ["normalized"])
+    weights: list[str] = field(default_factory=lambda: [DEFAULTS["weights"]])
+    updates: list[str] = field(default_factory=lambda: [DEFAULTS["update"]])
     probes: list[str] = field(default_factory=lambda: ["ideal"])
     seeds: list[int] = field(default_factory=lambda: [0])
     meshes: list[str] = field(default_factory=list)
@@ -107,13 +109,20 @@ class SweepSpec:
             raise ConfigError("a sweep needs at least one --objects NAME or --meshes PATH")
         sources = [("object", o) for o in self.objects] + [("mesh", m) for m in self.meshes]
         out = []
-        for (kind, src), strat, step, wmode, probe, seed in itertools.product(
-            sources, self.strategies, self.step_sizes, self.weights, self.probes, self.seeds
+        for (kind, src), strat, step, wmode, update, probe, seed in itertools.product(
+            sources,
+            self.strategies,
+            self.step_sizes,
+            self.weights,
+            self.updates,
+            self.probes,
+            self.seeds,
         ):
             c = RunConfig.from_dict(self.base).replace(
                 strategy=strat,
                 step_size=float(step),
                 weights=wmode,
+                update=update,
                 probe=probe,
                 seed=int(seed),
             )
@@ -230,6 +239,7 @@ def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str,
             "strategy": c.strategy,
             "step_size": c.step_size,
             "weights": c.weights,
+            "update": c.update,
             "probe": c.probe,
             "seed": c.seed,
             "touches": c.touches,

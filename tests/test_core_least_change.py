@@ -1,0 +1,124 @@
+"""The least-change weight update: known answers, a reference QP, and its guarantees on runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from core import Belief, IdealProbe, PartialTruth, explore, make_strategy, update_weights
+from core.least_change import LeastChangeStatus, least_change_weights, partial_jaccard
+
+
+def test_partial_jaccard_by_hand():
+    # projected [1, 1, 0, 0] vs observed [1, 0, 1, 0]: |P n O| = 1, |P u O| = 3
+    assert partial_jaccard([0.9, 0.6, 0.2, 0.1], [1, 0, 1, 0]) == pytest.approx(1 / 3)
+    assert partial_jaccard([0.1, 0.2], [0, 0]) == 1.0  # nothing occupied, nothing projected
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_weights_that_already_explain_everything_do_not_move(mode):
+    s = np.array([[1.0, 1.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, 1.0]])  # 3 voxels x 3 hyps
+    w0 = np.array([0.5, 0.3, 0.2])
+    res = least_change_weights(s, [1.0, 0.0, 0.0], w0, mode=mode)
+    assert res.status == LeastChangeStatus.UNCHANGED
+    np.testing.assert_array_equal(res.weights, w0)
+
+
+def test_two_hypotheses_hand_solved():
+    # one voxel observed occupied; S = (1, 0): c = w1 must reach 0.5 + m; least change from
+    # (0.3, 0.7) on the simplex moves along (1, -1): w = (0.52, 0.48)
+    res = least_change_weights([[1.0, 0.0]], [1.0], [0.3, 0.7], mode="normalized", margin=0.02)
+    np.testing.assert_allclose(res.weights, [0.52, 0.48], atol=1e-6)
+    # unnormalised: only w1 has to move, to 0.52; w2 stays
+    res = least_change_weights([[1.0, 0.0]], [1.0], [0.3, 0.7], mode="unnormalized", margin=0.02)
+    np.testing.assert_allclose(res.weights, [0.52, 0.7], atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_matches_a_reference_qp(mode):
+    rng = np.random.default_rng(4)
+    n, m = 8, 12
+    s = rng.random((m, n))
+    truth_w = rng.dirichlet(np.ones(n)) if mode == "normalized" else rng.random(n) * 0.3
+    observed = (s @ truth_w >= 0.5).astype(float)
+    w0 = np.full(n, 1 / n)
+    res = least_change_weights(s, observed, w0, mode=mode, margin=0.01)
+    if res.status != LeastChangeStatus.EXPLAINED:
+        pytest.skip("random case not feasible")
+    sign = np.where(observed >= 0.5, 1.0, -1.0)
+    cons = [{"type": "ineq", "fun": lambda w: sign * (s @ w - 0.5) - 0.01}]
+    if mode == "normalized":
+        cons.append({"type": "eq", "fun": lambda w: w.sum() - 1.0})
+    ref = minimize(
+        lambda w: np.sum((w - w0) ** 2), w0, method="SLSQP", bounds=[(0, 1)] * n,
+        constraints=cons, options={"ftol": 1e-12, "maxiter": 500},
+    )  # fmt: skip
+    np.testing.assert_allclose(res.weights, ref.x, atol=1e-5)
+
+
+def test_contradictions_never_lower_the_hard_jaccard():
+    rng = np.random.default_rng(0)
+    for trial in range(10):
+        s = (rng.random((60, 20)) < 0.5) * 0.9 + 0.05
+        observed = (rng.random(60) < 0.5).astype(float)
+        w0 = rng.dirichlet(np.ones(20))
+        for mode in ("normalized", "unnormalized"):
+            res = least_change_weights(s, observed, w0, mode=mode)
+            assert res.jaccard_after >= res.jaccard_before, (trial, mode)
+            assert partial_jaccard(s @ res.weights, observed) == pytest.approx(res.jaccard_after)
+            if mode == "normalized":
+                assert res.weights.sum() == pytest.approx(1.0)
+            assert res.weights.min() >= 0 and res.weights.max() <= 1
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+@pytest.mark.parametrize("step", [1.0, 0.6])
+def test_on_real_runs_no_update_lowers_the_partial_jaccard_or_moves_without_evidence(
+    mode, step, shared_objects
+):
+    # outside-made objects (YCB scans) and bundled ones, ideal probe, least-change update
+    from core import load_mesh, load_object, prepare
+
+    objects = [load_mesh(shared_objects / "025_mug.obj"), load_object("can")]
+    for obj in objects:
+        prep = prepare(obj, resolution=20, n=20, seed=0)
+        belief = Belief(prep.hypotheses, mode=mode)
+        seen = []
+
+        def check(record, ex, seen=seen):
+            seen.append(ex.belief.weights.copy())
+
+        ex = explore(
+            belief, prep.ground_truth, IdealProbe(prep.ground_truth), make_strategy("variance"),
+            touches=5, seed=0, step_size=step, update="least-change", on_touch=check,
+        )  # fmt: skip
+        # replay the updates: each one from the weights before, on the truth after
+        truth = PartialTruth(belief.shape)
+        weights = belief.weights
+        for record, w_after in zip(ex.records, seen, strict=True):
+            truth.add(record.observation)
+            s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64).T
+            j_before = partial_jaccard(s_obs @ weights, truth.values)
+            j_after = partial_jaccard(s_obs @ w_after, truth.values)
+            if step == 1.0:
+                assert j_after >= j_before, (obj.name, record.touch)
+            explained = ((s_obs @ weights) >= 0.5) == (truth.values >= 0.5)
+            if explained.all():
+                np.testing.assert_array_equal(w_after, weights)
+            weights = w_after
+
+
+def test_update_weights_least_change_keeps_an_explaining_belief():
+    h = np.zeros((3, 4, 4, 4), np.float32)
+    h[0, :2] = 1.0
+    h[1, :3] = 1.0
+    h[2, :1] = 1.0
+    b = Belief(h, mode="normalized")
+    truth = PartialTruth(b.shape)
+    from core import Observation, Outcome
+
+    truth.add(Observation(np.array([[3, 0, 0]]), np.array([0, 0, 0]), Outcome.CONTACT))
+    assert b.combined()[0, 0, 0] >= 0.5 and b.combined()[3, 0, 0] < 0.5
+    new = update_weights(b, truth, method="least-change")
+    np.testing.assert_array_equal(new.weights, b.weights)
