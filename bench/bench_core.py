@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from scipy.stats import spearmanr  # noqa: E402
 
 from core import Belief, IdealProbe, PartialTruth, approach_vector, make_strategy, update_weights  # noqa: E402
+from core.least_change import least_change_weights  # noqa: E402
 from core.optimise import optimise_weights, value_and_grad  # noqa: E402
 from core.strategies import (  # noqa: E402
     ExpectedGlobalEntropyStrategy,
@@ -110,6 +111,19 @@ def bench_update(h, gt, seed):
                 )
             )
             rows.append((name, sec, value_and_grad(w, s_obs, o, 7500.0)[0]))
+        sec, res = timed(
+            lambda b=b, s_obs=s_obs, o=o, mode=mode: least_change_weights(
+                s_obs.T, o, b.weights, mode=mode
+            ),
+            repeat=5,
+        )
+        rows.append(
+            (
+                f"least-change QP ({res.status})",
+                sec,
+                value_and_grad(res.weights, s_obs, o, 7500.0)[0],
+            )
+        )
         ref = rows[0][1]
         for name, sec, j in rows:
             print(f"{mode:<13} {name:<34} {sec:8.3f} {ref / sec:6.1f}x {j:14.5f}")
