@@ -95,7 +95,7 @@ def explore(
     seed: int = 0,
     step_size: float = 1.0,
     max_retries: int = 3,
-    update: UpdateMethod | str = UpdateMethod.THESIS,
+    update: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     hidden: ArrayLike | None = None,
     on_touch: Callable[[TouchRecord, Exploration], None] | None = None,
 ) -> Exploration:

@@ -342,7 +342,7 @@ def update_weights(
     truth: PartialTruth,
     step_size: float = 1.0,
     *,
-    method: UpdateMethod | str = UpdateMethod.THESIS,
+    method: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     anneal: Anneal = DEFAULT_ANNEAL,
 ) -> Belief:
     """New belief whose weights fit the partial truth, by ``method``.

@@ -51,9 +51,12 @@ def truth_among_distractors(n=16, seed=3):
 
 @pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
 def test_entropy_touches_find_the_true_hypothesis(mode):
+    # the thesis update concentrates the weights on the hypothesis that explains the touches
     h, gt, true_i = truth_among_distractors()
     b = Belief(h, mode=mode)
-    ex = explore(b, gt, IdealProbe(gt), make_strategy("entropy"), touches=10, seed=0)
+    ex = explore(
+        b, gt, IdealProbe(gt), make_strategy("entropy"), touches=10, seed=0, update="thesis"
+    )
     assert len(ex.records) == 10 and len(ex.jaccard) == 11 and len(ex.global_entropy) == 11
     assert ex.jaccard[0] < 0.9
     assert ex.jaccard[-1] > ex.jaccard[0] + 0.15
@@ -64,6 +67,22 @@ def test_entropy_touches_find_the_true_hypothesis(mode):
     else:  # independent weights: the true one goes to 1, a few others may stay on
         assert w[true_i] > 0.9 and np.sum(w > 0.5) <= 3
     assert ex.global_entropy[-1] < ex.global_entropy[0]
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_least_change_touches_raise_the_jaccard_and_favour_the_true_hypothesis(mode):
+    # the least-change update moves the weights only as far as each touch requires: the
+    # true hypothesis ends with the largest weight and the shape improves, but the
+    # weights need not collapse onto it
+    h, gt, true_i = truth_among_distractors()
+    b = Belief(h, mode=mode)
+    ex = explore(
+        b, gt, IdealProbe(gt), make_strategy("entropy"), touches=10, seed=0,
+        update="least-change",
+    )  # fmt: skip
+    assert ex.jaccard[-1] > ex.jaccard[0] + 0.15
+    w = ex.belief.weights
+    assert w[true_i] == pytest.approx(w.max())
     assert sum(ex.outcomes.values()) == 10
 
 

@@ -186,7 +186,7 @@ class RunConfig:
         WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
     )
     update: UpdateMethod = option(
-        UpdateMethod.THESIS,
+        UpdateMethod.LEAST_CHANGE,
         "weight update: least-change (move only as far as the evidence requires) or thesis "
         "(annealed soft-Jaccard SQP)",
         choices=UpdateMethod,

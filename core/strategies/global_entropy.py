@@ -297,7 +297,9 @@ class GlobalEntropyStrategy(Strategy):
             obs = probe.touch(targets[i], a[i])
             t2 = truth.copy()
             t2.add(obs)
-            out[i] = update_weights(belief, t2, self.step_size, anneal=self.anneal).global_entropy()
+            out[i] = update_weights(
+                belief, t2, self.step_size, method="thesis", anneal=self.anneal
+            ).global_entropy()
         return out
 
     def select(
