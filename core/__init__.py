@@ -31,6 +31,7 @@ from core.geometry import (  # noqa: E402
     traverse_many,
 )
 from core.grid import Grid  # noqa: E402
+from core.lazy import lazy_getattr  # noqa: E402
 from core.metrics import best_single, jaccard, oracle_weights, upper_bounds  # noqa: E402
 from core.observation import Observation, Outcome, Probe  # noqa: E402
 from core.optimise import soft_jaccard, soft_jaccard_grad, update_weights  # noqa: E402
@@ -61,15 +62,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'core' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _LAZY, globals())
 
 
 __all__ = [

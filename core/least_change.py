@@ -98,9 +98,8 @@ def _signed_rows(
     occupied = observed >= 0.5
     a = np.where(occupied[:, None], -s_obs, s_obs)
     b = np.where(occupied, -(0.5 + margin), 0.5 - margin)
-    rows, index = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
-    del rows
-    index = np.sort(index)
+    _, first = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
+    index = np.sort(first)
     return a[index], b[index]
 
 

@@ -27,7 +27,6 @@ from :mod:`core.lookahead`).
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -40,6 +39,7 @@ from scipy.special import expit
 from core.belief import Belief, check_mode
 from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, WeightError
+from core.lazy import lazy_getattr
 from core.least_change import least_change_weights
 from core.truth import PartialTruth
 
@@ -388,12 +388,8 @@ _MOVED = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The deprecated re-exports of :data:`_MOVED` (resolved on first use: no import cycle)."""
-    module = _MOVED.get(name)
-    if module is None:
-        raise AttributeError(f"module 'core.optimise' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+#: the deprecated re-exports of :data:`_MOVED` (resolved on first use: no import cycle)
+__getattr__ = lazy_getattr(__name__, _MOVED)
 
 
 __all__ = [

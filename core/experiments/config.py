@@ -225,21 +225,13 @@ class RunConfig:
         unknown = sorted(set(changes) - set(FLAT_KEYS))
         if unknown:
             raise ConfigError(f"unknown run option(s) {', '.join(unknown)}")
-        coacd = {
-            f: changes[k] for k, (sec, f) in FLAT_KEYS.items() if sec == "coacd" and k in changes
-        }
-        phys = {
-            f: changes[k] for k, (sec, f) in FLAT_KEYS.items() if sec == "physical" and k in changes
-        }
-        top = {f: changes[k] for k, (sec, f) in FLAT_KEYS.items() if sec == "" and k in changes}
-        physical = self.physical
-        if coacd:
-            physical = dataclasses.replace(
-                physical, coacd=dataclasses.replace(physical.coacd, **coacd)
-            )
-        if phys:
-            physical = dataclasses.replace(physical, **phys)
-        return dataclasses.replace(self, **top, physical=physical)
+        by_section: dict[str, dict[str, Any]] = {"": {}, "physical": {}, "coacd": {}}
+        for key, value in changes.items():
+            section, name = FLAT_KEYS[key]
+            by_section[section][name] = value
+        coacd = dataclasses.replace(self.physical.coacd, **by_section["coacd"])
+        physical = dataclasses.replace(self.physical, **by_section["physical"], coacd=coacd)
+        return dataclasses.replace(self, **by_section[""], physical=physical)
 
     # -------------------------------------------------------------- checks
     def validate(self) -> RunConfig:

@@ -12,8 +12,7 @@ first use, since :mod:`core.pipeline` itself imports the generator.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from core.hypotheses.files import HypothesisSet, load_hypotheses, save_hypotheses
 from core.hypotheses.generator import (
@@ -23,6 +22,7 @@ from core.hypotheses.generator import (
     PARAMS,
     generate_hypotheses,
 )
+from core.lazy import lazy_getattr
 
 if TYPE_CHECKING:
     from core.pipeline import Prepared, prepare
@@ -31,12 +31,8 @@ if TYPE_CHECKING:
 _MOVED = {"Prepared": "core.pipeline", "prepare": "core.pipeline"}
 
 
-def __getattr__(name: str) -> Any:
-    """The deprecated re-exports of :data:`_MOVED`."""
-    module = _MOVED.get(name)
-    if module is None:
-        raise AttributeError(f"module 'core.hypotheses' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+#: the deprecated re-exports of :data:`_MOVED` (resolved on first use: no import cycle)
+__getattr__ = lazy_getattr(__name__, _MOVED)
 
 
 __all__ = [
