@@ -121,8 +121,7 @@ class Resolver:
             grid = hs.grid
             hyps = np.asarray(hs.hypotheses, dtype=np.float32)
             gt = ground_truth_voxels(self.obj.mesh, grid)
-            if hs.view_occupied is not None and hs.view_free is not None:
-                hidden = ~(hs.view_occupied | hs.view_free)
+            hidden = hs.view_unknown
             source = "file"
         seconds = time.perf_counter() - t0
         info = {

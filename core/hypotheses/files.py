@@ -47,6 +47,13 @@ class HypothesisSet:
     def n(self) -> int:
         return int(self.hypotheses.shape[0])
 
+    @property
+    def view_unknown(self) -> NDArray[np.bool_] | None:
+        """Voxels the file's view says nothing about, or ``None`` without view masks."""
+        if self.view_occupied is None or self.view_free is None:
+            return None
+        return ~(self.view_occupied | self.view_free)
+
 
 def save_hypotheses(
     path: str | os.PathLike[str],
