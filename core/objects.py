@@ -30,7 +30,7 @@ class ObjectMesh:
         mesh: Watertight ``trimesh.Trimesh`` in the object's own frame, metres.
         category: Free-text category ("mug", "bottle", "scan", ...).
         rest_pose: 4x4 transform from the object frame to the table frame (z up,
-            table top at z = 0, object centred over x = y = 0) in which the object
+            table top at z = 0; a mesh file keeps its own x, y) in which the object
             rests stably on the table.
         density: kg/m^3, used for a ``free`` object's mass.
         friction: Sliding friction coefficient against the table/fingertip.
@@ -57,12 +57,12 @@ class ObjectMesh:
 
     @classmethod
     def from_trimesh(cls, mesh: trimesh.Trimesh, name: str = "mesh", **kwargs) -> ObjectMesh:
-        """Wrap a mesh; the default rest pose keeps its orientation and puts its
-        lowest point on the table (z = 0), centred over the origin in x, y."""
+        """Wrap a mesh; the default rest pose keeps its orientation and its own x, y
+        and lifts its lowest point onto the table (z = 0). It is never re-centred
+        by its full bounds: those include the side a camera cannot see."""
         if "rest_pose" not in kwargs:
-            b = np.asarray(mesh.bounds, dtype=float)
             pose = np.eye(4)
-            pose[:3, 3] = [-(b[0, 0] + b[1, 0]) / 2, -(b[0, 1] + b[1, 1]) / 2, -b[0, 2]]
+            pose[2, 3] = -float(np.asarray(mesh.bounds, dtype=float)[0, 2])
             kwargs["rest_pose"] = pose
         return cls(name=name, mesh=mesh, **kwargs)
 

@@ -20,8 +20,17 @@ from core.grid import Grid
 from core.hypotheses.generator import GENERATOR_VERSION, PARAMS, generate_hypotheses
 from core.io import DiskCache, content_key
 from core.objects import ObjectMesh
-from core.view import VIEW_VERSION, Camera, DepthView, default_camera, render_depth_view
-from core.voxelize import ground_truth_voxels
+from core.view import (
+    VIEW_VERSION,
+    Camera,
+    DepthView,
+    aimed_camera,
+    capture,
+    survey_camera,
+    view_bounds,
+    voxelise_shot,
+)
+from core.voxelize import ground_truth_voxels, volume_outside
 
 #: ``cache_dir()/prepared/<first 32 characters of the key>.npz``
 PREPARED_CACHE = DiskCache("prepared", ".npz", key_length=32)
@@ -32,7 +41,7 @@ class Prepared:
     """Everything a run needs before the first touch.
 
     Attributes:
-        grid: Grid.fit(mesh bounds, resolution, span) in the mesh's own frame.
+        grid: Fitted to what the camera saw (:func:`core.view.view_bounds`), mesh frame.
         ground_truth: (R, R, R) bool.
         view: The depth view the hypotheses were conditioned on.
         hypotheses: (N, R, R, R) float32.
@@ -40,6 +49,8 @@ class Prepared:
         cache_hit: Whether it came from the on-disk cache.
         timings: Seconds per stage when computed (ground_truth, view, hypotheses).
         key: The cache key.
+        volume_outside: Fraction of the ground truth's volume outside the grid
+            (``None`` if it could not be computed).
     """
 
     grid: Grid
@@ -50,13 +61,16 @@ class Prepared:
     cache_hit: bool = False
     timings: dict[str, float] = field(default_factory=dict)
     key: str = ""
+    volume_outside: float | None = None
 
 
-def _reader(grid: Grid, key: str) -> Callable[[Path], Prepared]:
-    """Reads a cache entry of ``key`` on ``grid`` (``seconds`` is set by the caller)."""
+def _reader(key: str) -> Callable[[Path], Prepared]:
+    """Reads a cache entry of ``key`` (``seconds`` is set by the caller)."""
 
     def read(path: Path) -> Prepared:
         with np.load(path, allow_pickle=False) as d:
+            grid = Grid.from_dict(json.loads(str(d["grid"])))
+            outside = float(d["volume_outside"])
             view = DepthView(
                 Camera.from_dict(json.loads(str(d["camera"]))),
                 d["depth"],
@@ -74,6 +88,7 @@ def _reader(grid: Grid, key: str) -> Callable[[Path], Prepared]:
                 True,
                 json.loads(str(d["timings"])),
                 key,
+                None if np.isnan(outside) else outside,
             )
 
     return read
@@ -91,40 +106,53 @@ def prepare(
 ) -> Prepared:
     """Grid, ground truth, depth view and hypotheses for an :class:`core.objects.ObjectMesh`.
 
+    Only what the camera sees places the camera and the grid: a fixed wide
+    survey camera in the table frame (:func:`core.view.survey_camera`) finds the
+    object, the view camera is aimed at what it saw (:func:`core.view.aimed_camera`,
+    unless ``camera`` is given) and the grid is fitted to the view
+    (:func:`core.view.view_bounds`), so a hidden back never changes the grid,
+    the view or the hypotheses. ``span`` (voxels spanned by the largest extent)
+    defaults to ``round(0.8 * resolution)``: 32 for the default 40.
     Cached under ``core.io.cache_dir()/prepared/`` keyed by the mesh content
-    (``obj.sha256``), the grid, the camera, the generator version and parameters,
-    ``n`` and ``seed``. ``span`` (voxels spanned by the largest extent) defaults to
-    ``round(0.8 * resolution)``: 32 for the default 40, a 4-voxel margin.
-    ``camera`` defaults to :func:`core.view.default_camera` of the mesh bounds.
-    An unreadable cache entry is recomputed, never fatal.
+    (``obj.sha256``), its rest pose, the camera, resolution and span, the view
+    and generator versions and parameters, ``n`` and ``seed``. An unreadable
+    cache entry is recomputed, never fatal.
     """
     t0 = time.perf_counter()
     span = int(round(0.8 * resolution)) if span is None else int(span)
-    grid = Grid.fit(obj.mesh.bounds, resolution=resolution, span=span)
-    cam = camera if camera is not None else default_camera(obj.mesh.bounds)
+    pose = np.asarray(obj.rest_pose, dtype=float)
+    if camera is None:  # a fixed survey view finds the object; the camera is aimed from it
+        cam = aimed_camera(capture(obj.mesh, survey_camera(pose)).points, pose)
+    else:
+        cam = camera
     key = content_key(
         "prepare",
         GENERATOR_VERSION,
         VIEW_VERSION,
         PARAMS,
         obj.sha256,
-        grid.to_dict(),
+        pose,
         cam.to_dict(),
+        int(resolution),
+        span,
         int(n),
         int(seed),
     )
     if use_cache:
-        out = PREPARED_CACHE.load(key, _reader(grid, key))
+        out = PREPARED_CACHE.load(key, _reader(key))
         if out is not None:
             out.seconds = time.perf_counter() - t0
             return out
     timings: dict[str, float] = {}
     t = time.perf_counter()
-    gt = ground_truth_voxels(obj.mesh, grid)
-    timings["ground_truth"] = time.perf_counter() - t
-    t = time.perf_counter()
-    view = render_depth_view(obj.mesh, grid, cam)
+    shot = capture(obj.mesh, cam)
+    grid = Grid.fit(view_bounds(shot, pose), resolution=resolution, span=span)
+    view = voxelise_shot(shot, grid)
     timings["view"] = time.perf_counter() - t
+    t = time.perf_counter()
+    gt = ground_truth_voxels(obj.mesh, grid)
+    outside = volume_outside(obj.mesh, grid)
+    timings["ground_truth"] = time.perf_counter() - t
     t = time.perf_counter()
     hyps = generate_hypotheses(view, grid, n=n, seed=seed)
     timings["hypotheses"] = time.perf_counter() - t
@@ -139,6 +167,8 @@ def prepare(
             view_free=view.view_free,
             pixels=view.pixels,
             camera=np.array(json.dumps(cam.to_dict())),
+            grid=np.array(json.dumps(grid.to_dict())),
+            volume_outside=np.array(np.nan if outside is None else outside),
             timings=np.array(json.dumps(timings)),
         )
-    return Prepared(grid, gt, view, hyps, time.perf_counter() - t0, False, timings, key)
+    return Prepared(grid, gt, view, hyps, time.perf_counter() - t0, False, timings, key, outside)

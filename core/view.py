@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike, NDArray
 
 from core.errors import ConfigError
@@ -31,8 +32,21 @@ from core.grid import Grid
 DEFAULT_ELEVATION_DEG = 30.0
 DEFAULT_DISTANCE_FACTOR = 2.5
 DEFAULT_IMAGE = 96
+#: the fixed survey camera (table frame): target (m), distance (m), field of view, pixels
+SURVEY_TARGET = (0.0, 0.0, 0.1)
+SURVEY_DISTANCE = 1.2
+SURVEY_FOV_DEG = 45.0
+SURVEY_IMAGE = 192
+IDENTITY_POSE = (
+    (1.0, 0.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0, 0.0),
+    (0.0, 0.0, 1.0, 0.0),
+    (0.0, 0.0, 0.0, 1.0),
+)
+AIM_MARGIN = 1.3
+HIDDEN_DEPTH = 0.5  # the grid reaches this fraction of the seen width behind the seen points  # the aimed camera's field of view fits the seen points' sphere times this
 #: version of the view's rules (part of the prepare cache key); 2: conservative free space
-VIEW_VERSION = 2
+VIEW_VERSION = 3  # 3: camera aimed from a survey view
 FREE_MARGIN_VOXELS = 0.5  # the surface must be this far (voxels) behind a free voxel
 FREE_FOOTPRINT_GROW = 1  # pixels added around a voxel's projected footprint
 
@@ -202,29 +216,150 @@ class DepthView:
         return ~(self.view_occupied | self.view_free)
 
 
-def render_depth_view(mesh, grid: Grid, camera: Camera | None = None) -> DepthView:
+@dataclass(frozen=True)
+class Shot:
+    """One depth image before it is voxelised: what the camera measured.
+
+    Attributes:
+        camera: The camera (object frame).
+        depth: (H, W) z-depth in metres, NaN where the ray missed.
+        points: (P, 3) hit points, object frame, metres, row-major pixel order.
+        pixels: (P, 2) int (row, col) of each hit point.
+    """
+
+    camera: Camera
+    depth: NDArray[np.float64]
+    points: NDArray[np.float64]
+    pixels: NDArray[np.int64]
+
+
+def capture(mesh: trimesh.Trimesh, camera: Camera) -> Shot:
+    """Ray-cast ``mesh`` (object frame) from ``camera``: depth image and hit points."""
+    origins, dirs = camera.rays()
+    locations, index_ray, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
+    f, _, _ = camera.basis
+    order = np.argsort(index_ray, kind="stable")
+    index_ray, locations = index_ray[order], np.asarray(locations, dtype=float)[order]
+    depth = np.full(camera.height * camera.width, np.nan)
+    depth[index_ray] = (locations - np.asarray(camera.position)) @ f
+    pixels = np.stack(np.unravel_index(index_ray, (camera.height, camera.width)), axis=1)
+    return Shot(
+        camera, depth.reshape(camera.height, camera.width), locations, pixels.astype(np.int64)
+    )
+
+
+def voxelise_shot(shot: Shot, grid: Grid) -> DepthView:
+    """What a shot says about the voxels of ``grid``: seen occupied, seen free."""
+    occupied = np.zeros(grid.shape, dtype=bool)
+    # nudge each hit a hair into the surface so a hit on a voxel face lands in the solid's voxel
+    rays = shot.points - np.asarray(shot.camera.position)
+    rays /= np.maximum(np.linalg.norm(rays, axis=1, keepdims=True), 1e-300)
+    idx = grid.points_to_indices(shot.points + 1e-4 * grid.pitch * rays)
+    idx = idx[grid.contains(idx)]
+    occupied[idx[:, 0], idx[:, 1], idx[:, 2]] = True
+    free = free_in_front(grid, shot.camera, shot.depth) & ~occupied
+    return DepthView(shot.camera, shot.depth, shot.points, occupied, free, shot.pixels)
+
+
+def render_depth_view(mesh: trimesh.Trimesh, grid: Grid, camera: Camera | None = None) -> DepthView:
     """Ray-cast ``mesh`` (trimesh, object frame) from ``camera`` and voxelise the view on ``grid``.
 
     ``camera`` defaults to :func:`default_camera` of the mesh's bounds.
     """
     cam = camera if camera is not None else default_camera(mesh.bounds)
-    origins, dirs = cam.rays()
-    locations, index_ray, _ = mesh.ray.intersects_location(origins, dirs, multiple_hits=False)
-    f, _, _ = cam.basis
-    order = np.argsort(index_ray, kind="stable")
-    index_ray, locations = index_ray[order], np.asarray(locations, dtype=float)[order]
-    depth = np.full(cam.height * cam.width, np.nan)
-    depth[index_ray] = (locations - np.asarray(cam.position)) @ f
+    return voxelise_shot(capture(mesh, cam), grid)
 
-    occupied = np.zeros(grid.shape, dtype=bool)
-    # nudge each hit a hair into the surface so a hit on a voxel face lands in the solid's voxel
-    hit_dirs = dirs[index_ray]
-    idx = grid.points_to_indices(locations + 1e-4 * grid.pitch * hit_dirs)
-    idx = idx[grid.contains(idx)]
-    occupied[idx[:, 0], idx[:, 1], idx[:, 2]] = True
-    free = free_in_front(grid, cam, depth.reshape(cam.height, cam.width)) & ~occupied
-    pixels = np.stack(np.unravel_index(index_ray, (cam.height, cam.width)), axis=1).astype(np.int64)
-    return DepthView(cam, depth.reshape(cam.height, cam.width), locations, occupied, free, pixels)
+
+# ---------------------------------------------------------------------- view-only placement
+def _table_to_object(rest_pose: ArrayLike) -> NDArray[np.float64]:
+    """The 4x4 transform from the table frame to the object frame (inverse rest pose)."""
+    return np.linalg.inv(np.asarray(rest_pose, dtype=float).reshape(4, 4))
+
+
+def _camera_from(
+    target_table: NDArray[np.float64],
+    distance: float,
+    fov_deg: float,
+    size: int,
+    rest_pose: ArrayLike,
+    elevation_deg: float = DEFAULT_ELEVATION_DEG,
+    azimuth_deg: float = -90.0,
+) -> Camera:
+    """A camera at (azimuth, elevation, distance) from a table-frame target, in the object frame."""
+    el, az = np.deg2rad(elevation_deg), np.deg2rad(azimuth_deg)
+    direction = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    inv = _table_to_object(rest_pose)
+    position = inv[:3, :3] @ (target_table + distance * direction) + inv[:3, 3]
+    target = inv[:3, :3] @ target_table + inv[:3, 3]
+    up = inv[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    return Camera(tuple(position), tuple(target), tuple(up), fov_deg, size, size)
+
+
+def survey_camera(rest_pose: ArrayLike = IDENTITY_POSE) -> Camera:
+    """The fixed wide camera that first finds the object (table frame, object-frame result).
+
+    It looks at ``SURVEY_TARGET`` on the table from ``SURVEY_DISTANCE`` metres,
+    from the -y side and 30 degrees above, with a ``SURVEY_FOV_DEG`` field of
+    view (about a metre across at the target) and ``SURVEY_IMAGE`` pixels.
+    """
+    return _camera_from(
+        np.asarray(SURVEY_TARGET, dtype=float),
+        SURVEY_DISTANCE,
+        SURVEY_FOV_DEG,
+        SURVEY_IMAGE,
+        rest_pose,
+    )
+
+
+def aimed_camera(
+    points: ArrayLike, rest_pose: ArrayLike = IDENTITY_POSE, size: int = DEFAULT_IMAGE
+) -> Camera:
+    """A camera aimed at what a first view saw (never at the object's full bounds).
+
+    It looks at the centre of the seen points' bounding box from the same side
+    as :func:`survey_camera`, from 2.5 times their largest extent, with a field
+    of view that fits their bounding sphere with a 30 % margin.
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    if p.shape[0] == 0:
+        raise ConfigError("the camera saw nothing of the object: cannot aim the view")
+    pose = np.asarray(rest_pose, dtype=float).reshape(4, 4)
+    table = p @ pose[:3, :3].T + pose[:3, 3]
+    lo, hi = table.min(axis=0), table.max(axis=0)
+    extent = max(float((hi - lo).max()), 1e-3)
+    dist = DEFAULT_DISTANCE_FACTOR * extent
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    fov = 2 * np.degrees(np.arctan(AIM_MARGIN * max(radius, 1e-3) / dist))
+    return _camera_from((lo + hi) / 2, dist, fov, size, pose)
+
+
+def view_bounds(shot: Shot, rest_pose: ArrayLike = IDENTITY_POSE) -> NDArray[np.float64]:
+    """Bounds (2, 3), object frame, for a grid fitted to what ``shot`` saw.
+
+    The seen points' bounding box, extended down to the table (z = 0 in the
+    table frame) and away from the camera, horizontally, by ``HIDDEN_DEPTH``
+    (one half) of the seen horizontal width: the part hidden behind the
+    silhouette is taken to be about as deep as a round object of that width
+    would be. Only the view enters; the hidden side's extent never does.
+    """
+    p = np.asarray(shot.points, dtype=float)
+    if p.shape[0] == 0:
+        raise ConfigError("the camera saw nothing of the object: cannot fit a grid to the view")
+    pose = np.asarray(rest_pose, dtype=float).reshape(4, 4)
+    table = p @ pose[:3, :3].T + pose[:3, 3]
+    lo, hi = table.min(axis=0), table.max(axis=0)
+    lo[2] = min(lo[2], 0.0)
+    f, _, _ = shot.camera.basis
+    f_table = pose[:3, :3] @ f
+    ahead = np.array([f_table[0], f_table[1], 0.0])
+    if np.linalg.norm(ahead) > 1e-9:
+        ahead /= np.linalg.norm(ahead)
+        width = HIDDEN_DEPTH * float((hi - lo)[:2].max())
+        lo, hi = np.minimum(lo, lo + width * ahead), np.maximum(hi, hi + width * ahead)
+    corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(3, -1).T
+    inv = _table_to_object(pose)
+    obj = corners @ inv[:3, :3].T + inv[:3, 3]
+    return np.stack([obj.min(axis=0), obj.max(axis=0)])
 
 
 def free_in_front(grid: Grid, camera: Camera, depth: NDArray[np.float64]) -> NDArray[np.bool_]:

@@ -23,6 +23,7 @@ Everything works in continuous voxel coordinates ``u = (p - origin)/pitch + 0.5`
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 from numpy.typing import NDArray
 
 from core.grid import Grid
@@ -115,3 +116,21 @@ def _surface(tri: NDArray[np.float64], shape: tuple[int, int, int]) -> NDArray[n
         idx = idx[ok]
         out[idx[:, 0], idx[:, 1], idx[:, 2]] = True
     return out
+
+
+def volume_outside(mesh: trimesh.Trimesh, grid: Grid) -> float | None:
+    """Fraction of the (watertight) mesh's volume outside the grid's box, in [0, 1].
+
+    Exact: the volume of the mesh intersected with the grid's box (manifold3d
+    boolean). ``None`` if the boolean fails (a mesh that is not a volume).
+    """
+    lo, hi = grid.bounds
+    box = trimesh.creation.box(bounds=np.stack([lo, hi]))
+    try:
+        inside = trimesh.boolean.intersection([mesh, box], engine="manifold")
+    except (ValueError, RuntimeError):
+        return None
+    total = float(mesh.volume)
+    if not total > 0:
+        return None
+    return float(np.clip(1.0 - float(inside.volume) / total, 0.0, 1.0))

@@ -9,7 +9,7 @@ from core.cli import main as cli
 from core.hypotheses import load_hypotheses
 from core.objects import list_objects, load_mesh, load_object
 from core.pipeline import prepare
-from core.view import default_camera
+from core.view import capture, default_camera, view_bounds
 
 
 def test_prepare_is_cached_and_keyed(cache_path):
@@ -20,9 +20,12 @@ def test_prepare_is_cached_and_keyed(cache_path):
     assert a.ground_truth.dtype == bool and a.ground_truth.any()
     assert a.hypotheses.shape == (8, 20, 20, 20)
     assert set(a.timings) == {"ground_truth", "view", "hypotheses"}
-    # the grid spans the object by 16 voxels (0.8 R) and is centred on it
-    assert a.grid.pitch == pytest.approx(obj.mesh.extents.max() / 16)
-    assert np.allclose(a.grid.centre, obj.mesh.bounds.mean(axis=0))
+    # the grid spans what the view saw (plus the assumed hidden depth) by 16 voxels (0.8 R),
+    # centred on it, and holds the whole object
+    seen = view_bounds(capture(obj.mesh, a.view.camera), obj.rest_pose)
+    assert a.grid.pitch == pytest.approx((seen[1] - seen[0]).max() / 16)
+    assert np.allclose(a.grid.centre, seen.mean(axis=0))
+    assert a.volume_outside is not None and a.volume_outside <= 0.01
     b = prepare(load_object("cup"), resolution=20, n=8, seed=4)
     assert b.cache_hit and b.key == a.key
     assert np.array_equal(a.hypotheses, b.hypotheses)
@@ -101,3 +104,29 @@ def test_real_scan_end_to_end(shared_objects):
     g = gt.reshape(-1)
     best = ((singles & g).sum(axis=1) / (singles | g).sum(axis=1)).max()
     assert best < 0.97
+
+
+def test_a_hidden_back_changes_nothing_the_camera_sees(tmp_path):
+    # two objects with the same visible surface: a box, and the box with a low block behind it
+    # (hidden from the camera in front and above); same camera, grid and hypothesis files
+    import trimesh
+
+    front = trimesh.creation.box(bounds=[[-0.04, -0.03, 0.0], [0.04, 0.03, 0.10]])
+    block = trimesh.creation.box(bounds=[[-0.02, 0.029, 0.0], [0.02, 0.06, 0.03]])
+    backed = trimesh.boolean.union([front, block], engine="manifold")
+    paths = []
+    for name, mesh in (("plain", front), ("backed", backed)):
+        mesh_path = tmp_path / f"{name}.stl"
+        mesh.export(mesh_path)
+        out = tmp_path / f"{name}.npz"
+        args = ["hypotheses", "--mesh", str(mesh_path), "--n", "6", "--resolution", "20"]
+        assert cli([*args, "--out", str(out), "--no-cache"]) == 0
+        paths.append(out)
+    a, b = (np.load(p) for p in paths)
+    for key in ("hypotheses", "origin", "pitch"):
+        assert np.array_equal(a[key], b[key]), key
+    # the ground truths do differ: the block is there
+    assert (
+        load_mesh(tmp_path / "backed.stl").mesh.volume
+        > load_mesh(tmp_path / "plain.stl").mesh.volume
+    )

@@ -23,9 +23,10 @@ def test_formats_round_trip(tmp_path, ext):
     assert obj.name == "thing"
     assert obj.mesh.is_watertight
     assert obj.mesh.volume == pytest.approx(0.05 * 0.04 * 0.03, rel=1e-6)
-    # own frame kept (no recentring); the rest pose puts it on the table
+    # own frame kept (no recentring); the rest pose lifts its lowest point onto the table
+    # and keeps its own x, y (never the full bounds' centre: they include the hidden side)
     assert np.allclose(obj.mesh.bounds.mean(axis=0), [0.1, 0.2, 0.3], atol=1e-6)
-    assert np.allclose(obj.rest_pose[:3, 3], [-0.1, -0.2, -0.3 + 0.015], atol=1e-6)
+    assert np.allclose(obj.rest_pose[:3, 3], [0.0, 0.0, -0.3 + 0.015], atol=1e-6)
 
 
 def test_gltf_scene_with_two_geometries_is_concatenated(tmp_path):

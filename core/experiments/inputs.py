@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,10 @@ from core.grid import Grid
 from core.hypotheses import HypothesisSet, load_hypotheses, prepare
 from core.objects import ObjectMesh, resolve_object
 from core.view import DepthView
-from core.voxelize import ground_truth_voxels
+from core.voxelize import ground_truth_voxels, volume_outside
+
+#: fraction of the ground truth's volume outside the grid above which a run warns
+OUTSIDE_WARNING = 0.01
 
 
 @dataclass
@@ -110,6 +114,7 @@ class Resolver:
             )
             grid, gt, hyps, view = prep.grid, prep.ground_truth, prep.hypotheses, prep.view
             hidden = view.view_unknown
+            outside = prep.volume_outside
             source = "generated"
             extra = {"cache_key": prep.key}
             prepare_info = {
@@ -122,8 +127,15 @@ class Resolver:
             hyps = np.asarray(hs.hypotheses, dtype=np.float32)
             gt = ground_truth_voxels(self.obj.mesh, grid)
             hidden = hs.view_unknown
+            outside = volume_outside(self.obj.mesh, grid)
             source = "file"
         seconds = time.perf_counter() - t0
+        if outside is not None and outside > OUTSIDE_WARNING:
+            warnings.warn(
+                f"{self.obj.name}: {outside:.1%} of the object's volume lies outside the grid "
+                "(the grid is fitted to what the camera saw)",
+                stacklevel=2,
+            )
         info = {
             "object": {
                 "name": self.obj.name,
@@ -132,6 +144,7 @@ class Resolver:
                 "sha256": self.obj.sha256,
                 "extents_m": np.asarray(self.obj.mesh.extents, dtype=float).tolist(),
                 "ground_truth_voxels": int(np.count_nonzero(gt)),
+                "volume_outside_grid": outside,
             },
             "hypotheses": {
                 "source": source,
