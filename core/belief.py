@@ -31,8 +31,15 @@ MODES: tuple[str, ...] = values(WeightMode)
 
 _ACCEPTED_DTYPES = (np.float16, np.float32, np.float64, np.bool_)
 
-# bin edges of the binned entropy (thesis: "empty", "uncertain", "full")
+#: bins of the binned entropy (thesis: "empty", "uncertain", "full")
+BINS = 3
+#: bin edges of the thesis's 3-bin entropy
 BIN_EDGES = (1.0 / 3.0, 2.0 / 3.0)
+
+
+def bin_edges(bins: int) -> tuple[float, ...]:
+    """Inner edges ``k / bins`` (k = 1 .. bins-1) of ``bins`` equal bins on [0, 1]."""
+    return BIN_EDGES if int(bins) == 3 else tuple(k / int(bins) for k in range(1, int(bins)))
 
 
 def check_mode(mode: str) -> str:
@@ -176,12 +183,13 @@ class Belief:
         var = p @ np.square(s, dtype=np.float64) - m * m
         return np.maximum(var, 0.0).reshape(self.shape)
 
-    def entropy_tables(self) -> EntropyTables:
-        """Weight-independent bin tables for the entropy (computed once, shared)."""
-        tables = self._cache.get("entropy_tables")
+    def entropy_tables(self, bins: int = BINS) -> EntropyTables:
+        """Weight-independent bin tables for the ``bins``-bin entropy (computed once, shared)."""
+        key = f"entropy_tables_{int(bins)}"
+        tables = self._cache.get(key)
         if tables is None:
-            tables = EntropyTables.build(self.flat_hypotheses)
-            self._cache["entropy_tables"] = tables
+            tables = EntropyTables.build(self.flat_hypotheses, bins=bins)
+            self._cache[key] = tables
         return tables
 
     def null_voxels(self) -> NDArray[np.bool_]:
@@ -192,16 +200,16 @@ class Belief:
             self._cache["null"] = null
         return null
 
-    def entropy(self) -> NDArray[np.float64]:
-        """Binned entropy H(v) in bits (eqs. 11-12), (R, R, R)."""
-        t = self.entropy_tables()
+    def entropy(self, bins: int = BINS) -> NDArray[np.float64]:
+        """Binned entropy H(v) in bits (eqs. 11-12) with ``bins`` equal bins, (R, R, R)."""
+        t = self.entropy_tables(bins)
         h = np.zeros(self.size)
         h[t.voxels] = t.entropy(self.p[None, :])[0]
         return h.reshape(self.shape)
 
-    def global_entropy(self) -> float:
+    def global_entropy(self, bins: int = BINS) -> float:
         """Global entropy ``H_all = sum_v H(v)`` in bits (eq. 13)."""
-        return float(self.entropy_tables().global_entropy(self.p[None, :])[0])
+        return float(self.entropy_tables(bins).global_entropy(self.p[None, :])[0])
 
     def __repr__(self) -> str:
         return f"Belief(n={self.n}, shape={self.shape}, mode={self.mode!r})"
@@ -210,33 +218,37 @@ class Belief:
 class EntropyTables:
     """Bin-membership tables restricted to the voxels where hypotheses disagree.
 
-    A voxel whose hypotheses all fall in one bin has ``H = 0`` for every weight
-    vector, so only the ``V'`` "disagreement" voxels are kept (usually a small
-    part of the grid). Voxels with the same bin of every hypothesis have the
-    same entropy for every weight vector, so each distinct bin pattern (column)
-    is kept once with its multiplicity: ``in1``/``in2`` are ``(N, U)`` float32
-    indicators of bins ``[1/3, 2/3)`` and ``[2/3, 1]`` for the ``U`` distinct
-    patterns (bin 0's mass is ``1 - B1 - B2``), ``counts`` (U,) how many voxels
-    have each pattern, ``pattern`` (V',) which pattern each voxel has.
+    ``B`` equal bins ``[k/B, (k+1)/B)`` (the last one closed). A voxel whose
+    hypotheses all fall in one bin has ``H = 0`` for every weight vector, so
+    only the ``V'`` "disagreement" voxels are kept (usually a small part of the
+    grid). Voxels with the same bin of every hypothesis have the same entropy
+    for every weight vector, so each distinct bin pattern (column) is kept once
+    with its multiplicity: ``members[k - 1]`` is the ``(N, U)`` float32
+    indicator of bin ``k`` (k = 1 .. B-1) for the ``U`` distinct patterns (bin
+    0's mass is one minus the others), ``counts`` (U,) how many voxels have each
+    pattern, ``pattern`` (V',) which pattern each voxel has.
     """
 
     def __init__(
         self,
         voxels: NDArray[np.int64],
-        in1: NDArray[np.float32],
-        in2: NDArray[np.float32],
+        members: list[NDArray[np.float32]],
         counts: NDArray[np.float64],
         pattern: NDArray[np.int64],
     ):
         self.voxels = voxels
-        self.in1 = in1
-        self.in2 = in2
+        self.members = members
         self.counts = counts
         self.pattern = pattern
 
     @classmethod
-    def build(cls, flat: NDArray[np.float32]) -> EntropyTables:
-        b = (flat >= BIN_EDGES[0]).astype(np.int8) + (flat >= BIN_EDGES[1]).astype(np.int8)
+    def build(cls, flat: NDArray[np.float32], bins: int = BINS) -> EntropyTables:
+        """Tables of ``bins`` equal bins for hypotheses ``flat`` (N, V)."""
+        if int(bins) < 2:
+            raise ConfigError(f"entropy bins must be an integer >= 2, got {bins!r}")
+        b = np.zeros(flat.shape, dtype=np.int8)
+        for edge in bin_edges(int(bins)):
+            b += (flat >= edge).astype(np.int8)
         voxels = np.flatnonzero(b.min(axis=0) != b.max(axis=0)).astype(np.int64)
         sub = b[:, voxels]
         if voxels.size:
@@ -245,8 +257,7 @@ class EntropyTables:
             uniq, pattern, counts = sub, np.zeros(0, np.int64), np.zeros(0, np.int64)
         return cls(
             voxels,
-            (uniq == 1).astype(np.float32),
-            (uniq == 2).astype(np.float32),
+            [(uniq == k).astype(np.float32) for k in range(1, int(bins))],
             counts.astype(np.float64),
             np.asarray(pattern, dtype=np.int64).reshape(-1),
         )
@@ -259,14 +270,14 @@ class EntropyTables:
         and three log2 passes over (C, U).
         """
         p32 = np.asarray(p, dtype=np.float32)
-        b1 = p32 @ self.in1
-        b2 = p32 @ self.in2
-        b0 = 1.0 - b1
-        b0 -= b2
+        masses = [p32 @ m for m in self.members]
+        b0 = 1.0 - masses[0]
+        for m in masses[1:]:
+            b0 -= m
         np.maximum(b0, 0.0, out=b0)  # round-off
         h = _b_log2_b(b0)
-        h += _b_log2_b(b1)
-        h += _b_log2_b(b2)
+        for m in masses:
+            h += _b_log2_b(m)
         np.negative(h, out=h)
         return h
 

@@ -17,7 +17,7 @@ from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
 from core.optimise import check_step_size, update_weights
 from core.probe import validate_ground_truth
-from core.strategies import Strategy, infeasible_candidates
+from core.strategies import RandomStrategy, Strategy, infeasible_candidates
 from core.truth import PartialTruth
 
 
@@ -43,6 +43,7 @@ class TouchRecord:
     conflicts: int  # new conflicts this touch added to the partial truth
     score: float = float("nan")  # the strategy's criterion at the target
     jaccard_hidden: float = float("nan")  # Jaccard on the voxels the view did not observe
+    chosen_by: str = ""  # the strategy that chose the line (the fallback when nothing was left)
     extras: dict[str, Any] = field(default_factory=dict)
     observation: Observation | None = field(default=None, repr=False, compare=False)
 
@@ -83,6 +84,10 @@ class Exploration:
     outcomes: dict[str, int]
     weights_history: list[NDArray[np.float64]] = field(default_factory=list)
     jaccard_hidden: list[float] = field(default_factory=list)
+    #: touches whose strategy had nothing left to learn (fell back, or stopped the run)
+    nothing_to_learn: int = 0
+    #: the touch before which the run stopped (``exhausted="stop"``), or None
+    stopped_before: int | None = None
 
 
 def explore(
@@ -97,6 +102,7 @@ def explore(
     max_retries: int = 3,
     update: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     hidden: ArrayLike | None = None,
+    exhausted: str = "fallback",
     on_touch: Callable[[TouchRecord, Exploration], None] | None = None,
 ) -> Exploration:
     """Run ``touches`` touches and record each one.
@@ -120,6 +126,13 @@ def explore(
     truth (and, with a ``hidden`` mask, the voxels the view did not observe,
     as ``jaccard_hidden``: what the touches taught beyond the view). The
     weights are re-fitted by ``update`` (:func:`core.optimise.update_weights`).
+    When the strategy finds nothing left to learn (``Selection.informative`` is
+    False), ``exhausted="fallback"`` takes that touch's line from the
+    ``random`` strategy instead (recorded in ``chosen_by``) and ``"stop"`` ends
+    the run before it. Random draws come from one stream per touch
+    (``default_rng((seed, touch))``), so the retries of one touch do not shift
+    the lines of the next: two probes on the same seed get the same first line
+    every touch.
     ``on_touch(record, exploration_so_far)`` is called after each touch.
     The same seed gives the same records (timings aside).
     """
@@ -143,7 +156,9 @@ def explore(
             return float("nan")
         return jaccard(b.projected()[hidden_mask], g[hidden_mask])
 
-    rng = np.random.default_rng(seed)
+    if exhausted not in ("fallback", "stop"):
+        raise ConfigError(f"exhausted must be 'fallback' or 'stop', got {exhausted!r}")
+    fallback = RandomStrategy()
     truth = PartialTruth(belief.shape)
     ex = Exploration(
         records=[],
@@ -158,6 +173,8 @@ def explore(
     tried: set[int] = set()  # targets of earlier touches, excluded from later ones
     pre_check = strategy.uses_candidates  # the probe's pre-check applies to candidates
     for n in range(1, int(touches) + 1):
+        rng = np.random.default_rng((int(seed), n))  # one stream per touch
+        chooser: Strategy = strategy
         exclude: set[int] = set()
         retries = 0
         select_s = probe_s = 0.0
@@ -170,15 +187,24 @@ def explore(
         while True:
             t0 = time.perf_counter()
             try:
-                sel = strategy.select(
+                sel = chooser.select(
                     ex.belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=g
                 )
             except NoCandidateError:
                 if not tried:
                     raise
                 tried.clear()
-                sel = strategy.select(
+                sel = chooser.select(
                     ex.belief, truth, rng, exclude=frozenset(exclude), ground_truth=g
+                )
+            if not sel.informative and chooser is strategy:
+                ex.nothing_to_learn += 1
+                if exhausted == "stop":
+                    ex.stopped_before = n
+                    break
+                chooser = fallback
+                sel = chooser.select(
+                    ex.belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=g
                 )
             t1 = time.perf_counter()
             obs = probe.touch(sel.target, sel.approach, sel.start)
@@ -189,6 +215,8 @@ def explore(
                 break
             exclude.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
             retries += 1
+        if ex.stopped_before is not None:
+            break
         tried.update(exclude - infeasible)
         tried.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
         before = len(truth)
@@ -222,6 +250,7 @@ def explore(
             conflicts=conflicts,
             score=float(sel.score),
             jaccard_hidden=hidden_jaccard(ex.belief),
+            chosen_by=chooser.name,
             extras=dict(obs.extras),
             observation=obs,
         )

@@ -8,10 +8,12 @@ from conftest import voxel_centres
 
 from core import (
     Belief,
+    ConfigError,
     GridError,
     GroundTruthError,
     IdealProbe,
     Observation,
+    Outcome,
     Probe,
     best_single,
     explore,
@@ -286,3 +288,45 @@ def test_oracle_falls_back_to_the_best_single_hypothesis():
     np.testing.assert_array_equal(w, np.eye(10)[true_i])
     with pytest.raises(GridError):
         best_single(b, np.ones((8, 8, 8), bool))
+
+
+def test_nothing_left_to_learn_falls_back_to_random_lines_or_stops():
+    # every hypothesis is the ground truth: no variance anywhere, nothing to learn
+    gt = box(np.array([5, 5, 5]), np.array([11, 11, 11]))
+    h = np.repeat(gt[None].astype(np.float32), 4, axis=0)
+    b = Belief(h)
+    ex = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=3, seed=0)
+    assert ex.nothing_to_learn == 3 and ex.stopped_before is None
+    assert [r.chosen_by for r in ex.records] == ["random"] * 3
+    assert all(r.strategy == "variance" for r in ex.records)
+    stopped = explore(
+        b, gt, IdealProbe(gt), make_strategy("variance"), touches=3, seed=0, exhausted="stop"
+    )
+    assert stopped.records == [] and stopped.stopped_before == 1 and len(stopped.jaccard) == 1
+    with pytest.raises(ConfigError, match="exhausted"):
+        explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=1, exhausted="never")
+
+
+class UnreachableOnce(IdealProbe):
+    """Unreachable on its first call, then the ideal probe."""
+
+    def __init__(self, gt):
+        super().__init__(gt)
+        self.failed = False
+
+    def touch(self, target, approach, start=None):
+        if not self.failed:
+            self.failed = True
+            return Observation(np.zeros((0, 3), np.int64), None, Outcome.UNREACHABLE)
+        return super().touch(target, approach, start)
+
+
+def test_retries_do_not_shift_the_random_lines_of_later_touches():
+    h, gt, _ = truth_among_distractors(n=8)
+    runs = [
+        explore(Belief(h), gt, probe, make_strategy("random"), touches=4, seed=3)
+        for probe in (IdealProbe(gt), UnreachableOnce(gt))
+    ]
+    assert runs[1].records[0].retries == 1
+    lines = [[(r.target, r.approach) for r in ex.records[1:]] for ex in runs]
+    assert lines[0] == lines[1]  # touches 2-4 drew the same lines despite the retry

@@ -96,13 +96,15 @@ def test_local_strategies_pick_argmax_and_respect_exclude(name, best, score, sec
     )
     assert tuple(sel2.target) == second
     assert sel2.score == pytest.approx(second_score, rel=1e-6)
-    # with A and B excluded: entropy ties at 0 everywhere -> the lowest flat index,
-    # the cube's corner (1, 1, 1); variance still prefers C
+    # with A and B excluded: variance prefers C; entropy ties at 0 everywhere, so the tie
+    # goes to the larger variance (C again, not the lowest flat index (1, 1, 1)) and the
+    # strategy says it has nothing left to learn
     two = frozenset({flat, int(np.ravel_multi_index(second, b.shape))})
     sel3 = make_strategy(name).select(
         b, PartialTruth(b.shape), np.random.default_rng(0), exclude=two
     )
-    assert tuple(sel3.target) == ((1, 3, 3) if name == "variance" else (1, 1, 1))
+    assert tuple(sel3.target) == (1, 3, 3)
+    assert sel3.informative == (name == "variance")
 
 
 def test_random_strategy_contact_guarantee_and_seed():
@@ -248,3 +250,44 @@ def test_all_excluded_raises():
         make_strategy("entropy").select(
             b, PartialTruth(b.shape), np.random.default_rng(0), exclude=frozenset(cand.tolist())
         )
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+@pytest.mark.parametrize("step", [1.0, 0.6])
+def test_least_change_lookahead_is_the_real_update_per_outcome(mode, step):
+    # expected-global-entropy under --update least-change: every outcome's H_all equals a
+    # brute-force loop that adds the outcome to the partial truth and runs update_weights
+    from core import update_weights
+    from core.strategies.global_entropy import least_change_global_entropy
+
+    b, gt = small_belief(mode=mode, r=10, n=8)
+    truth = observed_truth(b, gt)
+    strategy = ExpectedGlobalEntropyStrategy(step_size=step, update="least-change")
+    p, cand = candidate_targets(b, frozenset(), truth)
+    owner, prob, scenarios = strategy.outcomes(b, p, cand)
+    fast = least_change_global_entropy(b, truth, scenarios, step_size=step)
+    for i in range(len(scenarios)):
+        ok = scenarios.valid[i]
+        t2 = truth.copy()
+        voxels = np.stack(np.unravel_index(scenarios.flats[i][ok], b.shape), axis=-1)
+        vals = scenarios.vals[i][ok]
+        contact = voxels[vals >= 0.5]
+        t2.add(Observation(voxels[vals < 0.5], contact[0] if len(contact) else None,
+                           "contact" if len(contact) else "miss"))  # fmt: skip
+        ref = update_weights(b, t2, step, method="least-change").global_entropy()
+        assert fast[i] == pytest.approx(ref, rel=1e-6, abs=1e-6), i
+    # and the strategy scores are their expectation
+    scores = strategy.scores(b, truth, p, cand)
+    want = np.bincount(owner, weights=prob * fast, minlength=cand.size) / np.bincount(
+        owner, weights=prob, minlength=cand.size
+    )
+    np.testing.assert_allclose(scores, want)
+
+
+def test_global_entropy_under_least_change_says_nothing_is_left_to_learn():
+    # P as the stand-in truth: every simulated touch is already explained, nothing moves
+    b, gt = small_belief(r=10, n=8)
+    truth = PartialTruth(b.shape)
+    sel = GlobalEntropyStrategy(update="least-change").select(b, truth, np.random.default_rng(0))
+    assert not sel.informative
+    assert sel.score == pytest.approx(b.global_entropy())

@@ -181,6 +181,13 @@ class RunConfig:
         sweepable=True,
     )
     touches: int = option(10, "touches per run", metavar="K")
+    bins: int = option(3, "entropy strategy: number of equal bins (the thesis's 3)", metavar="B")
+    exhausted: str = option(
+        "fallback",
+        "when no candidate has anything to teach by the strategy's criterion: fall back to "
+        "random lines for that touch, or stop the run",
+        choices=("fallback", "stop"),
+    )
     step_size: float = option(1.0, "weight step size delta in (0, 1]", metavar="D", sweepable=True)
     weights: WeightMode = option(
         WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
@@ -250,6 +257,7 @@ class RunConfig:
         p = self.physical
         checks: tuple[tuple[bool, str], ...] = (
             (int(self.touches) >= 0, f"--touches must be >= 0, got {self.touches}"),
+            (int(self.bins) >= 2, f"--bins must be >= 2, got {self.bins}"),
             (
                 0.0 < float(self.step_size) <= 1.0,
                 f"--step-size must be in (0, 1], got {self.step_size}",

@@ -19,7 +19,9 @@ A run's folder holds (a stable contract; outside scripts read these):
     ``ideal_contact_voxel_same_line`` and ``contact_distance_voxels`` give the
     ideal probe's outcome and contact voxel on the same line and the Euclidean
     distance (voxels) between the two contact voxels. ``jaccard_hidden`` is the
-    Jaccard after the touch on the voxels the view did not observe. Floats are written with ``repr`` so they round-trip
+    Jaccard after the touch on the voxels the view did not observe;
+    ``chosen_by`` the strategy that chose the line (``random`` where the run's
+    strategy had nothing left to learn and fell back). Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -92,6 +94,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "ideal_contact_voxel_same_line",
     "contact_distance_voxels",
     "jaccard_hidden",
+    "chosen_by",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -156,6 +159,7 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "wall_time_s": extras.get("wall_time_s"),
         "retract_ok": extras.get("retract_ok"),
         "jaccard_hidden": record.jaccard_hidden,
+        "chosen_by": record.chosen_by,
     }
     return {k: format_cell(v) for k, v in values.items()}
 

@@ -52,7 +52,7 @@ from core.io import DiskCache, atomic_save_npz, content_key
 from core.metrics import upper_bounds
 from core.observation import Probe
 from core.probe import IdealProbe
-from core.strategies import make_strategy
+from core.strategies import make_run_strategy
 from core.truth import PartialTruth
 
 #: upper bounds per (hypotheses, ground truth, weight mode); v2: oracle never below best single
@@ -153,7 +153,9 @@ def run_loop(
     last, each atomically, so a folder with a summary holds a finished run.
     """
     belief0 = Belief(inputs.hypotheses, mode=config.weights)
-    strategy = make_strategy(config.strategy)
+    strategy = make_run_strategy(
+        config.strategy, bins=config.bins, step_size=config.step_size, update=config.update
+    )
     label = f"[{config.probe} {config.strategy}]"
     curve: list[float] = []
     lines: list[LineCall] = []
@@ -193,6 +195,7 @@ def run_loop(
         max_retries=int(config.max_retries),
         update=config.update,
         hidden=inputs.hidden,
+        exhausted=config.exhausted,
         on_touch=_on_touch,
     )
     explore_s = time.perf_counter() - t0
@@ -221,6 +224,8 @@ def run_loop(
         "upper_bounds": upper,
         "outcomes": {str(k): int(v) for k, v in exploration.outcomes.items()},
         "n_touches": len(records),
+        "nothing_to_learn": exploration.nothing_to_learn,
+        "stopped_before": exploration.stopped_before,
         "conflicts": int(exploration.truth.conflicts),
         "retries": int(sum(r.retries for r in records)),
         "final_weights": np.asarray(exploration.belief.weights, dtype=float).tolist(),

@@ -5,7 +5,9 @@ Candidates are the surface voxels of the projected shape ``P`` (if ``P`` is
 empty: the surface of ``c >= max(c) / 2``) not yet in the partial truth
 (re-touching an observed voxel tells nothing new; if every surface voxel is
 observed, all are candidates), minus ``exclude`` (flat indices of targets
-already found unreachable this touch). Ties break by lowest flat index.
+already found unreachable this touch). Ties break by a stated rule
+(:func:`best_candidate`): the larger weighted variance, then the larger
+binned entropy, and only then the lowest flat index.
 """
 
 from __future__ import annotations
@@ -38,12 +40,17 @@ class Selection:
         start: (3,) int64 start voxel v_s (where ``v_t - t a`` leaves the grid).
         score: the strategy's criterion at the target: variance, entropy (bits),
             predicted / expected ``H_all`` (bits), NaN for random.
+        informative: False when no candidate has anything to teach by the
+            strategy's criterion (every variance or entropy is 0, or every
+            predicted ``H_all`` is the same): the target is then only the
+            tie-break's choice, and :func:`core.explore.explore` falls back or stops.
     """
 
     target: NDArray[np.int64]
     approach: NDArray[np.float64]
     start: NDArray[np.int64]
     score: float
+    informative: bool = True
 
 
 class Strategy(abc.ABC):
@@ -54,10 +61,13 @@ class Strategy(abc.ABC):
         uses_candidates: Whether it chooses among the belief's surface
             candidates (:func:`candidate_targets`), so that a probe's pre-check
             can rule some out first; false for a strategy that draws its own lines.
+        run_options: The run's options the strategy takes (``bins``,
+            ``step_size``, ``update``), passed by :func:`make_run_strategy`.
     """
 
     name: ClassVar[str] = ""
     uses_candidates: ClassVar[bool] = True
+    run_options: ClassVar[frozenset[str]] = frozenset()
 
     @abc.abstractmethod
     def select(
@@ -110,6 +120,31 @@ def make_strategy(name: str, **opts: Any) -> Strategy:
         ) from None
 
 
+def make_run_strategy(name: str, **run_options: Any) -> Strategy:
+    """A strategy for a run: :func:`make_strategy` with the run options it takes."""
+    cls = _REGISTRY.get(name)
+    if cls is None:
+        return make_strategy(name)  # the unknown-name error
+    return make_strategy(name, **{k: v for k, v in run_options.items() if k in cls.run_options})
+
+
+# ---------------------------------------------------------------------- ties
+def best_candidate(*criteria: NDArray[np.floating[Any]]) -> int:
+    """Index of the best candidate: largest first criterion, ties by the next ones.
+
+    Values within 1e-12 (relative) of the best count as tied; after the last
+    criterion the lowest index (lowest flat index) decides.
+    """
+    alive = np.ones(np.asarray(criteria[0]).shape[0], dtype=bool)
+    for c in criteria:
+        v = np.asarray(c, dtype=np.float64)
+        best = float(v[alive].max())
+        alive &= v >= best - 1e-12 * max(1.0, abs(best))
+        if np.count_nonzero(alive) == 1:
+            break
+    return int(np.flatnonzero(alive)[0])
+
+
 # ---------------------------------------------------------------------- candidates
 def candidate_targets(
     belief: Belief, exclude: frozenset[int] = frozenset(), truth: PartialTruth | None = None
@@ -148,6 +183,7 @@ def make_selection(
     *,
     score: float,
     approach: ArrayLike | None = None,
+    informative: bool = True,
 ) -> Selection:
     """The selection of target ``target_flat`` on shape ``p``: the approach vector of
     :func:`core.geometry.approach_vectors` on ``p`` unless given, and its start voxel."""
@@ -157,7 +193,7 @@ def make_selection(
         if approach is None
         else np.asarray(approach, dtype=float)
     )
-    return Selection(target, a, start_voxel(p.shape, target, a), float(score))
+    return Selection(target, a, start_voxel(p.shape, target, a), float(score), informative)
 
 
 def infeasible_candidates(

@@ -20,7 +20,15 @@ gradient method (glued to the belief by :func:`lookahead_global_entropy`).
 ``lookahead="loop"`` runs exactly those semantics one candidate at a time (the
 brute-force reference of the tests); ``lookahead="slsqp"`` is the thesis's
 loop (per candidate: cast, full :func:`core.optimise.update_weights` with
-SLSQP, ``H_all``), very slow.
+SLSQP, ``H_all``), very slow. With ``update="least-change"`` the look-ahead is
+exact instead (:func:`least_change_global_entropy`).
+
+Ties (the same predicted ``H_all``) break by the larger weighted variance, then
+the larger binned entropy. When no candidate's predicted ``H_all`` is below
+today's, nothing is left to learn by the criterion (``Selection.informative``
+is False). With ``P`` standing in for the ground truth, ``global-entropy``
+under the least-change update is always in that state: a touch simulated on
+``P`` is already explained by the current weights, so nothing would move.
 """
 
 from __future__ import annotations
@@ -31,14 +39,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.belief import Belief, frequency_weights
+from core.choices import UpdateMethod
 from core.errors import ConfigError
 from core.geometry import approach_lines, approach_vectors, traverse_many
+from core.least_change import least_change_weights
 from core.lookahead import LookaheadProblem, lookahead_weights
 from core.optimise import DEFAULT_ANNEAL, Anneal, check_step_size, update_weights
 from core.probe import IdealProbe, first_hits
 from core.strategies.base import (
     Selection,
     Strategy,
+    best_candidate,
     candidate_targets,
     flat_to_voxels,
     make_selection,
@@ -205,11 +216,63 @@ def lookahead_global_entropy(
     return out
 
 
+def least_change_global_entropy(
+    belief: Belief,
+    truth: PartialTruth,
+    scenarios: Scenarios,
+    *,
+    step_size: float = 1.0,
+) -> NDArray[np.float64]:
+    """``H_all`` (C,) after the least-change update for C simulated observations.
+
+    Exactly the update a run with ``--update least-change`` applies
+    (:func:`core.least_change.least_change_weights`, blended by ``step_size``),
+    with each scenario's voxels observed on top of ``truth`` (its values
+    override). A scenario the current weights already explain (with the
+    partial truth) leaves them unchanged, so its ``H_all`` is today's without
+    solving anything; only the others solve a QP. Identical scenarios are
+    solved once.
+    """
+    c = len(scenarios)
+    h_now = belief.global_entropy()
+    out = np.full(c, h_now)
+    if c == 0:
+        return out
+    combined = belief.combined().reshape(-1)
+    state = truth.state
+    explained_now = bool(np.all((combined[truth.indices] >= 0.5) == (truth.values >= 0.5)))
+    seen = np.where(
+        scenarios.valid, (combined[scenarios.flats] >= 0.5) == (scenarios.vals >= 0.5), True
+    )
+    todo = np.flatnonzero(~(seen.all(axis=1) & explained_now))
+    if todo.size == 0:
+        return out
+    codes = _encode_rows(scenarios.take(todo))
+    _, first, inverse = np.unique(codes, axis=0, return_index=True, return_inverse=True)
+    flat_h = belief.flat_hypotheses
+    weights = np.empty((first.size, belief.n))
+    for u, row in enumerate(todo[first]):  # one QP per distinct scenario that teaches something
+        ok = scenarios.valid[row]
+        f, v = scenarios.flats[row][ok], scenarios.vals[row][ok]
+        obs = state.astype(np.float64)  # -1 unseen
+        obs[f] = v
+        idx = np.flatnonzero(obs >= 0)
+        res = least_change_weights(
+            flat_h[:, idx].T.astype(np.float64), obs[idx], belief.weights, mode=belief.mode
+        )
+        weights[u] = np.clip(belief.weights + step_size * (res.weights - belief.weights), 0.0, 1.0)
+    h_u = belief.entropy_tables().global_entropy(frequency_weights(weights))
+    out[todo] = h_u[inverse.reshape(-1)]
+    return out
+
+
 @register
 class GlobalEntropyStrategy(Strategy):
     """Lowest ``H_all`` after a simulated touch on ``P`` (see module docstring).
 
-    Options: ``step_size`` (look-ahead blend, default 1.0), ``anneal`` (the
+    Options: ``step_size`` (look-ahead blend, default 1.0), ``update`` (the
+    update simulated: ``"thesis"``, by the batched look-ahead, or
+    ``"least-change"``, exactly; a run passes its own), ``anneal`` (the
     steepness schedule, :class:`core.optimise.Anneal`), ``iters`` /
     ``first_iters`` (gradient steps per stage / in the first stage of the
     batched look-ahead), ``lookahead`` in ``("batched", "loop", "slsqp")``.
@@ -217,11 +280,13 @@ class GlobalEntropyStrategy(Strategy):
 
     name = "global-entropy"
     LOOKAHEADS: tuple[str, ...] = ("batched", "loop", "slsqp")
+    run_options = frozenset({"step_size", "update"})
 
     def __init__(
         self,
         *,
         step_size: float = 1.0,
+        update: UpdateMethod | str = UpdateMethod.THESIS,
         anneal: Anneal = DEFAULT_ANNEAL,
         iters: int = 4,
         first_iters: int = 50,
@@ -234,6 +299,7 @@ class GlobalEntropyStrategy(Strategy):
         if int(iters) < 1:
             raise ConfigError(f"iters must be a positive integer, got {iters!r}")
         self.step_size = check_step_size(step_size)
+        self.update = UpdateMethod(update)
         self.anneal = anneal
         self.iters = int(iters)
         self.first_iters = int(first_iters)
@@ -242,7 +308,10 @@ class GlobalEntropyStrategy(Strategy):
     def _global_entropy(
         self, belief: Belief, truth: PartialTruth, scenarios: Scenarios, *, dedup: bool = True
     ) -> NDArray[np.float64]:
-        """:func:`lookahead_global_entropy` with this strategy's options."""
+        """``H_all`` after this strategy's update for each scenario: the least-change
+        update exactly, or the thesis update by the batched look-ahead."""
+        if self.update == UpdateMethod.LEAST_CHANGE:
+            return least_change_global_entropy(belief, truth, scenarios, step_size=self.step_size)
         return lookahead_global_entropy(
             belief,
             truth,
@@ -313,8 +382,11 @@ class GlobalEntropyStrategy(Strategy):
     ) -> Selection:
         p, cand = candidate_targets(belief, exclude, truth)
         h = self.scores(belief, truth, p, cand)
-        i = int(np.argmin(h))  # first minimum = lowest flat index
-        return make_selection(p, int(cand[i]), score=float(h[i]))
+        variance = belief.variance().reshape(-1)[cand]
+        i = best_candidate(-h, variance, belief.entropy().reshape(-1)[cand])
+        h_now = belief.global_entropy()
+        informative = bool(h[i] < h_now - 1e-9 * max(1.0, h_now))
+        return make_selection(p, int(cand[i]), score=float(h[i]), informative=informative)
 
 
 @register
@@ -329,6 +401,7 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
         *,
         min_probability: float = 1e-2,
         step_size: float = 1.0,
+        update: UpdateMethod | str = UpdateMethod.THESIS,
         anneal: Anneal = DEFAULT_ANNEAL,
         iters: int = 4,
         first_iters: int = 50,
@@ -336,6 +409,7 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
     ) -> None:
         super().__init__(
             step_size=step_size,
+            update=update,
             anneal=anneal,
             iters=iters,
             first_iters=first_iters,
