@@ -16,8 +16,10 @@ with a small margin m, solved by daqp (a dual active-set QP solver). Where
 the old weights already explain every observation (``c(v) >= 0.5`` exactly
 on the observed-occupied voxels), nothing moves. Where no weights explain
 every observation (the hypotheses contradict one another or the evidence),
-an elastic LP (HiGHS: the least total violation of the rows) finds the rows
-that can be kept together, and the least change that keeps
+the observed voxels no weights can explain even alone are dropped first; if
+the rest still cannot all hold, an elastic QP (a penalty per unit of each
+row's violation, by constraint generation) finds the rows that can be kept
+together, and the least change that keeps
 them is taken; it replaces the old weights only if it raises the hard
 partial-truth Jaccard, so the update never lowers it.
 
@@ -33,13 +35,15 @@ from enum import StrEnum
 import daqp
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 from core.choices import WeightMode
 from core.errors import WeightError
 
 #: default margin m of the explained rows (combined-shape units, c in [0, 1])
 MARGIN = 0.02
+#: elastic problem: cost per unit of a row's violation, and the slacks' small curvature
+PENALTY = 100.0
+SLACK_CURVATURE = 1e-3
 #: daqp exit flag of an optimal solution
 _OPTIMAL = 1
 #: daqp sense code of an equality row
@@ -94,13 +98,38 @@ def partial_jaccard(c_obs: ArrayLike, observed: ArrayLike) -> float:
 def _signed_rows(
     s_obs: NDArray[np.float64], observed: NDArray[np.float64], margin: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Rows ``a . w <= b`` of the explained-constraints, duplicates removed."""
+    """Rows ``a . w <= b`` of the explained-constraints, one per observed voxel."""
     occupied = observed >= 0.5
     a = np.where(occupied[:, None], -s_obs, s_obs)
     b = np.where(occupied, -(0.5 + margin), 0.5 - margin)
-    _, first = np.unique(np.column_stack([a, b]), axis=0, return_index=True)
+    return a, b
+
+
+def _unique_rows(
+    a: NDArray[np.float64], b: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The rows with duplicates removed (in their first order): a QP solver's active set
+    must not hold the same row twice."""
+    if a.shape[0] < 2:
+        return a, b
+    rows = np.ascontiguousarray(np.column_stack([a, b]))
+    keys = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).reshape(-1)
+    _, first = np.unique(keys, return_index=True)
     index = np.sort(first)
     return a[index], b[index]
+
+
+def _possible_alone(
+    a: NDArray[np.float64], b: NDArray[np.float64], mode: WeightMode
+) -> NDArray[np.bool_]:
+    """(M,) bool: can some weights of the mode's feasible set satisfy each row on its own?
+
+    The smallest ``a . w`` over the box is ``sum min(a_i, 0)``; over the simplex it is
+    ``min_i a_i``. A row that fails alone is dropped before anything else: no
+    weights explain that voxel.
+    """
+    low = a.min(axis=1) if mode == WeightMode.NORMALIZED else np.minimum(a, 0.0).sum(axis=1)
+    return low <= b + 1e-12
 
 
 def _solve(
@@ -131,28 +160,97 @@ def _solve(
     return w / w.sum() if mode == WeightMode.NORMALIZED else w
 
 
-def _keepable_rows(
-    a: NDArray[np.float64], b: NDArray[np.float64], mode: WeightMode
-) -> NDArray[np.bool_] | None:
-    """Rows that can hold together: the elastic LP ``min sum s, a w - s <= b, s >= 0``.
+def _solve_generated(
+    w_old: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    mode: WeightMode,
+    *,
+    tol: float = 1e-7,
+    rounds: int = 50,
+) -> NDArray[np.float64] | None:
+    """:func:`_solve` by constraint generation: the same optimum, from small QPs.
 
-    Rows with zero violation at the LP optimum are kept (an L1 relaxation of
-    "drop the fewest rows"). ``None`` if the LP fails.
+    Start from the rows the old weights violate, solve, add every row the
+    solution violates, repeat: a solution of the relaxed QP that satisfies
+    every row is the full QP's optimum (the objective is convex). Usually one
+    or two rounds of a handful of rows instead of one QP with every observed
+    voxel. Falls back to the full QP after ``rounds`` rounds.
+    """
+    active = a @ w_old > b + tol
+    for _ in range(rounds):
+        w = _solve(w_old, *_unique_rows(a[active], b[active]), mode)
+        if w is None:
+            return None  # a subset of the rows is already infeasible: so is the whole
+        violated = a @ w > b + tol
+        if not (violated & ~active).any():
+            return w
+        active |= violated
+    return _solve(w_old, *_unique_rows(a, b), mode)
+
+
+def _keepable_rows(
+    w_old: NDArray[np.float64],
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    mode: WeightMode,
+    *,
+    tol: float = 1e-7,
+    rounds: int = 50,
+) -> NDArray[np.bool_] | None:
+    """Rows that can hold together, from the elastic problem (:func:`_elastic`).
+
+    Rows the elastic optimum satisfies are kept (an L1 relaxation of "drop the
+    fewest rows"). Solved by constraint generation like :func:`_solve_generated`:
+    the rows the old weights violate, growing by every row the solution
+    violates (a solution that satisfies all the other rows is optimal for the
+    whole problem, whose other rows then need no slack). ``None`` if daqp fails.
+    """
+    active = a @ w_old > b + tol
+    for _ in range(rounds):
+        slack = _elastic(w_old, *_unique_rows(a[active], b[active]), mode)
+        if slack is None:
+            return None
+        w, _ = slack
+        violated = a @ w > b + tol
+        if not (violated & ~active).any():
+            kept = a[active] @ w <= b[active] + tol
+            keep = ~active.copy()
+            keep[np.flatnonzero(active)] = kept
+            return keep
+        active |= violated
+    return None
+
+
+def _elastic(
+    w_old: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], mode: WeightMode
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """The elastic problem on rows ``a w <= b``: ``(w, slack)``, or ``None`` if daqp fails.
+
+    ``min PENALTY sum s + ||w - w_old||^2 / 2 + SLACK_CURVATURE ||s||^2 / 2`` subject to
+    ``a w - s <= b``, ``s >= 0`` and the mode's constraints: a row is given up only
+    where keeping it would cost more than ``PENALTY`` per unit of violation.
     """
     m, n = a.shape
-    cost = np.concatenate([np.zeros(n), np.ones(m)])
-    a_ub = np.hstack([a, -np.eye(m)])
-    eq = None
+    h = np.concatenate([np.ones(n), np.full(m, SLACK_CURVATURE)])
+    f = np.concatenate([-w_old, np.full(m, PENALTY)])
+    rows = np.hstack([a, -np.eye(m)])
+    upper = [np.ones(n), np.full(m, 1e30), b]
+    lower = [np.zeros(n), np.zeros(m), np.full(m, -1e30)]
+    sense = np.zeros(n + m + m, dtype=np.int32)
     if mode == WeightMode.NORMALIZED:
-        eq = np.concatenate([np.ones(n), np.zeros(m)])[None]
-    bounds = [(0.0, 1.0)] * n + [(0.0, None)] * m
-    res = linprog(
-        cost, A_ub=a_ub, b_ub=b, A_eq=eq, b_eq=None if eq is None else [1.0], bounds=bounds,
-        method="highs",
+        rows = np.vstack([rows, np.concatenate([np.ones(n), np.zeros(m)])[None]])
+        upper.append(np.ones(1))
+        lower.append(np.ones(1))
+        sense = np.append(sense, np.int32(_EQUALITY))
+    x, _, flag, _ = daqp.solve(
+        np.diag(h), f, np.ascontiguousarray(rows), np.concatenate(upper), np.concatenate(lower),
+        sense,
     )  # fmt: skip
-    if res.status != 0:
+    if flag != _OPTIMAL:
         return None
-    return np.asarray(res.x[n:]) <= 1e-9
+    x = np.asarray(x, dtype=np.float64)
+    return x[:n], x[n:]
 
 
 def least_change_weights(
@@ -192,13 +290,17 @@ def least_change_weights(
     if o.size == 0 or explained(c0, o).all():
         return LeastChange(w0.copy(), LeastChangeStatus.UNCHANGED, 0, j0, j0)
     a, b = _signed_rows(s, o, float(margin))
-    w = _solve(w0, a, b, mode)
+    w = _solve_generated(w0, a, b, mode)
     status = LeastChangeStatus.EXPLAINED
     if w is None:
         status = LeastChangeStatus.RELAXED
-        keep = _keepable_rows(a, b, mode)
-        if keep is not None:
-            w = _solve(w0, a[keep], b[keep], mode)
+        alone = _possible_alone(a, b, mode)
+        a, b = a[alone], b[alone]
+        w = _solve_generated(w0, a, b, mode)
+        if w is None:
+            keep = _keepable_rows(w0, a, b, mode)
+            if keep is not None:
+                w = _solve_generated(w0, a[keep], b[keep], mode)
     if w is not None:
         j1 = partial_jaccard(s @ w, o)
         if j1 > j0:

@@ -239,7 +239,6 @@ def least_change_global_entropy(
     if c == 0:
         return out
     combined = belief.combined().reshape(-1)
-    state = truth.state
     explained_now = bool(np.all((combined[truth.indices] >= 0.5) == (truth.values >= 0.5)))
     seen = np.where(
         scenarios.valid, (combined[scenarios.flats] >= 0.5) == (scenarios.vals >= 0.5), True
@@ -250,15 +249,22 @@ def least_change_global_entropy(
     codes = _encode_rows(scenarios.take(todo))
     _, first, inverse = np.unique(codes, axis=0, return_index=True, return_inverse=True)
     flat_h = belief.flat_hypotheses
+    s_truth = flat_h[:, truth.indices].T.astype(np.float64)  # (M, N) observed rows
+    o_truth = truth.values
+    pos = np.full(belief.size, -1, dtype=np.int64)
+    pos[truth.indices] = np.arange(truth.indices.size)
     weights = np.empty((first.size, belief.n))
     for u, row in enumerate(todo[first]):  # one QP per distinct scenario that teaches something
         ok = scenarios.valid[row]
         f, v = scenarios.flats[row][ok], scenarios.vals[row][ok]
-        obs = state.astype(np.float64)  # -1 unseen
-        obs[f] = v
-        idx = np.flatnonzero(obs >= 0)
+        keep = np.ones(o_truth.size, dtype=bool)
+        again = pos[f]
+        keep[again[again >= 0]] = False  # the scenario's value overrides (latest wins)
         res = least_change_weights(
-            flat_h[:, idx].T.astype(np.float64), obs[idx], belief.weights, mode=belief.mode
+            np.vstack([s_truth[keep], flat_h[:, f].T]),
+            np.concatenate([o_truth[keep], v]),
+            belief.weights,
+            mode=belief.mode,
         )
         weights[u] = np.clip(belief.weights + step_size * (res.weights - belief.weights), 0.0, 1.0)
     h_u = belief.entropy_tables().global_entropy(frequency_weights(weights))
