@@ -57,6 +57,12 @@ from core.strategies.base import (
 )
 from core.truth import PartialTruth
 
+#: gradient steps per annealing stage / in the first stage of the batched look-ahead: with
+#: 8 / 100 its choice is among the exact loop's top 3 in 13 of 14 measured states (4 / 50:
+#: 12 of 14) at about 1.3x the time (bench/bench_lookahead.py)
+ITERS = 8
+FIRST_ITERS = 100
+
 
 @dataclass(frozen=True)
 class Scenarios:
@@ -294,8 +300,8 @@ class GlobalEntropyStrategy(Strategy):
         step_size: float = 1.0,
         update: UpdateMethod | str = UpdateMethod.THESIS,
         anneal: Anneal = DEFAULT_ANNEAL,
-        iters: int = 4,
-        first_iters: int = 50,
+        iters: int = ITERS,
+        first_iters: int = FIRST_ITERS,
         lookahead: str = "batched",
     ) -> None:
         if lookahead not in self.LOOKAHEADS:
@@ -409,8 +415,8 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
         step_size: float = 1.0,
         update: UpdateMethod | str = UpdateMethod.THESIS,
         anneal: Anneal = DEFAULT_ANNEAL,
-        iters: int = 4,
-        first_iters: int = 50,
+        iters: int = ITERS,
+        first_iters: int = FIRST_ITERS,
         lookahead: str = "batched",
     ) -> None:
         super().__init__(
