@@ -45,20 +45,28 @@ def best_single(belief: Belief, ground_truth: ArrayLike) -> tuple[int, float]:
     return i, float(j[i])
 
 
+#: starting points of the oracle-weights bound (the belief's weights, best single, random)
+ORACLE_STARTS = 3
+
+
 def oracle_weights(
     belief: Belief,
     ground_truth: ArrayLike,
     *,
     mode: str | None = None,
     anneal: Anneal = DEFAULT_ANNEAL,
+    starts: int = ORACLE_STARTS,
+    seed: int = 0,
 ) -> tuple[NDArray[np.float64], float]:
     """Weights optimised against the full ground truth (every voxel observed).
 
     The same annealed soft-Jaccard SLSQP as :func:`core.optimise.update_weights`
-    (schedule ``anneal``), in ``mode`` (default: the belief's), started from the
-    belief's weights; if the best single hypothesis (a valid weighting on its
-    own) scores higher, its one-hot weights are returned instead, so the bound
-    is never below :func:`best_single`.
+    (schedule ``anneal``), in ``mode`` (default: the belief's), from ``starts``
+    starting points (the belief's weights, then the best single hypothesis's
+    one-hot weights, then random weights of the mode drawn with ``seed``); the
+    best hard Jaccard wins. The objective is not concave, so one start can end
+    on a poor vertex. The best single hypothesis (a valid weighting on its own)
+    is a candidate too, so the bound is never below :func:`best_single`.
     Voxels where every hypothesis is 0 and the ground truth is empty enter
     as a constant of the objective (exactly), not as columns. Returns the
     weights and the hard Jaccard of their projected shape.
@@ -69,29 +77,37 @@ def oracle_weights(
     trivial = (flat.max(axis=0) == 0.0) & ~g
     cols = np.flatnonzero(~trivial)
     s_obs = flat[:, cols].astype(np.float64)
-    w0 = belief.weights if mode == belief.mode else np.full(belief.n, 1.0 / belief.n)
-    w = optimise_weights(
-        w0,
-        s_obs,
-        g[cols].astype(np.float64),
-        mode,
-        anneal=anneal,
-        empty_const=int(trivial.sum()),
-    )
-    j = jaccard((w @ flat) >= 0.5, g)
-    # The objective is not concave and the annealing can end on a worse vertex than
-    # the best single hypothesis, which is itself a valid weighting: keep it then.
     best, j_best = best_single(belief, ground_truth)
-    if j_best > j:
-        w = np.zeros(belief.n)
-        w[best] = 1.0
-        j = j_best
+    one_hot = np.zeros(belief.n)
+    one_hot[best] = 1.0
+    rng = np.random.default_rng(seed)
+    w_belief = belief.weights if mode == belief.mode else np.full(belief.n, 1.0 / belief.n)
+    candidates = [w_belief, one_hot]
+    while len(candidates) < int(starts):
+        candidates.append(
+            rng.dirichlet(np.ones(belief.n)) if mode == "normalized" else rng.random(belief.n)
+        )
+    w, j = one_hot, j_best
+    for w0 in candidates[: max(int(starts), 1)]:
+        w_k = optimise_weights(
+            w0,
+            s_obs,
+            g[cols].astype(np.float64),
+            mode,
+            anneal=anneal,
+            empty_const=int(trivial.sum()),
+        )
+        j_k = jaccard((w_k @ flat) >= 0.5, g)
+        if j_k > j:
+            w, j = w_k, j_k
     return w, float(j)
 
 
 def upper_bounds(belief: Belief, ground_truth: ArrayLike) -> dict[str, float]:
-    """``{"best_single": J, "oracle_weights": J}`` for this belief and ground truth."""
+    """``{"best_single": J, "oracle_weights": J, "oracle_starts": k}`` for this belief
+    and ground truth (``oracle_starts``: how many starting points the oracle tried)."""
     return {
         "best_single": best_single(belief, ground_truth)[1],
         "oracle_weights": oracle_weights(belief, ground_truth)[1],
+        "oracle_starts": float(ORACLE_STARTS),
     }

@@ -251,9 +251,13 @@ def test_upper_bounds():
     others = np.delete(h, true_i, axis=0)
     b2 = Belief(others, mode="unnormalized")
     ub = upper_bounds(b2, gt)
-    assert set(ub) == {"best_single", "oracle_weights"}
+    assert set(ub) == {"best_single", "oracle_weights", "oracle_starts"}
+    assert ub["oracle_starts"] == 3
     assert ub["best_single"] < 1.0
     assert ub["oracle_weights"] >= ub["best_single"]
+    # more starts can only help: the best of several includes the single start
+    one = oracle_weights(b2, gt, starts=1)[1]
+    assert oracle_weights(b2, gt, starts=4)[1] >= one
 
 
 @pytest.mark.parametrize("mode", ["normalized", "unnormalized"])

@@ -65,7 +65,7 @@ def jaccard_plot(
     if upper_bounds:
         styles = {"best_single": ":", "oracle_weights": "--"}
         for key, value in upper_bounds.items():
-            if value is not None:
+            if key in styles and value is not None:
                 ax.axhline(float(value), color="grey", ls=styles.get(key, "-."), lw=1, label=key)
     ax.set_xlabel("touch")
     ax.set_ylabel("Jaccard index")

@@ -89,7 +89,7 @@ def say(quiet: bool, msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
 
-def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict[str, float]:
+def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict[str, Any]:
     """``core.metrics.upper_bounds``, cached on disk by (hypotheses, ground truth, mode).
 
     The oracle-weights bound optimises the weights against the full ground
@@ -97,7 +97,7 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
     object and weight mode shares it.
     """
     key = content_key(
-        "upper_bounds-v2",
+        "upper_bounds-v3",  # v3: the oracle's best of several starts
         np.ascontiguousarray(belief.hypotheses),
         np.ascontiguousarray(ground_truth, dtype=bool),
         str(belief.mode),
@@ -108,13 +108,18 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
         return {
             "best_single": float(cached["best_single"]),
             "oracle_weights": float(cached["oracle_weights"]),
+            "oracle_starts": int(cached["oracle_starts"]),
         }
 
     hit = UPPER_BOUNDS_CACHE.load(key, read)
     if hit is not None:
         return hit
     ub = upper_bounds(belief, ground_truth)
-    out = {"best_single": float(ub["best_single"]), "oracle_weights": float(ub["oracle_weights"])}
+    out = {
+        "best_single": float(ub["best_single"]),
+        "oracle_weights": float(ub["oracle_weights"]),
+        "oracle_starts": int(ub["oracle_starts"]),
+    }
     UPPER_BOUNDS_CACHE.save_json(key, out)
     return out
 
