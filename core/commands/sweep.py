@@ -18,7 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         nargs="+",
         default=[],
         metavar="NAME",
-        help="bundled objects (space or comma separated; 'all' = every bundled object)",
+        help="objects (space or comma separated): bundled names, 'all' (every bundled object), "
+        "ycb:NAME or 'ycb:all' (the 78 YCB scans, ycb extra)",
     )
     p.add_argument(
         "--meshes", nargs="+", default=[], metavar="PATH", help="mesh files or folders of meshes"

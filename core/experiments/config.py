@@ -156,7 +156,11 @@ class RunConfig:
     """
 
     object: str | None = option(
-        None, "a bundled object (see `tactile-glances objects`)", metavar="NAME", cli=False
+        None,
+        "a bundled object, or a YCB scan as ycb:NAME (see `tactile-glances objects "
+        "[--dataset ycb]`)",
+        metavar="NAME",
+        cli=False,
     )
     mesh: str | None = option(
         None, "any mesh file (obj, stl, ply, glb, off), metres", metavar="PATH", cli=False

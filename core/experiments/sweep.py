@@ -55,7 +55,7 @@ from core.experiments.results import (
 )
 from core.experiments.run import run_experiment
 from core.io import atomic_write_json, content_key, json_default
-from core.objects import MESH_SUFFIXES, list_objects, resolve_object
+from core.objects import MESH_SUFFIXES, YCB_PREFIX, list_objects, resolve_object, ycb_names
 from core.strategies import DEFAULT_STRATEGY
 
 SWEEP_JSON = "sweep.json"
@@ -448,10 +448,16 @@ def parse_list(values: Sequence[str] | None, kind: type = str) -> list[Any]:
 
 
 def expand_objects(names: Sequence[str]) -> list[str]:
-    """Bundled object names; ``["all"]`` stands for every bundled object."""
-    if list(names) == ["all"]:
-        return list(list_objects())
-    return list(names)
+    """Object names; ``all`` stands for every bundled object, ``ycb:all`` for every YCB scan."""
+    out: list[str] = []
+    for name in names:
+        if name == "all":
+            out += list_objects()
+        elif name == f"{YCB_PREFIX}all":
+            out += [f"{YCB_PREFIX}{n}" for n in ycb_names()]
+        else:
+            out.append(name)
+    return out
 
 
 def expand_meshes(paths: Sequence[str]) -> list[str]:
