@@ -43,6 +43,8 @@ class TouchRecord:
     conflicts: int  # new conflicts this touch added to the partial truth
     score: float = float("nan")  # the strategy's criterion at the target
     jaccard_hidden: float = float("nan")  # Jaccard on the voxels the view did not observe
+    chamfer_mm: float = float("nan")  # symmetric Chamfer to the mesh surface, mm
+    fscore: float = float("nan")  # F-score at the scorer's threshold
     chosen_by: str = ""  # the strategy that chose the line (the fallback when nothing was left)
     extras: dict[str, Any] = field(default_factory=dict)
     observation: Observation | None = field(default=None, repr=False, compare=False)
@@ -84,6 +86,9 @@ class Exploration:
     outcomes: dict[str, int]
     weights_history: list[NDArray[np.float64]] = field(default_factory=list)
     jaccard_hidden: list[float] = field(default_factory=list)
+    #: per touch (index 0 = before any): Chamfer (mm) and F-score, NaN without a surface scorer
+    chamfer_mm: list[float] = field(default_factory=list)
+    fscore: list[float] = field(default_factory=list)
     #: touches whose strategy had nothing left to learn (fell back, or stopped the run)
     nothing_to_learn: int = 0
     #: the touch before which the run stopped (``exhausted="stop"``), or None
@@ -103,6 +108,7 @@ def explore(
     update: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     hidden: ArrayLike | None = None,
     exhausted: str = "fallback",
+    surface: Callable[[NDArray[np.bool_]], tuple[float, float]] | None = None,
     on_touch: Callable[[TouchRecord, Exploration], None] | None = None,
 ) -> Exploration:
     """Run ``touches`` touches and record each one.
@@ -126,6 +132,9 @@ def explore(
     truth (and, with a ``hidden`` mask, the voxels the view did not observe,
     as ``jaccard_hidden``: what the touches taught beyond the view). The
     weights are re-fitted by ``update`` (:func:`core.optimise.update_weights`).
+    ``surface(projected) -> (chamfer_mm, fscore)`` (e.g.
+    :class:`core.surface_metrics.SurfaceScorer`) scores every projected shape
+    against the mesh surface too.
     When the strategy finds nothing left to learn (``Selection.informative`` is
     False), ``exhausted="fallback"`` takes that touch's line from the
     ``random`` strategy instead (recorded in ``chosen_by``) and ``"stop"`` ends
@@ -170,6 +179,10 @@ def explore(
         weights_history=[belief.weights.copy()],
         jaccard_hidden=[hidden_jaccard(belief)],
     )
+    nan2 = (float("nan"), float("nan"))
+    c0, f0 = surface(belief.projected()) if surface is not None else nan2
+    ex.chamfer_mm.append(c0)
+    ex.fscore.append(f0)
     tried: set[int] = set()  # targets of earlier touches, excluded from later ones
     pre_check = strategy.uses_candidates  # the probe's pre-check applies to candidates
     for n in range(1, int(touches) + 1):
@@ -227,7 +240,9 @@ def explore(
             t3 = time.perf_counter()
             ex.belief = update_weights(ex.belief, truth, step_size=step, method=method)
             update_s = time.perf_counter() - t3
-        j = jaccard(ex.belief.projected(), g)
+        projected = ex.belief.projected()
+        j = jaccard(projected, g)
+        chamfer, fscore = surface(projected) if surface is not None else nan2
         h = ex.belief.global_entropy()
         rec = TouchRecord(
             touch=n,
@@ -251,6 +266,8 @@ def explore(
             score=float(sel.score),
             jaccard_hidden=hidden_jaccard(ex.belief),
             chosen_by=chooser.name,
+            chamfer_mm=chamfer,
+            fscore=fscore,
             extras=dict(obs.extras),
             observation=obs,
         )
@@ -259,6 +276,8 @@ def explore(
         ex.records.append(rec)
         ex.jaccard.append(j)
         ex.jaccard_hidden.append(rec.jaccard_hidden)
+        ex.chamfer_mm.append(chamfer)
+        ex.fscore.append(fscore)
         ex.global_entropy.append(h)
         ex.outcomes[rec.outcome] = ex.outcomes.get(rec.outcome, 0) + 1
         ex.weights_history.append(ex.belief.weights.copy())

@@ -5,7 +5,8 @@ A run's folder holds (a stable contract; outside scripts read these):
 ``summary.json``
     ``config`` (every option, resolved), ``versions``, ``seed``, ``jaccard``
     (list, index 0 = before any touch), ``jaccard_hidden`` (the same on the
-    voxels the view did not observe; NaN without view masks), ``upper_bounds`` (``best_single``,
+    voxels the view did not observe; NaN without view masks), ``chamfer_mm``
+    and ``fscore`` (lists like ``jaccard``) with ``fscore_threshold_mm``, ``upper_bounds`` (``best_single``,
     ``oracle_weights``), ``outcomes`` (counts per outcome), ``global_entropy``
     (list like ``jaccard``), ``timings`` (seconds), ``grid``, ``object`` and,
     for the physical probe, ``decomposition``. Written last: a folder with a
@@ -21,7 +22,10 @@ A run's folder holds (a stable contract; outside scripts read these):
     distance (voxels) between the two contact voxels. ``jaccard_hidden`` is the
     Jaccard after the touch on the voxels the view did not observe;
     ``chosen_by`` the strategy that chose the line (``random`` where the run's
-    strategy had nothing left to learn and fell back). Floats are written with ``repr`` so they round-trip
+    strategy had nothing left to learn and fell back); ``chamfer_mm`` and
+    ``fscore`` the projected shape's symmetric Chamfer distance (mm) to the
+    ground-truth mesh surface and its F-score (definitions in
+    :mod:`core.surface_metrics`; threshold in the summary). Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -95,6 +99,8 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "contact_distance_voxels",
     "jaccard_hidden",
     "chosen_by",
+    "chamfer_mm",
+    "fscore",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -160,6 +166,8 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "retract_ok": extras.get("retract_ok"),
         "jaccard_hidden": record.jaccard_hidden,
         "chosen_by": record.chosen_by,
+        "chamfer_mm": record.chamfer_mm,
+        "fscore": record.fscore,
     }
     return {k: format_cell(v) for k, v in values.items()}
 

@@ -53,6 +53,7 @@ from core.metrics import upper_bounds
 from core.observation import Probe
 from core.probe import IdealProbe
 from core.strategies import make_run_strategy
+from core.surface_metrics import SurfaceScorer
 from core.truth import PartialTruth
 
 #: upper bounds per (hypotheses, ground truth, weight mode); v2: oracle never below best single
@@ -188,6 +189,7 @@ def run_loop(
         if on_touch is not None:
             on_touch(record)
 
+    scorer = SurfaceScorer.of(inputs.obj.mesh, inputs.grid)
     t0 = time.perf_counter()
     exploration = explore(
         belief0,
@@ -201,6 +203,7 @@ def run_loop(
         update=config.update,
         hidden=inputs.hidden,
         exhausted=config.exhausted,
+        surface=scorer,
         on_touch=_on_touch,
     )
     explore_s = time.perf_counter() - t0
@@ -226,6 +229,9 @@ def run_loop(
         "jaccard": [float(j) for j in exploration.jaccard],
         "jaccard_hidden": [None if np.isnan(j) else float(j) for j in exploration.jaccard_hidden],
         "global_entropy": [float(h) for h in exploration.global_entropy],
+        "chamfer_mm": [float(c) if np.isfinite(c) else None for c in exploration.chamfer_mm],
+        "fscore": [float(f) for f in exploration.fscore],
+        "fscore_threshold_mm": scorer.threshold_m * 1000.0,
         "upper_bounds": upper,
         "outcomes": {str(k): int(v) for k, v in exploration.outcomes.items()},
         "n_touches": len(records),
