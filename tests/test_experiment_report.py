@@ -77,8 +77,13 @@ def test_report_files_side_by_side(tmp_path):
     _write(tmp_path, "pa1", "a", "physical", "entropy", 1, [0.2, 0.3], extra=extra2)
     rows, files = write_report(tmp_path)
     md = (tmp_path / "report.md").read_text()
-    assert "| strategy | objects | ideal J_0 | ideal J_K | ideal Δ ± std | physical J_0 |" in md
-    assert "| entropy | 1 | 0.200 | 0.400 | +0.200 ± 0.000 | 0.200 | 0.300 | +0.100 ± 0.000 |" in md
+    assert (
+        "| strategy | objects | ideal J_0 | ideal J_K | ideal Δ ± std | ideal Δ runs [95% CI] "
+        "| ideal half gap | ideal Chamfer | physical J_0 |"
+    ) in md
+    # ideal: one run, gain 0.2; half the gap 0.2 -> 0.9 is 0.55, never reached (J_1 = 0.4)
+    assert "| entropy | 1 | 0.200 | 0.400 | +0.200 ± 0.000 | +0.200 (n = 1) |  |  | 0.200 |" in md
+    assert "| 0.300 | +0.100 ± 0.000 | +0.100 [+0.100, +0.100] (n = 2) |" in md
     csv = read_csv(tmp_path / "report.csv")
     assert [(r["probe"], float(r["j_1"])) for r in csv] == [("ideal", 0.4), ("physical", 0.3)]
     phys = csv[1]
@@ -87,7 +92,33 @@ def test_report_files_side_by_side(tmp_path):
     assert float(phys["mean_distance_voxels"]) == pytest.approx(0.75)
     assert "| entropy | physical | 8 | 50% | 0% | 50% | 0% | 0% | 2/4 | 3/4 (75%) | 0.75 |" in md
     assert csv[0]["both_contact"] == ""  # ideal rows have no discrepancy
+    # paired on (object a, seed 0): physical 0.1 - ideal 0.2 = -0.1 (one pair: no interval)
+    assert "| physical - ideal | entropy, normalized, step 1, thesis | 1 | -0.100 | 1 |" in md
     assert all(f.exists() for f in files)
+
+
+def test_intervals_half_gap_and_paired_tests_by_hand(tmp_path):
+    # three objects x one seed, two strategies; oracle 0.9
+    for obj, jr, jv in (
+        ("a", [0.3, 0.4, 0.5], [0.3, 0.7, 0.8]),
+        ("b", [0.5, 0.5, 0.6], [0.5, 0.6, 0.8]),
+        ("c", [0.1, 0.2, 0.3], [0.1, 0.5, 0.6]),
+    ):
+        _write(tmp_path, f"r{obj}", obj, "ideal", "random", 0, jr)
+        _write(tmp_path, f"v{obj}", obj, "ideal", "variance", 0, jv)
+    rows = {r.strategy: r for r in group_rows(find_runs(tmp_path))}
+    v = rows["variance"]
+    # gains 0.5, 0.3, 0.5: mean 0.4333, sd 0.11547, t(0.975, 2) = 4.3027 -> half 0.28685
+    assert v.improvement_ci.mean == pytest.approx(0.43333333)
+    assert v.improvement_ci.high - v.improvement_ci.mean == pytest.approx(0.28685, rel=1e-4)
+    # half the gap: a goal 0.6 first at touch 1 (0.7); b goal 0.7 at touch 2; c goal 0.5 at 1
+    assert v.half_gap_touches == pytest.approx(4 / 3) and v.half_gap_reached == 1.0
+    assert rows["random"].half_gap_reached == 0.0  # random never gets there
+    md = (write_report(tmp_path, plots=False)[0], (tmp_path / "report.md").read_text())[1]
+    # variance - random gains: 0.5-0.2, 0.3-0.1, 0.5-0.2 = 0.3, 0.2, 0.3 -> mean +0.267;
+    # Wilcoxon exact two-sided p for three positive differences is 2/8 = 0.25
+    assert "| variance - random | ideal, normalized, step 1, thesis | 3 | +0.267 [" in md
+    assert "| 0.25 |" in md
 
 
 def test_report_errors_name_the_folder(tmp_path):

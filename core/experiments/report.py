@@ -14,8 +14,15 @@ over objects, and its spread: the sample standard deviation (ddof = 1; 0 for
 a single object) of the per-object improvements. Runs of different lengths
 in one group are cut to the shortest.
 
+Besides, per group: the mean gain over runs (object x seed) with its 95%
+Student-t interval, the touches to close half the gap to the oracle bound and
+the Chamfer distance before and after; and paired comparisons
+(:mod:`core.experiments.stats`) on (object, seed): ideal vs physical, each
+strategy vs random, least-change vs thesis update.
+
 Writes ``DIR/report.md``, ``DIR/report.csv`` (:data:`REPORT_COLUMNS` then
-``j_0 .. j_K``) and ``DIR/report_<weights>_d<step>.png`` plots.
+``j_0 .. j_K``) and ``DIR/report_<weights>_d<step>.png`` plots (mean curves
+with 95% interval bands over runs).
 """
 
 from __future__ import annotations
@@ -29,8 +36,10 @@ from typing import Any
 import numpy as np
 
 from core.errors import ResultsError
+from core.experiments.comparisons import paired_markdown
 from core.experiments.plots import jaccard_plot
 from core.experiments.results import write_csv
+from core.experiments.stats import Interval, t_interval
 from core.io import atomic_write_text
 from core.strategies import STRATEGIES
 
@@ -52,6 +61,12 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "within_26_fraction",
     "mean_distance_voxels",
     "update",
+    "improvement_ci_low",
+    "improvement_ci_high",
+    "half_gap_touches",
+    "half_gap_reached",
+    "chamfer_mm_0",
+    "chamfer_mm_final",
 )
 
 
@@ -69,6 +84,17 @@ class RunSummary:
     outcomes: dict[str, int] = field(default_factory=dict)
     discrepancy: dict[str, Any] = field(default_factory=dict)
     update: str = "thesis"  # results from before the option existed used the thesis update
+    chamfer: list[float] = field(default_factory=list)  # mm per touch (empty before it existed)
+
+    @property
+    def unit(self) -> tuple[str, int]:
+        """The pairing unit: (object, seed)."""
+        return (self.object, self.seed)
+
+    @property
+    def gain(self) -> float:
+        """J_K - J_0."""
+        return self.jaccard[-1] - self.jaccard[0]
 
 
 @dataclass
@@ -88,6 +114,19 @@ class GroupRow:
     oracle_weights_mean: float
     objects: list[str]
     update: str = "thesis"
+    #: per (object, seed) unit: the gain J_K - J_0 (for paired comparisons)
+    gains: dict[tuple[str, int], float] = field(default_factory=dict)
+    #: mean gain over runs with its 95% t interval
+    improvement_ci: Interval = field(default_factory=lambda: t_interval([]))
+    #: per touch: half-width of the 95% t interval of the mean Jaccard over runs
+    band: list[float] = field(default_factory=list)
+    #: mean over runs of the first touch closing half the gap J_0 -> oracle (runs that did)
+    half_gap_touches: float = float("nan")
+    #: fraction of runs that closed half the gap
+    half_gap_reached: float = float("nan")
+    #: mean Chamfer (mm) before the first and after the last touch (NaN without it)
+    chamfer_first: float = float("nan")
+    chamfer_last: float = float("nan")
     outcomes: dict[str, int] = field(default_factory=dict)  # summed over runs
     both_contact: int = 0  # touches where the probe and the ideal re-cast both made contact
     equal_voxel: int = 0
@@ -127,6 +166,9 @@ def find_runs(root: str | Path) -> list[RunSummary]:
                 seed=int(data.get("seed", cfg.get("seed", 0))),
                 jaccard=[float(j) for j in jac],
                 update=str(cfg.get("update", "thesis")),
+                chamfer=[
+                    float("nan") if c is None else float(c) for c in data.get("chamfer_mm") or []
+                ],
                 upper_bounds=dict(data.get("upper_bounds") or {}),
                 outcomes={str(k): int(v) for k, v in (data.get("outcomes") or {}).items()},
                 discrepancy=dict(data.get("discrepancy") or {}),
@@ -177,6 +219,11 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
             ]
             return float(np.mean(vals))
 
+        runs_j = np.array([r.jaccard[:k] for r in members], dtype=float)
+        half_width = [t_interval(runs_j[:, t]) for t in range(k)]
+        half = [_half_gap_touch(r) for r in members]
+        reached = [h for h in half if h is not None]
+        chamfers = [r.chamfer for r in members if r.chamfer]
         outcomes: dict[str, int] = defaultdict(int)
         for r in members:
             for name, count in r.outcomes.items():
@@ -197,6 +244,13 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                 oracle_weights_mean=_ub("oracle_weights"),
                 objects=objs,
                 update=update,
+                gains={r.unit: r.gain for r in members},
+                improvement_ci=t_interval([r.gain for r in members]),
+                band=[(iv.high - iv.mean) if np.isfinite(iv.high) else 0.0 for iv in half_width],
+                half_gap_touches=float(np.mean(reached)) if reached else float("nan"),
+                half_gap_reached=len(reached) / len(members),
+                chamfer_first=float(np.nanmean([c[0] for c in chamfers])) if chamfers else np.nan,
+                chamfer_last=float(np.nanmean([c[-1] for c in chamfers])) if chamfers else np.nan,
                 outcomes=dict(outcomes),
                 both_contact=sum(int(d["both_contact"]) for d in disc),
                 equal_voxel=sum(int(d.get("equal_voxel", 0)) for d in disc),
@@ -221,6 +275,16 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
     return rows
 
 
+def _half_gap_touch(run: RunSummary) -> int | None:
+    """The first touch at which the run closed half the gap from J_0 to the oracle bound."""
+    oracle = run.upper_bounds.get("oracle_weights")
+    if oracle is None or not oracle > run.jaccard[0]:
+        return None
+    goal = run.jaccard[0] + 0.5 * (float(oracle) - run.jaccard[0])
+    hits = [t for t, j in enumerate(run.jaccard) if t > 0 and j >= goal]
+    return hits[0] if hits else None
+
+
 def _strategy_order() -> dict[str, int]:
     return {s: i for i, s in enumerate(STRATEGIES)}
 
@@ -237,7 +301,12 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
         "",
         "Mean Jaccard index over objects after each touch (touch 0 = before any touch); "
         "runs of one object with several seeds are averaged first. "
-        "Δ = J_K − J_0 averaged over objects, ± its sample standard deviation across objects. "
+        "Δ = J_K − J_0 averaged over objects, ± its sample standard deviation across objects; "
+        "Δ runs [95% CI] is the mean gain over runs (object x seed) with its 95% Student-t "
+        "interval (runs of one object share it, so this interval is somewhat narrow). "
+        "Half gap: the mean first touch at which a run closed half the gap from J_0 to the "
+        "oracle bound (runs that did; the share of runs in brackets). Chamfer in mm (mesh "
+        "surface vs the projected shape's surface voxels), before and after. "
         "Upper bounds: best single hypothesis, and weights optimised on the full ground truth.",
         "",
     ]
@@ -250,7 +319,8 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
         probes = sorted({m.probe for m in members}, key=lambda p: (p != "ideal", p))
         head = ["strategy", "objects"]
         for p in probes:
-            head += [f"{p} J_0", f"{p} J_K", f"{p} Δ ± std"]
+            head += [f"{p} J_0", f"{p} J_K", f"{p} Δ ± std", f"{p} Δ runs [95% CI]"]
+            head += [f"{p} half gap", f"{p} Chamfer"]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         by_strategy: dict[str, dict[str, GroupRow]] = defaultdict(dict)
         for m in members:
@@ -261,12 +331,19 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
             for p in probes:
                 g = per.get(p)
                 if g is None:
-                    cells += ["", "", ""]
+                    cells += [""] * 6
                 else:
                     cells += [
                         _f(g.mean_jaccard[0]),
                         _f(g.mean_jaccard[-1]),
                         f"{g.improvement_mean:+.3f} ± {g.improvement_std:.3f}",
+                        f"{g.improvement_ci.text()} (n = {g.improvement_ci.n})",
+                        ""
+                        if not np.isfinite(g.half_gap_touches)
+                        else f"{g.half_gap_touches:.1f} ({g.half_gap_reached:.0%})",
+                        ""
+                        if not np.isfinite(g.chamfer_first)
+                        else f"{g.chamfer_first:.1f} -> {g.chamfer_last:.1f}",
                     ]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
@@ -314,6 +391,7 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
                 ]
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
+    lines += paired_markdown(rows)
     objs = sorted({o for r in rows for o in r.objects})
     lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
     return "\n".join(lines)
@@ -334,6 +412,12 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "touches": r.touches,
             "improvement_mean": r.improvement_mean,
             "improvement_std": r.improvement_std,
+            "improvement_ci_low": r.improvement_ci.low,
+            "improvement_ci_high": r.improvement_ci.high,
+            "half_gap_touches": r.half_gap_touches,
+            "half_gap_reached": r.half_gap_reached,
+            "chamfer_mm_0": r.chamfer_first,
+            "chamfer_mm_final": r.chamfer_last,
             "best_single_mean": r.best_single_mean,
             "oracle_weights_mean": r.oracle_weights_mean,
         }
@@ -370,6 +454,7 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
             jaccard_plot(
                 path,
                 {f"{m.strategy} ({m.probe})": m.mean_jaccard for m in members},
+                spreads={f"{m.strategy} ({m.probe})": m.band for m in members},
                 upper_bounds={
                     "best_single": float(np.mean([m.best_single_mean for m in members])),
                     "oracle_weights": float(np.mean([m.oracle_weights_mean for m in members])),

@@ -1,0 +1,62 @@
+"""Paired comparisons of a report's groups: the gains of two groups on the same (object, seed).
+
+Which pairs: each physical set-up against the ideal probe (same strategy,
+weights, step size, update), each strategy against ``random`` (same probe and
+setting), and each update against ``thesis`` (same probe, strategy, setting).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+from core.experiments.stats import paired
+from core.strategies import STRATEGIES
+
+
+class Group(Protocol):
+    """What a comparison needs of a report row (:class:`core.experiments.report.GroupRow`)."""
+
+    probe: str
+    weights: str
+    step_size: float
+    strategy: str
+    update: str
+    gains: dict[tuple[str, int], float]
+
+
+def paired_markdown(rows: Sequence[Group]) -> list[str]:
+    """Markdown tables of the paired comparisons of gains on (object, seed) units."""
+    by_key = {(r.probe, r.weights, r.step_size, r.strategy, r.update): r for r in rows}
+    comparisons: list[tuple[str, Group, Group]] = []
+    for (probe, weights, step, strategy, update), r in by_key.items():
+        setting = f"{weights}, step {step:g}, {update}"
+        if probe != "ideal" and ("ideal", weights, step, strategy, update) in by_key:
+            other = by_key[("ideal", weights, step, strategy, update)]
+            comparisons.append((f"{probe} - ideal | {strategy}, {setting}", r, other))
+        base = by_key.get((probe, weights, step, STRATEGIES[0], update))
+        if strategy != STRATEGIES[0] and base is not None:
+            comparisons.append((f"{strategy} - {STRATEGIES[0]} | {probe}, {setting}", r, base))
+        if update != "thesis" and (probe, weights, step, strategy, "thesis") in by_key:
+            other = by_key[(probe, weights, step, strategy, "thesis")]
+            comparisons.append(
+                (f"{update} - thesis | {probe}, {strategy}, {weights}, step {step:g}", r, other)
+            )
+    if not comparisons:
+        return []
+    lines = [
+        "## Paired comparisons",
+        "",
+        "Gain J_K - J_0, paired on (object, seed): mean difference with its 95% t interval "
+        "and the two-sided Wilcoxon signed-rank p-value.",
+        "",
+        "| comparison | pairs | difference [95% CI] | Wilcoxon p |",
+        "|---|---|---|---|",
+    ]
+    for label, a, b in comparisons:
+        res = paired(a.gains, b.gains)
+        if res is not None:
+            d = res.difference
+            lines.append(f"| {label} | {d.n} | {d.text()} | {res.p_value:.2g} |")
+    lines.append("")
+    return lines
