@@ -109,6 +109,7 @@ def explore(
     hidden: ArrayLike | None = None,
     exhausted: str = "fallback",
     surface: Callable[[NDArray[np.bool_]], tuple[float, float]] | None = None,
+    fallback: Strategy | None = None,
     on_touch: Callable[[TouchRecord, Exploration], None] | None = None,
 ) -> Exploration:
     """Run ``touches`` touches and record each one.
@@ -136,8 +137,8 @@ def explore(
     :class:`core.surface_metrics.SurfaceScorer`) scores every projected shape
     against the mesh surface too.
     When the strategy finds nothing left to learn (``Selection.informative`` is
-    False), ``exhausted="fallback"`` takes that touch's line from the
-    ``random`` strategy instead (recorded in ``chosen_by``) and ``"stop"`` ends
+    False), ``exhausted="fallback"`` takes that touch's line from ``fallback``
+    (default: the ``random`` strategy) (recorded in ``chosen_by``) and ``"stop"`` ends
     the run before it. Random draws come from one stream per touch
     (``default_rng((seed, touch))``), so the retries of one touch do not shift
     the lines of the next: two probes on the same seed get the same first line
@@ -167,7 +168,7 @@ def explore(
 
     if exhausted not in ("fallback", "stop"):
         raise ConfigError(f"exhausted must be 'fallback' or 'stop', got {exhausted!r}")
-    fallback = RandomStrategy()
+    fallback = RandomStrategy() if fallback is None else fallback
     truth = PartialTruth(belief.shape)
     ex = Exploration(
         records=[],

@@ -185,3 +185,73 @@ def test_a_failed_run_does_not_stop_the_sweep(tmp_path, capsys):
     assert rows["entropy"]["status"] == "failed"
     assert "ResultsError" in rows["entropy"]["error"] and "touches" in rows["entropy"]["error"]
     assert (foreign / "summary.json").read_text() == text
+
+
+def test_sweep_config_file_fills_options_the_command_line_does_not_give(tmp_path, capsys):
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(
+        'objects = ["box"]\nstrategies = ["random", "variance"]\nseeds = [0, 1]\n'
+        "resolution = 16\nn = 8\ntouches = 1\nplots = false\nprogress = false\nworkers = 1\n"
+    )
+    out = tmp_path / "s"
+    # --touches on the command line wins over the file's
+    assert main(["sweep", "--config", str(cfg), "--touches", "2", "--out", str(out)]) == 0
+    rows = read_csv(out / "runs.csv")
+    assert len(rows) == 4 and {r["strategy"] for r in rows} == {"random", "variance"}
+    assert {r["touches"] for r in rows} == {"2"} and {r["seed"] for r in rows} == {"0", "1"}
+    assert (out / "study.toml").read_text() == cfg.read_text()  # copied into the sweep folder
+    bad = tmp_path / "bad.toml"
+    bad.write_text("strateggies = ['random']\n")
+    assert main(["sweep", "--config", str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert "unknown option 'strateggies'" in capsys.readouterr().err
+    assert main(["sweep", "--objects", "box"]) == 2  # no --out anywhere
+    assert "--out DIR" in capsys.readouterr().err
+
+
+def test_prebuild_builds_each_distinct_input_once():
+    from core.experiments.config import RunConfig
+    from core.experiments.sweep_spec import SweepSpec, prebuild_keys
+
+    spec = SweepSpec(
+        objects=["box", "can"], strategies=["random", "variance"], probes=["ideal", "physical"],
+        seeds=[0, 1], base={"resolution": 16, "n": 8},
+    )  # fmt: skip
+    keys = prebuild_keys(spec.configs())
+    # per object and seed: one ideal build (inputs) and one physical (inputs + decomposition)
+    assert len(spec.configs()) == 16 and len(keys) == 8
+    assert {(k.object, k.seed, k.probe) for k in keys} == {
+        (o, s, p) for o in ("box", "can") for s in (0, 1) for p in ("ideal", "physical")
+    }
+    assert all(isinstance(k, RunConfig) for k in keys)
+
+
+def test_random_lines_are_common_to_both_probes_and_the_report_has_intervals(tmp_path):
+    # two objects x seeds 0 1 2 x random/variance x ideal/physical (floating fingertip)
+    out = tmp_path / "crn"
+    args = [
+        "sweep", "--objects", "box", "can", "--strategies", "random", "variance",
+        "--probes", "ideal", "physical", "--fingertip", "floating", "--seeds", "0", "1", "2",
+        "--resolution", "16", "--n", "8", "--touches", "3", "--no-plots", "--no-progress",
+        "--out", str(out),
+    ]  # fmt: skip
+    assert main(args) == 0
+    rows = read_csv(out / "runs.csv")
+    lines: dict[tuple, list] = {}
+    for r in rows:
+        if r["strategy"] == "random":
+            touches = read_csv(out / r["folder"] / "touches.csv")
+            lines[(r["object"], r["seed"], r["probe"])] = [
+                (t["target"], t["approach"]) for t in touches
+            ]
+    same = total = 0
+    for (obj, seed, probe), ls in lines.items():
+        if probe == "physical":
+            ideal = lines[(obj, seed, "ideal")]
+            same += sum(a == b for a, b in zip(ls, ideal, strict=True))
+            total += len(ls)
+    assert total == 18 and same / total >= 0.9
+    assert main(["report", str(out), "--no-plots"]) == 0
+    md = (out / "report.md").read_text()
+    assert "Δ runs [95% CI]" in md and "(n = 6)" in md
+    assert "| physical (floating) - ideal | random, normalized, step 1, least-change | 6 |" in md
+    assert "| variance - random | ideal, normalized, step 1, least-change | 6 |" in md

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tomllib
+from pathlib import Path
 
 from core.choices import ProbeKind, UpdateMethod, WeightMode, values
+from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
+from core.io import atomic_write_bytes
 from core.strategies import STRATEGIES
 
 HELP = "run a resumable grid of experiments (local process pool, or Ray with --ray)"
@@ -52,19 +56,52 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="run on Ray: 'auto' joins a running cluster, 'local' starts one, "
         "or a cluster address (needs the ray extra)",
     )
-    p.add_argument("--out", metavar="DIR", required=True, help="sweep folder")
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="sweep folder (required, here or in --config)"
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE.toml",
+        default=None,
+        help="a TOML file of sweep options (the long option names, - or _ alike; lists as "
+        "arrays); options given on the command line win; copied into the sweep folder",
+    )
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
 
 
-def main(args: argparse.Namespace) -> int:
-    from core.experiments.sweep import (  # heavy (sim): loaded when the command runs
-        SweepSpec,
-        expand_meshes,
-        expand_objects,
-        parse_list,
-        run_sweep,
-    )
+def apply_config(args: argparse.Namespace) -> bytes | None:
+    """Fill the options not given on the command line from ``--config`` (returns its bytes)."""
+    if args.config is None:
+        return None
+    path = Path(args.config)
+    try:
+        data = path.read_bytes()
+        table = tomllib.loads(data.decode("utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"--config {path}: unreadable ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"--config {path}: not valid TOML ({exc})") from None
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    defaults = vars(parser.parse_args([]))
+    for key, value in table.items():
+        dest = key.replace("-", "_")
+        if dest not in defaults or dest == "config":
+            raise ConfigError(f"--config {path}: unknown option {key!r}")
+        if getattr(args, dest) == defaults[dest]:  # not given on the command line
+            lists = isinstance(defaults[dest], list)
+            setattr(args, dest, [str(v) for v in value] if lists and isinstance(value, list)
+                    else ([str(value)] if lists else value))  # fmt: skip
+    return data
 
+
+def main(args: argparse.Namespace) -> int:
+    from core.experiments.sweep import run_sweep  # heavy (sim): loaded when the command runs
+    from core.experiments.sweep_spec import SweepSpec, expand_meshes, expand_objects, parse_list
+
+    config_bytes = apply_config(args)
+    if args.out is None:
+        raise ConfigError("sweep needs an output folder: --out DIR (or out = ... in --config)")
     spec = SweepSpec(
         objects=expand_objects(parse_list(args.objects)),
         meshes=expand_meshes(parse_list(args.meshes)),
@@ -76,6 +113,8 @@ def main(args: argparse.Namespace) -> int:
         seeds=parse_list(args.seeds, int),
         base=shared_options(args),
     )
+    if config_bytes is not None:
+        atomic_write_bytes(Path(args.out) / Path(args.config).name, config_bytes)
     res = run_sweep(spec, args.out, workers=args.workers, ray=args.ray, progress=args.progress)
     print(
         f"sweep done: {res.root} ({res.computed} computed, {res.skipped} already finished, "

@@ -15,6 +15,7 @@ from core.experiments.inputs import Inputs
 from core.experiments.same_line import LineCastingProbe
 from core.observation import Probe
 from core.probe import IdealProbe
+from sim.decompose import decompose
 from sim.probe import PhysicalProbe
 
 
@@ -26,6 +27,17 @@ def make_probe(config: RunConfig, inputs: Inputs, *, snapshot_dir: Path | None =
     if snapshot_dir is not None:
         kwargs["snapshot_dir"] = snapshot_dir
     return PhysicalProbe(inputs.obj, inputs.grid, **kwargs)
+
+
+def prebuild(config: RunConfig, inputs: Inputs) -> None:
+    """Compute (and cache) what ``config``'s probe needs before its first touch.
+
+    The physical probe's coacd decomposition, with exactly the parameters the
+    probe passes (so the probe's own call is a cache hit); nothing for the
+    ideal probe. A sweep calls this once per object before its runs.
+    """
+    if config.probe == ProbeKind.PHYSICAL:
+        decompose(inputs.obj.mesh, **config.physical.probe_kwargs()["coacd"])
 
 
 def decomposition_info(probe: Probe) -> dict[str, Any] | None:

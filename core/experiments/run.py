@@ -52,7 +52,7 @@ from core.io import DiskCache, atomic_save_npz, content_key
 from core.metrics import upper_bounds
 from core.observation import Probe
 from core.probe import IdealProbe
-from core.strategies import make_run_strategy
+from core.strategies import RandomStrategy, make_run_strategy
 from core.surface_metrics import SurfaceScorer
 from core.truth import PartialTruth
 
@@ -159,9 +159,14 @@ def run_loop(
     last, each atomically, so a folder with a summary holds a finished run.
     """
     belief0 = Belief(inputs.hypotheses, mode=config.weights)
-    strategy = make_run_strategy(
-        config.strategy, bins=config.bins, step_size=config.step_size, update=config.update
-    )
+    options = {
+        "bins": config.bins,
+        "step_size": config.step_size,
+        "update": config.update,
+        "floor": table_floor(inputs),
+    }
+    strategy = make_run_strategy(config.strategy, **options)
+    fallback = make_run_strategy(RandomStrategy.name, **options)
     label = f"[{config.probe} {config.strategy}]"
     curve: list[float] = []
     lines: list[LineCall] = []
@@ -204,6 +209,7 @@ def run_loop(
         hidden=inputs.hidden,
         exhausted=config.exhausted,
         surface=scorer,
+        fallback=fallback,
         on_touch=_on_touch,
     )
     explore_s = time.perf_counter() - t0
@@ -300,6 +306,21 @@ def write_run_files(
         path_voxels=path,
         title=f"{name}, after {len(exploration.records)} touches ({config.probe})",
     )
+
+
+def table_floor(inputs: Inputs) -> float:
+    """The table plane's height in the grid's continuous voxel z coordinate.
+
+    The table is z = 0 in the table frame; the object frame is the table frame
+    moved by the rest pose (a translation for every object here; with a
+    rotation the floor is not a plane of constant voxel z and ``-inf`` is
+    returned: no floor).
+    """
+    pose = np.asarray(inputs.obj.rest_pose, dtype=float)
+    if not np.allclose(pose[:3, :3], np.eye(3)):
+        return float("-inf")
+    z_object = -float(pose[2, 3])
+    return float(inputs.grid.to_voxel_coords(np.array([[0.0, 0.0, z_object]]))[0, 2])
 
 
 def truth_voxels(truth: PartialTruth, grid: Grid) -> tuple[NDArray[np.int64], NDArray[np.int64]]:

@@ -21,7 +21,10 @@ prepared hypotheses and decompositions, ``$TACTILE_GLANCES_CACHE``) must be
 on a file system every node sees; the workers get the driver's
 ``TACTILE_GLANCES_CACHE`` and ``MUJOCO_GL``.
 
-A run that raises is recorded in ``runs.csv`` (``status`` ``failed`` and its
+Before the runs, each object's inputs (grid, ground truth, view, hypotheses)
+and, for physical runs, its coacd decomposition are built once per distinct
+set-up (in the pool), so no two workers build the same object's at once; the
+runs then find them in the cache. A run that raises is recorded in ``runs.csv`` (``status`` ``failed`` and its
 ``error``) without stopping the others, and is retried when the sweep is
 started again. Every run limits BLAS to one thread, so results are
 bit-identical across backends and worker counts.
@@ -29,22 +32,21 @@ bit-identical across backends and worker counts.
 
 from __future__ import annotations
 
-import dataclasses
-import itertools
 import json
 import multiprocessing as mp
 import os
 import sys
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
 from core.errors import ConfigError, ResultsError
-from core.experiments.config import DEFAULTS, RunConfig
+from core.experiments.config import RunConfig
+from core.experiments.inputs import Resolver
+from core.experiments.probes import prebuild
 from core.experiments.results import (
     NON_RESULT_KEYS,
     config_diff,
@@ -53,10 +55,10 @@ from core.experiments.results import (
     versions,
     write_csv,
 )
-from core.experiments.run import run_experiment
+from core.experiments.run import run_experiment, single_threaded_blas
+from core.experiments.sweep_spec import SweepSpec, prebuild_keys
 from core.io import atomic_write_json, content_key, json_default
-from core.objects import MESH_SUFFIXES, YCB_PREFIX, list_objects, resolve_object, ycb_names
-from core.strategies import DEFAULT_STRATEGY
+from core.objects import resolve_object
 
 SWEEP_JSON = "sweep.json"
 RUNS_CSV = "runs.csv"
@@ -87,55 +89,6 @@ RUNS_COLUMNS: tuple[str, ...] = (
 
 #: Options of a grid point that vary across the sweep.
 GRID_KEYS = ("object", "strategy", "step_size", "weights", "update", "probe", "seed")
-
-
-@dataclass
-class SweepSpec:
-    """The grid and the options every run shares (see :class:`core.experiment.RunConfig`)."""
-
-    objects: list[str]
-    strategies: list[str] = field(default_factory=lambda: [DEFAULT_STRATEGY])
-    step_sizes: list[float] = field(default_factory=lambda: [1.0])
-    weights: list[str] = field(default_factory=lambda: [DEFAULTS["weights"]])
-    updates: list[str] = field(default_factory=lambda: [DEFAULTS["update"]])
-    probes: list[str] = field(default_factory=lambda: ["ideal"])
-    seeds: list[int] = field(default_factory=lambda: [0])
-    meshes: list[str] = field(default_factory=list)
-    base: dict[str, Any] = field(default_factory=dict)
-
-    def configs(self) -> list[RunConfig]:
-        """Every grid point, in a fixed order (objects, then meshes, outermost)."""
-        if not self.objects and not self.meshes:
-            raise ConfigError("a sweep needs at least one --objects NAME or --meshes PATH")
-        sources = [("object", o) for o in self.objects] + [("mesh", m) for m in self.meshes]
-        out = []
-        for (kind, src), strat, step, wmode, update, probe, seed in itertools.product(
-            sources,
-            self.strategies,
-            self.step_sizes,
-            self.weights,
-            self.updates,
-            self.probes,
-            self.seeds,
-        ):
-            c = RunConfig.from_dict(self.base).replace(
-                strategy=strat,
-                step_size=float(step),
-                weights=wmode,
-                update=update,
-                probe=probe,
-                seed=int(seed),
-            )
-            c = c.replace(object=src, mesh=None) if kind == "object" else c.replace(mesh=src)
-            out.append(c.validate())
-        return out
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SweepSpec:
-        return cls(**d)
 
 
 def run_key(config: RunConfig) -> str:
@@ -197,6 +150,16 @@ def _run_one(config_dict: dict[str, Any], folder: str) -> dict[str, Any]:
             "seconds": time.perf_counter() - t0,
         }
     return _row_from_summary(res.summary, status=res.status, seconds=time.perf_counter() - t0)
+
+
+def _prebuild_one(config_dict: dict[str, Any]) -> str:
+    """Worker entry point: build and cache one object's inputs (and decomposition)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    config = RunConfig.from_dict(config_dict)
+    with single_threaded_blas():
+        inputs = Resolver(config).inputs()
+        prebuild(config, inputs)
+    return config.object_name
 
 
 def _row_from_summary(
@@ -321,6 +284,15 @@ def run_sweep(
             pending.append(i)
     skipped = len(done)
     _write_index(root, configs, done)
+    if pending and ray is None:  # inputs and decompositions first, once per object
+        builds = prebuild_keys([configs[i] for i in pending])
+        n_workers = workers or default_workers()
+        if n_workers <= 1 or len(builds) <= 1:
+            for c in builds:
+                _prebuild_one(c.to_dict())
+        else:
+            with mp.get_context("spawn").Pool(processes=n_workers) as pool:
+                pool.map(_prebuild_one, [c.to_dict() for c in builds], chunksize=1)
 
     bar = tqdm(
         total=len(configs),
@@ -429,47 +401,3 @@ def _run_ray(
     finally:
         if started:
             ray.shutdown()
-
-
-def parse_list(values: Sequence[str] | None, kind: type = str) -> list[Any]:
-    """Flatten ``--opt a b --opt c,d`` style lists into ``[a, b, c, d]`` of ``kind``."""
-    out: list[Any] = []
-    for v in values or []:
-        for part in str(v).split(","):
-            part = part.strip()
-            if part:
-                try:
-                    out.append(kind(part))
-                except ValueError as exc:
-                    raise ConfigError(
-                        f"{part!r} is not a valid {kind.__name__} in a sweep list"
-                    ) from exc
-    return out
-
-
-def expand_objects(names: Sequence[str]) -> list[str]:
-    """Object names; ``all`` stands for every bundled object, ``ycb:all`` for every YCB scan."""
-    out: list[str] = []
-    for name in names:
-        if name == "all":
-            out += list_objects()
-        elif name == f"{YCB_PREFIX}all":
-            out += [f"{YCB_PREFIX}{n}" for n in ycb_names()]
-        else:
-            out.append(name)
-    return out
-
-
-def expand_meshes(paths: Sequence[str]) -> list[str]:
-    """Mesh files; a folder stands for every mesh file in it (sorted)."""
-    meshes: list[str] = []
-    for m in paths:
-        path = Path(m)
-        if path.is_dir():
-            found = sorted(str(f) for f in path.iterdir() if f.suffix.lower() in MESH_SUFFIXES)
-            if not found:
-                raise ConfigError(f"--meshes {path}: folder holds no mesh files")
-            meshes += found
-        else:
-            meshes.append(m)
-    return meshes

@@ -4,8 +4,11 @@ A random border voxel and a random inward direction (seeded by ``rng``),
 redrawn until the ideal ray on the ground truth hits (the thesis's baseline
 has this contact guarantee); the target is the voxel it hits first and the
 approach that direction (the touch line is then the parallel line through the
-target's centre, which still hits). It draws its own lines, so it does not
-choose among the belief's surface candidates.
+target's centre, which still hits). With a ``floor`` (a run passes the
+table's height), touch lines entering the grid below it are redrawn too: no
+probe can come from under the table, and the ideal and the physical probe
+then get the same lines. It draws its own lines, so it does not choose among
+the belief's surface candidates.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from numpy.typing import NDArray
 
 from core.belief import Belief
 from core.errors import ConfigError
-from core.geometry import start_voxel, traverse_many
+from core.geometry import approach_lines, start_voxel, traverse_many
 from core.probe import first_hits, validate_ground_truth
 from core.strategies.base import Selection, Strategy, register
 from core.truth import PartialTruth
@@ -29,14 +32,20 @@ class RandomStrategy(Strategy):
 
     name = "random"
     uses_candidates = False
+    run_options = frozenset({"floor"})
 
-    def __init__(self, max_attempts: int = 10000, batch: int = 64) -> None:
+    def __init__(
+        self, max_attempts: int = 10000, batch: int = 64, *, floor: float = float("-inf")
+    ) -> None:
+        """``floor``: lines must enter the grid at or above this height (continuous voxel
+        z coordinate; a run passes the table's), so no line comes from under the table."""
         if int(max_attempts) < 1 or int(batch) < 1:
             raise ConfigError(
                 f"random strategy needs positive max_attempts/batch, got {max_attempts!r}, {batch!r}"
             )
         self.max_attempts = int(max_attempts)
         self.batch = int(batch)
+        self.floor = float(floor)
 
     def draw_lines(
         self, shape: tuple[int, ...], rng: np.random.Generator, m: int
@@ -83,6 +92,9 @@ class RandomStrategy(Strategy):
                 continue
             tgt = vox[hit, first[hit]]
             ok = ~np.isin(np.ravel_multi_index(tuple(tgt.T), shape), excl)
+            if np.isfinite(self.floor):  # the touch line must not come from under the table
+                entry, _ = approach_lines(shape, tgt, d[hit])
+                ok &= entry[:, 2] >= self.floor
             if ok.any():
                 j = int(np.flatnonzero(ok)[0])
                 target = tgt[j].astype(np.int64)
