@@ -45,6 +45,7 @@ folder and the differing keys).
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
@@ -310,8 +311,13 @@ def _version(module: str) -> str | None:
         return None
 
 
+@functools.cache
 def git_commit(path: str | Path | None = None) -> str | None:
-    """The git commit of the source tree (with ``+dirty`` if modified), or None."""
+    """The git commit of the source tree (``+dirty`` if tracked files differ from it), or None.
+
+    Read once per process (cached): a long-lived worker reports the sources it
+    started with, not a commit made while it ran.
+    """
     here = Path(path) if path else Path(__file__).resolve().parent
     try:
         out = subprocess.run(
@@ -321,9 +327,14 @@ def git_commit(path: str | Path | None = None) -> str | None:
             timeout=5,
             check=True,
         ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "diff", "--quiet", "HEAD", "--"],
+            capture_output=True,
+            timeout=5,
+        ).returncode
     except (OSError, subprocess.SubprocessError):
         return None
-    return out or None
+    return (out + ("+dirty" if dirty == 1 else "")) or None
 
 
 def versions() -> dict[str, str | None]:

@@ -195,6 +195,7 @@ def run_loop(
             on_touch(record)
 
     scorer = SurfaceScorer.of(inputs.obj.mesh, inputs.grid)
+    provenance = versions()  # before the run: the sources it ran with
     t0 = time.perf_counter()
     exploration = explore(
         belief0,
@@ -230,7 +231,7 @@ def run_loop(
     }
     summary: dict[str, Any] = {
         "config": resolved,
-        "versions": versions(),
+        "versions": provenance,
         "seed": int(config.seed),
         "jaccard": [float(j) for j in exploration.jaccard],
         "jaccard_hidden": [None if np.isnan(j) else float(j) for j in exploration.jaccard_hidden],
