@@ -130,3 +130,19 @@ def test_report_errors_name_the_folder(tmp_path):
     (tmp_path / "x" / "summary.json").write_text("{oops")
     with pytest.raises(ResultsError, match=r"x/summary.json: not valid JSON"):
         find_runs(tmp_path)
+
+
+def test_export_actvh_writes_repetitions_by_touches_per_object(tmp_path):
+    from core.cli import main
+
+    for seed, (j, c) in enumerate(
+        (([0.2, 0.3, 0.5], [9.0, 7.0, 5.0]), ([0.1, 0.4, 0.4], [8, 6, 6]))
+    ):
+        _write(tmp_path, f"r{seed}", "ycb:025_mug", "ideal", "variance", seed, j,
+               extra={"chamfer_mm": c})  # fmt: skip
+    assert main(["report", str(tmp_path), "--no-plots", "--export", "actvh"]) == 0
+    path = tmp_path / "actvh" / "ideal_variance_normalized_d1_thesis" / "ycb_025_mug.npz"
+    data = np.load(path)
+    np.testing.assert_array_equal(data["jaccard"], [[0.2, 0.3, 0.5], [0.1, 0.4, 0.4]])
+    np.testing.assert_array_equal(data["chamfer"], [[9, 7, 5], [8, 6, 6]])
+    np.testing.assert_array_equal(data["seeds"], [0, 1])

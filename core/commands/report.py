@@ -10,11 +10,23 @@ HELP = "tables (Markdown + CSV) and plots of mean Jaccard per touch from a sweep
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", metavar="DIR", help="sweep folder or any folder of run results")
     p.add_argument("--no-plots", dest="plots", action="store_false", help="tables only")
+    p.add_argument(
+        "--export",
+        choices=("actvh",),
+        default=None,
+        help="also write the results in another layout: actvh = per object the Jaccard and "
+        "Chamfer arrays (repetitions x (touches + 1)) as Act-VH saves them (DIR/actvh/)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     from core.experiments.report import write_report
 
     rows, files = write_report(args.dir, plots=args.plots)
+    if args.export == "actvh":
+        from core.experiments.export import export_actvh
+
+        exported = export_actvh(args.dir)
+        print(f"export actvh: {len(exported)} files under {args.dir}/actvh")
     print(f"report: {len(rows)} groups from {args.dir}; wrote {', '.join(str(f) for f in files)}")
     return 0
