@@ -6,8 +6,9 @@
    truth and upper bounds are prepared (that one-off cost, shared by every run
    on the object and cached on disk, is printed separately, as is a cold
    sweep including it).
-2. The same six runs sequentially in one process (workers = 1): the pool's
-   speed-up as a ratio measured in the same session.
+2. The same six runs sequentially in one process (workers = 1) and on the Ray
+   backend (a local instance): runs per minute of each, and the speed-ups as
+   ratios measured in the same session.
 3. ``global-entropy`` and ``expected-global-entropy``: seconds per touch
    (selection, probe, update) over a few touches.
 4. One shape picture (R = 40): seconds (target under 2 s).
@@ -91,6 +92,18 @@ def main() -> None:
     print(
         f"same sweep sequential (1 worker):        {seq_s:7.1f} s   pool speed-up x{seq_s / warm_s:.2f}"
     )
+    print(f"runs per minute: 1 worker {6 * 60 / seq_s:6.1f}, {workers} workers "
+          f"{6 * 60 / warm_s:6.1f} (x{seq_s / warm_s:.2f})")  # fmt: skip
+    try:
+        import ray  # noqa: F401
+
+        t0 = time.perf_counter()
+        run_sweep(spec, tmp / "ray", workers=workers, ray="local", progress=False)
+        ray_s = time.perf_counter() - t0
+        print(f"Ray backend (local, {workers} CPUs): {ray_s:7.1f} s, {6 * 60 / ray_s:6.1f} runs "
+              f"per minute (x{seq_s / ray_s:.2f} of 1 worker, incl. Ray start-up)")  # fmt: skip
+    except ImportError:
+        print("Ray backend: not installed (pip install 'tactile-glances[ray]')")
     for row in warm.rows:
         print(f"  {row['strategy']:8s} {row['weights']:12s} J {float(row['jaccard_0']):.3f} -> "
               f"{float(row['jaccard_final']):.3f}  ({float(row['seconds']):5.1f} s)")  # fmt: skip
