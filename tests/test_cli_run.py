@@ -212,3 +212,24 @@ def test_run_on_a_mesh_file(shared_objects, tmp_path):
     # the same run again is found done (the mesh's path and content identify it)
     assert main(["run", "--mesh", str(mesh), "--resolution", "16", "--n", "10", "--touches", "2",
                  "--quiet", "--no-plots", "--out", str(out)]) == 0  # fmt: skip
+
+
+def test_observations_npz_is_the_evidence_and_it_is_true(ideal_run):
+    from core.objects import load_object
+    from core.pipeline import prepare
+
+    obs = np.load(ideal_run / "observations.npz")
+    rows = read_csv(ideal_run / "touches.csv")
+    offsets = obs["path_offsets"]
+    assert offsets[0] == 0 and len(offsets) == len(rows) + 1
+    assert [int(r["n_path_voxels"]) for r in rows] == np.diff(offsets).tolist()
+    assert obs["outcome"].tolist() == [r["outcome"] for r in rows]
+    assert [int(r["attempts"]) for r in rows] == [int(r["retries"]) + 1 for r in rows]
+    # the ideal probe's evidence agrees with the ground truth: path empty, contacts occupied
+    prep = prepare(load_object("box"), resolution=16, n=12, seed=0)
+    gt = prep.ground_truth
+    path = obs["path_voxels"]
+    assert not gt[tuple(path.T)].any()
+    cv = obs["contact_voxel"][obs["contact_voxel"][:, 0] >= 0]
+    assert gt[tuple(cv.T)].all()
+    assert np.isnan(obs["contact_normal"]).all()  # the ideal probe measures no normal

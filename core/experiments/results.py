@@ -25,11 +25,24 @@ A run's folder holds (a stable contract; outside scripts read these):
     strategy had nothing left to learn and fell back); ``chamfer_mm`` and
     ``fscore`` the projected shape's symmetric Chamfer distance (mm) to the
     ground-truth mesh surface and its F-score (definitions in
-    :mod:`core.surface_metrics`; threshold in the summary). Floats are written with ``repr`` so they round-trip
+    :mod:`core.surface_metrics`; threshold in the summary); ``attempts`` the
+    probe calls the touch took (retries after unreachable targets + 1),
+    ``failure_reason`` why the last call did not make contact (physical probe),
+    ``contact_normal`` the outward unit surface normal at the contact (object
+    frame, from MuJoCo's contact frame; physical probe) and ``max_force`` the
+    largest fingertip-object normal force during the touch (N). Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
     (row 0 = initial weights).
+``observations.npz``
+    The evidence given to the belief, per touch ``i`` (K touches): ``path_voxels``
+    (P, 3) int64, all touches' path voxels (observed empty) concatenated, touch
+    ``i``'s being rows ``path_offsets[i]:path_offsets[i + 1]`` (``path_offsets``
+    (K + 1,)); ``contact_voxel`` (K, 3) int64, -1 where there was none;
+    ``outcome`` (K,) str; ``contact_point`` (K, 3) object frame, metres, and
+    ``contact_normal`` (K, 3) unit, NaN where not measured (ideal probe, no
+    contact).
 ``jaccard.png``, ``shape_touch0.png``, ``shape_final.png``
     Jaccard vs touch; the ground truth, combined and projected shapes before
     the first and after the last touch (touched voxels red, path voxels cyan).
@@ -61,7 +74,7 @@ import numpy as np
 from core import __version__
 from core.errors import ResultsError
 from core.explore import TouchRecord
-from core.io import atomic_write_json, atomic_write_text, json_default
+from core.io import atomic_save_npz, atomic_write_json, atomic_write_text, json_default
 
 SUMMARY = "summary.json"
 TOUCHES = "touches.csv"
@@ -102,6 +115,10 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "chosen_by",
     "chamfer_mm",
     "fscore",
+    "attempts",
+    "failure_reason",
+    "contact_normal",
+    "max_force",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -169,6 +186,10 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "chosen_by": record.chosen_by,
         "chamfer_mm": record.chamfer_mm,
         "fscore": record.fscore,
+        "attempts": record.retries + 1,
+        "failure_reason": extras.get("reason"),
+        "contact_normal": extras.get("contact_normal"),
+        "max_force": extras.get("max_tip_force_N"),
     }
     return {k: format_cell(v) for k, v in values.items()}
 
@@ -215,6 +236,36 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
 
 
 read_touches_csv = read_csv
+
+
+# ---------------------------------------------------------------------- observations.npz
+OBSERVATIONS = "observations.npz"
+
+
+def write_observations(path: str | Path, records: Sequence[TouchRecord]) -> None:
+    """``observations.npz``: the evidence each touch gave the belief (format in the module doc)."""
+    paths, contact, outcome = [], [], []
+    points = np.full((len(records), 3), np.nan)
+    normals = np.full((len(records), 3), np.nan)
+    for i, r in enumerate(records):
+        obs = r.observation
+        paths.append(np.zeros((0, 3), np.int64) if obs is None else obs.path_voxels)
+        cv = None if obs is None else obs.contact_voxel
+        contact.append(np.full(3, -1, np.int64) if cv is None else np.asarray(cv, np.int64))
+        outcome.append(str(r.outcome))
+        for key, out in (("contact_point", points), ("contact_normal", normals)):
+            if r.extras.get(key) is not None:
+                out[i] = np.asarray(r.extras[key], dtype=float)
+    offsets = np.concatenate([[0], np.cumsum([len(p) for p in paths])]).astype(np.int64)
+    atomic_save_npz(
+        path,
+        path_voxels=np.concatenate(paths).astype(np.int64) if paths else np.zeros((0, 3), np.int64),
+        path_offsets=offsets,
+        contact_voxel=np.array(contact, dtype=np.int64).reshape(-1, 3),
+        outcome=np.array(outcome, dtype=str),
+        contact_point=points,
+        contact_normal=normals,
+    )
 
 
 # ---------------------------------------------------------------------- summary.json

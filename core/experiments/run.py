@@ -30,11 +30,13 @@ from core.experiments.config import RunConfig
 from core.experiments.inputs import Inputs, Resolver
 from core.experiments.probes import decomposition_info, make_probe
 from core.experiments.results import (
+    OBSERVATIONS,
     TOUCHES,
     claim_folder,
     clear_progress,
     read_summary,
     versions,
+    write_observations,
     write_progress,
     write_summary,
     write_touches_csv,
@@ -277,6 +279,7 @@ def write_run_files(
     out.mkdir(parents=True, exist_ok=True)
     same_line = same_line_columns(line_rows) if line_rows else None
     write_touches_csv(out / TOUCHES, exploration.records, same_line)
+    write_observations(out / OBSERVATIONS, exploration.records)
     if exploration.weights_history:
         # weights after each touch, row 0 = initial (N = number of hypotheses)
         atomic_save_npz(
