@@ -23,6 +23,7 @@ class Outcome(StrEnum):
     UNREACHABLE = "unreachable"  # physical: IK cannot put the fingertip on the line
     OBSTRUCTED = "obstructed"  # physical: another link or the table touched first
     UNSTABLE = "unstable"  # physical: the simulation diverged
+    MOVED = "moved"  # physical: a free object moved during the touch (evidence cut at the motion)
 
 
 @dataclass

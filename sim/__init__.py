@@ -17,7 +17,7 @@ _EXPORTS = {
     "build_scene": "sim.scene",
     "ArmIK": "sim.arm",
     "PhysicalProbe": "sim.probe",
-    "path_voxels": "sim.probe",
+    "path_voxels": "sim.evidence",
     "Driver": "sim.drivers",
     "make_driver": "sim.drivers",
 }

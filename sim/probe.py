@@ -62,11 +62,10 @@ from typing import Any
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
 
 from core.choices import Fingertip, ObjectMode
 from core.errors import ConfigError
-from core.geometry import approach_line, approach_lines, traverse_segments
+from core.geometry import approach_line, approach_lines
 from core.grid import Grid
 from core.objects import ObjectMesh
 from core.observation import Observation, Outcome, Probe
@@ -81,55 +80,29 @@ from sim.contacts import (
 )
 from sim.decompose import Decomposition, decompose
 from sim.drivers import Driver, make_driver
+from sim.evidence import path_voxels, pose_change
 from sim.render import Snapshots
 from sim.scene import Scene, build_scene
 
-#: Simulated seconds a free object is left to settle before the grid pose is taken.
-FREE_SETTLE_S = 0.6
+#: A free object has settled when its speed stays below these for SETTLE_HOLD_S (m/s, rad/s)
+SETTLE_LINEAR = 1e-3
+SETTLE_ANGULAR = 1e-2
+SETTLE_HOLD_S = 0.05
+#: ... or when SETTLE_MAX_S simulated seconds have passed (recorded as not settled)
+SETTLE_MAX_S = 3.0
+#: A touch during which the object moved more than this is ``moved`` (mm, degrees)
+MOVED_MM = 2.0
+MOVED_DEG = 2.0
+#: The object counts as moving from the first step it is this far from where it was (mm, deg)
+MOTION_MM = 0.2
+MOTION_DEG = 0.2
+#: Tilted this far from its settled pose, or this far below it: toppled or fallen, reset
+TOPPLED_DEG = 30.0
+FALLEN_MM = 20.0
 #: Simulated seconds the servos get to finish the line after the last waypoint.
 FINISH_S = 0.05
 
 _TouchResult = tuple[Outcome, NDArray[np.int64] | None, NDArray[np.int64] | None, dict[str, Any]]
-
-
-def path_voxels(
-    samples: ArrayLike, shape: tuple[int, int, int], max_distance: float | None = None
-) -> NDArray[np.int64]:
-    """Ordered unique voxels (M, 3) inside the grid that a sampled polyline passes through.
-
-    The first sample's voxel, then for consecutive samples in different
-    voxels the voxels of the segment joining them
-    (:func:`core.geometry.traverse_segments`), in travel order.
-
-    Args:
-        samples: (K, 3) points in continuous voxel coordinates, in travel order.
-        shape: Grid shape.
-        max_distance: If given (voxel units), keep only voxels whose centre is
-            within this distance of the path (measured to the nearest sample,
-            less half the largest sample spacing, so it is conservative): for a
-            sphere of that radius such a voxel's centre was inside the sphere,
-            so it is certainly empty.
-    """
-    u = np.asarray(samples, dtype=float).reshape(-1, 3)
-    if u.shape[0] == 0:
-        return np.zeros((0, 3), dtype=np.int64)
-    vox_all = np.floor(u).astype(np.int64)
-    change = np.flatnonzero(np.any(vox_all[1:] != vox_all[:-1], axis=1))
-    seg, counts = traverse_segments(u[change], u[change + 1])
-    listed = np.arange(seg.shape[1])[None, :] < counts[:, None]
-    vox = np.concatenate([vox_all[:1], seg[listed]])
-    s = np.asarray(shape)
-    inside = np.all((vox >= 0) & (vox < s), axis=1)
-    if max_distance is not None and len(vox):
-        spacing = float(np.linalg.norm(np.diff(u, axis=0), axis=1).max()) if len(u) > 1 else 0.0
-        dist, _ = cKDTree(u).query(vox + 0.5)
-        inside &= dist <= max_distance - 0.5 * spacing + 1e-9
-    vox = vox[inside]
-    if len(vox) == 0:
-        return np.zeros((0, 3), dtype=np.int64)
-    flat = np.ravel_multi_index(tuple(vox.T), tuple(shape))
-    _, first = np.unique(flat, return_index=True)
-    return vox[np.sort(first)]
 
 
 class _Watch:
@@ -145,6 +118,9 @@ class _Watch:
         self.scene = scene
         self.force_threshold = force_threshold
         self.samples = [scene.tip_position()]
+        self.pose0 = scene.object_pose()
+        #: index into ``samples`` of the first step at which the object had moved (or None)
+        self.motion_began: int | None = None
         # a miss with max_force > 0 pushed something lighter than the threshold out of the way
         self.max_force = 0.0
         self.result: tuple[Outcome, dict[str, Any]] | None = None
@@ -152,6 +128,10 @@ class _Watch:
 
     def __call__(self) -> bool:
         self.samples.append(self.scene.tip_position())
+        if self.motion_began is None and self.scene.object_mode == ObjectMode.FREE:
+            mm, deg = pose_change(self.pose0, self.scene.object_pose())
+            if mm > MOTION_MM or deg > MOTION_DEG:
+                self.motion_began = len(self.samples) - 1
         c = read_contacts(self.scene)
         self.max_force = max(self.max_force, c.tip_force)
         if c.obstruction_force > self.force_threshold:
@@ -260,11 +240,14 @@ class PhysicalProbe(Probe):
         self.tip_radius = s.tip_radius
         self.driver: Driver = make_driver(s)  # the arm solves and stores its home pose here
         self.driver.park()
+        self.settle_s, self.settled = 0.0, True
         if s.object_mode == ObjectMode.FREE:
-            self._run_free(FREE_SETTLE_S)
+            self.settle_s, self.settled = self._settle()
         mujoco.mj_forward(self.model, self.data)
         self.grid_pose = s.object_pose()
         self._state_size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_INTEGRATION)
+        self._settled_state = self._get_state()
+        self.resets = 0
         self._snapshots = Snapshots(self.model, snapshot_dir) if snapshot_dir is not None else None
         self.n_touches = 0
         self.info: dict[str, Any] = {
@@ -273,6 +256,8 @@ class PhysicalProbe(Probe):
             "object_mode": object_mode,
             "tip_radius_m": self.tip_radius,
             "timestep_s": float(self.model.opt.timestep),
+            "settle_s": self.settle_s,
+            "settled": self.settled,
         }
 
     # ------------------------------------------------------------------ state helpers
@@ -285,10 +270,21 @@ class PhysicalProbe(Probe):
         mujoco.mj_setState(self.model, self.data, st, mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(self.model, self.data)
 
-    def _run_free(self, seconds: float) -> None:
-        n = int(round(seconds / self.model.opt.timestep))
-        for _ in range(n):
-            mujoco.mj_step(self.model, self.data)
+    def _settle(self) -> tuple[float, bool]:
+        """Step until the free object is still (or SETTLE_MAX_S): (simulated seconds, still?)."""
+        dt = float(self.model.opt.timestep)
+        dof = self.scene.object_dof
+        still = 0.0
+        t = 0.0
+        while t < SETTLE_MAX_S:
+            step(self.scene)
+            t += dt
+            v = self.data.qvel[dof : dof + 6]
+            slow = np.linalg.norm(v[:3]) < SETTLE_LINEAR and np.linalg.norm(v[3:]) < SETTLE_ANGULAR
+            still = still + dt if slow else 0.0
+            if still >= SETTLE_HOLD_S:
+                return t, True
+        return t, False
 
     # ------------------------------------------------------------------ the touch
     def touch(
@@ -313,13 +309,22 @@ class PhysicalProbe(Probe):
             outcome, path, contact, more = Outcome.UNSTABLE, None, None, {"reason": str(exc)}
         extras.update(more)
         pose_after = self.scene.object_pose()
-        dp = pose_after[:3, 3] - pose_before[:3, 3]
-        rel = pose_before[:3, :3].T @ pose_after[:3, :3]
-        ang = np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
+        moved_mm, moved_deg = pose_change(pose_before, pose_after)
         drift = np.linalg.norm(pose_after[:3, 3] - self.grid_pose[:3, 3])
-        extras["object_displacement_mm"] = float(1000 * np.linalg.norm(dp))
-        extras["object_rotation_deg"] = float(ang)
+        extras["object_displacement_mm"] = moved_mm
+        extras["object_rotation_deg"] = moved_deg
         extras["object_drift_mm"] = float(1000 * drift)
+        if self.scene.object_mode == ObjectMode.FREE:
+            if outcome != Outcome.UNSTABLE and (moved_mm > MOVED_MM or moved_deg > MOVED_DEG):
+                # the evidence after the motion began is not where the grid thinks it is
+                outcome, contact = Outcome.MOVED, None
+                path = more.get("_path_before_motion", path)
+            if self._toppled(pose_after):
+                self._set_state(self._settled_state)
+                self.driver.park()
+                self.resets += 1
+                extras["reset"] = "toppled or fallen: scene reset to the settled pose"
+        extras.pop("_path_before_motion", None)
         extras["sim_time_s"] = float(self.data.time - sim0)
         extras["wall_time_s"] = float(time.perf_counter() - wall0)
         self.n_touches += 1
@@ -471,13 +476,26 @@ class PhysicalProbe(Probe):
         if outcome in (Outcome.CONTACT, Outcome.MISS, Outcome.OBSTRUCTED):
             # the fingertip's swept path is free of the object whatever stopped it
             # (the object, the table, or another link), so it is observed empty
+            radius = self.tip_radius / self.grid.pitch
             u = self.grid.to_voxel_coords(pts_obj)
-            pv = path_voxels(u, self.grid.shape, max_distance=self.tip_radius / self.grid.pitch)
+            pv = path_voxels(u, self.grid.shape, max_distance=radius)
             if contact_voxel is not None and len(pv):
                 pv = pv[np.any(pv != contact_voxel, axis=1)]
             path = pv
+            if watch.motion_began is not None:  # only what was swept before the object moved
+                before = u[: max(watch.motion_began, 1)]
+                info["_path_before_motion"] = path_voxels(
+                    before, self.grid.shape, max_distance=radius
+                )
         info["retract_ok"] = self._retract(waypoint_q, pre)
         return outcome, path, contact_voxel, info
+
+    def _toppled(self, pose: NDArray[np.float64]) -> bool:
+        """Has the free object toppled (tilted) or fallen (dropped) from its settled pose?"""
+        up0, up = self.grid_pose[:3, 2], pose[:3, 2]
+        tilt = np.degrees(np.arccos(np.clip(float(up0 @ up), -1.0, 1.0)))
+        drop = 1000 * (self.grid_pose[2, 3] - pose[2, 3])
+        return bool(tilt > TOPPLED_DEG or drop > FALLEN_MM)
 
     def _retract(self, waypoint_q: list[NDArray[np.float64]], pre: NDArray[np.float64]) -> bool:
         """Move back through the waypoints to the pre-approach pose; True if it got there cleanly."""

@@ -22,6 +22,9 @@ millimetre-sized sphere against convex meshes:
 
 * timestep 2 ms, ``implicitfast`` integrator (the servos' damping is
   integrated implicitly), Newton solver;
+* the object's parts have geom ``priority`` 1, so MuJoCo uses the object's own
+  friction in its contacts with the fingertip and the table (with equal
+  priorities it would take the larger of the two, the fingertip's 0.8);
 * elliptic friction cones with impratio 10 (no creeping while pressing),
   condim 3, friction 0.8;
 * contact ``solref = 0.004 1`` (time constant 2 x timestep, the stiffest the
@@ -48,6 +51,8 @@ from core.errors import ConfigError
 from core.objects import ObjectMesh
 from sim.decompose import Decomposition
 
+#: geom priority of the object's collision parts (higher than the fingertip's and the table's 0)
+OBJECT_PRIORITY = 1
 ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
 #: Fingertip centre of the unmodified arm, along the last link's z axis (m).
 TIP_OFFSET = 0.17
@@ -237,6 +242,7 @@ def build_scene(
             type=mujoco.mjtGeom.mjGEOM_MESH,
             meshname=name,
             friction=[float(obj.friction), 0.005, 0.0001],
+            priority=OBJECT_PRIORITY,  # its friction wins over the fingertip's and the table's
             rgba=[0.3, 0.6, 0.9, 0.4],
             group=3,
         )

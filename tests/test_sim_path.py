@@ -1,11 +1,11 @@
-"""sim.probe.path_voxels: the sampled fingertip path, voxelised with core's traversal."""
+"""sim.evidence.path_voxels: the sampled fingertip path, voxelised with core's traversal."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from core.geometry import traverse, traverse_segments
-from sim.probe import path_voxels
+from sim.evidence import path_voxels
 
 
 def test_dense_samples_of_a_line_give_the_same_voxels_as_core_traverse():

@@ -319,3 +319,49 @@ def test_bad_configuration_and_input_raise(box):
     probe = PhysicalProbe(obj, grid, fingertip="floating", decomposition=dec)
     with pytest.raises(TactileGlancesError):
         probe.touch(np.array([20, 20, 20]), np.zeros(3), None)
+
+
+def test_object_friction_really_applies():
+    # the object's own friction (0.3) governs its contacts, not the max with the table's 0.8
+    import mujoco
+
+    mesh = trimesh.creation.box((0.05, 0.05, 0.05))
+    obj = ObjectMesh.from_trimesh(mesh, name="slippery", density=500.0, friction=0.3)
+    probe = PhysicalProbe(obj, Grid.fit(mesh.bounds, 20, 16), fingertip="floating",
+                          object_mode="free")  # fmt: skip
+    d, m, s = probe.data, probe.model, probe.scene
+    mujoco.mj_forward(m, d)
+    frictions = [
+        d.contact[i].friction[0]
+        for i in range(d.ncon)
+        if s.object_geom[d.contact[i].geom1] or s.object_geom[d.contact[i].geom2]
+    ]
+    assert frictions and np.allclose(frictions, 0.3)
+    assert probe.settled and 0.0 < probe.settle_s < 3.0  # it came to rest, and we know when
+
+
+def test_a_tipped_free_object_gives_moved_and_no_false_free_space():
+    # a tall light box pushed near its top at 4 N tips over: the touch is `moved`, the
+    # evidence after the motion began is dropped, the scene is reset to the settled pose
+    from core.voxelize import ground_truth_voxels
+
+    mesh = trimesh.creation.box((0.03, 0.03, 0.16))
+    obj = ObjectMesh.from_trimesh(mesh, name="tall", density=300.0, friction=0.8)
+    grid = Grid.fit(mesh.bounds, 32, 26)
+    gt = ground_truth_voxels(mesh, grid)
+    probe = PhysicalProbe(obj, grid, fingertip="floating", object_mode="free", force_threshold=4.0)
+    target = np.array([int(np.argwhere(gt[:, 16, 28]).min()), 16, 28])  # left face, near the top
+    obs = probe.touch(target, np.array([1.0, 0.0, 0.0]), None)
+    assert obs.outcome == Outcome.MOVED
+    assert obs.contact_voxel is None
+    assert obs.extras["object_displacement_mm"] > 2.0 or obs.extras["object_rotation_deg"] > 2.0
+    inside = gt[tuple(obs.path_voxels.T)] if len(obs.path_voxels) else np.zeros(0, bool)
+    assert inside.mean() <= 0.01 if inside.size else True
+    if "reset" in obs.extras:
+        assert probe.resets == 1
+        np.testing.assert_allclose(probe.scene.object_pose(), probe.grid_pose, atol=1e-6)
+    # a fixed object never moves: the same touch is a contact and no path voxel is inside
+    fixed = PhysicalProbe(obj, grid, fingertip="floating", object_mode="fixed", force_threshold=4.0)
+    obs = fixed.touch(target, np.array([1.0, 0.0, 0.0]), None)
+    assert obs.outcome == Outcome.CONTACT
+    assert not gt[tuple(obs.path_voxels.T)].any()

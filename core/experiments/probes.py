@@ -48,3 +48,12 @@ def decomposition_info(probe: Probe) -> dict[str, Any] | None:
     record = inner.decomposition.summary()
     order = ("fallback", "reason", "seconds", "cache_hit", "params", "n_parts")
     return {k: record[k] for k in order if k in record}
+
+
+def physical_info(probe: Probe) -> dict[str, Any] | None:
+    """A physical probe's free-object record: settle time, whether it came to rest, and how
+    often a toppled or fallen object was reset (``None`` for the ideal probe)."""
+    inner = probe.probe if isinstance(probe, LineCastingProbe) else probe
+    if not isinstance(inner, PhysicalProbe):
+        return None
+    return {"settle_s": inner.settle_s, "settled": inner.settled, "resets": inner.resets}

@@ -28,7 +28,7 @@ from core.choices import ProbeKind
 from core.experiments import plots
 from core.experiments.config import RunConfig
 from core.experiments.inputs import Inputs, Resolver
-from core.experiments.probes import decomposition_info, make_probe
+from core.experiments.probes import decomposition_info, make_probe, physical_info
 from core.experiments.results import (
     OBSERVATIONS,
     TOUCHES,
@@ -260,6 +260,7 @@ def run_loop(
     dec = decomposition_info(probe)
     if dec is not None:
         summary["decomposition"] = dec
+        summary["physical"] = physical_info(probe)
     if out is not None:
         write_run_files(out, config, inputs, belief0, exploration, line_rows)
         write_summary(out, summary)

@@ -1,0 +1,61 @@
+"""What a touch's readings say: the voxels the fingertip swept, and how far the object moved.
+
+:func:`path_voxels` voxelises the fingertip centre's sampled path (forward
+kinematics) into the voxels its sphere certainly emptied; :func:`pose_change`
+measures an object's motion between two poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from core.geometry import traverse_segments
+
+
+def path_voxels(
+    samples: ArrayLike, shape: tuple[int, int, int], max_distance: float | None = None
+) -> NDArray[np.int64]:
+    """Ordered unique voxels (M, 3) inside the grid that a sampled polyline passes through.
+
+    The first sample's voxel, then for consecutive samples in different
+    voxels the voxels of the segment joining them
+    (:func:`core.geometry.traverse_segments`), in travel order.
+
+    Args:
+        samples: (K, 3) points in continuous voxel coordinates, in travel order.
+        shape: Grid shape.
+        max_distance: If given (voxel units), keep only voxels whose centre is
+            within this distance of the path (measured to the nearest sample,
+            less half the largest sample spacing, so it is conservative): for a
+            sphere of that radius such a voxel's centre was inside the sphere,
+            so it is certainly empty.
+    """
+    u = np.asarray(samples, dtype=float).reshape(-1, 3)
+    if u.shape[0] == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    vox_all = np.floor(u).astype(np.int64)
+    change = np.flatnonzero(np.any(vox_all[1:] != vox_all[:-1], axis=1))
+    seg, counts = traverse_segments(u[change], u[change + 1])
+    listed = np.arange(seg.shape[1])[None, :] < counts[:, None]
+    vox = np.concatenate([vox_all[:1], seg[listed]])
+    s = np.asarray(shape)
+    inside = np.all((vox >= 0) & (vox < s), axis=1)
+    if max_distance is not None and len(vox):
+        spacing = float(np.linalg.norm(np.diff(u, axis=0), axis=1).max()) if len(u) > 1 else 0.0
+        dist, _ = cKDTree(u).query(vox + 0.5)
+        inside &= dist <= max_distance - 0.5 * spacing + 1e-9
+    vox = vox[inside]
+    if len(vox) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    flat = np.ravel_multi_index(tuple(vox.T), tuple(shape))
+    _, first = np.unique(flat, return_index=True)
+    return vox[np.sort(first)]
+
+
+def pose_change(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[float, float]:
+    """Translation (mm) and rotation angle (degrees) from pose ``a`` to pose ``b`` (4x4)."""
+    rel = a[:3, :3].T @ b[:3, :3]
+    ang = np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
+    return float(1000 * np.linalg.norm(b[:3, 3] - a[:3, 3])), float(ang)
