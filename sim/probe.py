@@ -70,11 +70,9 @@ from core.grid import Grid
 from core.objects import ObjectMesh
 from core.observation import Observation, Outcome, Probe
 from sim.contacts import (
-    ContactReading,
     Unstable,
     check_warnings,
     penetration,
-    read_contacts,
     step,
     warning_count,
 )
@@ -83,6 +81,7 @@ from sim.drivers import Driver, make_driver
 from sim.evidence import path_voxels, pose_change
 from sim.render import Snapshots
 from sim.scene import Scene, build_scene
+from sim.watch import TouchWatch
 
 #: A free object has settled when its speed stays below these for SETTLE_HOLD_S (m/s, rad/s)
 SETTLE_LINEAR = 1e-3
@@ -93,9 +92,6 @@ SETTLE_MAX_S = 3.0
 #: A touch during which the object moved more than this is ``moved`` (mm, degrees)
 MOVED_MM = 2.0
 MOVED_DEG = 2.0
-#: The object counts as moving from the first step it is this far from where it was (mm, deg)
-MOTION_MM = 0.2
-MOTION_DEG = 0.2
 #: Tilted this far from its settled pose, or this far below it: toppled or fallen, reset
 TOPPLED_DEG = 30.0
 FALLEN_MM = 20.0
@@ -103,46 +99,6 @@ FALLEN_MM = 20.0
 FINISH_S = 0.05
 
 _TouchResult = tuple[Outcome, NDArray[np.int64] | None, NDArray[np.int64] | None, dict[str, Any]]
-
-
-class _Watch:
-    """Called after every physics step of a touch: records the fingertip centre and
-    ends the touch on an obstruction or a contact above the force threshold.
-
-    An obstruction (another link or the table) above the threshold ends the
-    touch as ``obstructed``; otherwise a fingertip-object force above it ends
-    it as ``contact``.
-    """
-
-    def __init__(self, scene: Scene, force_threshold: float) -> None:
-        self.scene = scene
-        self.force_threshold = force_threshold
-        self.samples = [scene.tip_position()]
-        self.pose0 = scene.object_pose()
-        #: index into ``samples`` of the first step at which the object had moved (or None)
-        self.motion_began: int | None = None
-        # a miss with max_force > 0 pushed something lighter than the threshold out of the way
-        self.max_force = 0.0
-        self.result: tuple[Outcome, dict[str, Any]] | None = None
-        self.contact: ContactReading | None = None
-
-    def __call__(self) -> bool:
-        self.samples.append(self.scene.tip_position())
-        if self.motion_began is None and self.scene.object_mode == ObjectMode.FREE:
-            mm, deg = pose_change(self.pose0, self.scene.object_pose())
-            if mm > MOTION_MM or deg > MOTION_DEG:
-                self.motion_began = len(self.samples) - 1
-        c = read_contacts(self.scene)
-        self.max_force = max(self.max_force, c.tip_force)
-        if c.obstruction_force > self.force_threshold:
-            self.result = (
-                Outcome.OBSTRUCTED,
-                {"reason": c.obstruction, "obstruction_force": c.obstruction_force},
-            )
-        elif c.tip_force > self.force_threshold:
-            self.result = (Outcome.CONTACT, {"force": c.tip_force})
-            self.contact = c
-        return self.result is not None
 
 
 class PhysicalProbe(Probe):
@@ -418,7 +374,7 @@ class PhysicalProbe(Probe):
 
         wps, s_fine = self._waypoints(length)
         waypoint_q: list[NDArray[np.float64]] = [q_prev]
-        watch = _Watch(s, self.force_threshold)
+        watch = TouchWatch(s, self.force_threshold)
         s_prev = 0.0
         warn0 = warning_count(s)
         for s_k in wps:

@@ -1,0 +1,56 @@
+"""Watching a touch: after every physics step, where the fingertip is, whether the object
+moved, and whether a contact or an obstruction ends the touch."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from core.choices import ObjectMode
+from core.observation import Outcome
+from sim.contacts import ContactReading, read_contacts
+from sim.evidence import pose_change
+from sim.scene import Scene
+
+#: The object counts as moving from the first step it is this far from where it was (mm, deg)
+MOTION_MM = 0.2
+MOTION_DEG = 0.2
+
+
+class TouchWatch:
+    """Called after every physics step of a touch: records the fingertip centre and
+    ends the touch on an obstruction or a contact above the force threshold.
+
+    An obstruction (another link or the table) above the threshold ends the
+    touch as ``obstructed``; otherwise a fingertip-object force above it ends
+    it as ``contact``.
+    """
+
+    def __init__(self, scene: Scene, force_threshold: float) -> None:
+        self.scene = scene
+        self.force_threshold = force_threshold
+        self.samples = [scene.tip_position()]
+        self.pose0 = scene.object_pose()
+        #: index into ``samples`` of the first step at which the object had moved (or None)
+        self.motion_began: int | None = None
+        # a miss with max_force > 0 pushed something lighter than the threshold out of the way
+        self.max_force = 0.0
+        self.result: tuple[Outcome, dict[str, Any]] | None = None
+        self.contact: ContactReading | None = None
+
+    def __call__(self) -> bool:
+        self.samples.append(self.scene.tip_position())
+        if self.motion_began is None and self.scene.object_mode == ObjectMode.FREE:
+            mm, deg = pose_change(self.pose0, self.scene.object_pose())
+            if mm > MOTION_MM or deg > MOTION_DEG:
+                self.motion_began = len(self.samples) - 1
+        c = read_contacts(self.scene)
+        self.max_force = max(self.max_force, c.tip_force)
+        if c.obstruction_force > self.force_threshold:
+            self.result = (
+                Outcome.OBSTRUCTED,
+                {"reason": c.obstruction, "obstruction_force": c.obstruction_force},
+            )
+        elif c.tip_force > self.force_threshold:
+            self.result = (Outcome.CONTACT, {"force": c.tip_force})
+            self.contact = c
+        return self.result is not None
