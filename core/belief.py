@@ -10,7 +10,19 @@ thesis's own union example only holds without the division):
 
 The per-voxel metrics treat the weights as frequency weights,
 ``p_i = w_i / sum w``: weighted mean and variance (eq. 9) and the binned entropy
-(eqs. 11-12) with three bins ``[0, 1/3)``, ``[1/3, 2/3)``, ``[2/3, 1]`` in bits.
+(eqs. 11-12) with three bins ``[0, 1/3)``, ``[1/3, 2/3)``, ``[2/3, 1]`` in bits
+(``bins`` equal bins on request).
+
+How to read unnormalised weights (DESIGN): ``w_i`` is how much hypothesis ``i``
+contributes to the object, each on its own scale, so the projected shape
+``c >= 0.5`` of three hypotheses at weight 1 is their union; the metrics ask a
+different question, how much the weighted hypotheses *disagree* at a voxel,
+which does not depend on the weights' common scale (``p``), so both read the
+same weights. What made unnormalised mode misleading was the thesis update
+inflating every weight without evidence (after 10 touches on the 14 bundled
+objects x 3 seeds: median ``sum w`` 5.1, up to 40); the least-change update
+moves the weights only as far as the evidence requires (median 1.10, at most
+4.9), so ``c`` stays a blend of the hypotheses the touches support.
 
 Everything is vectorised over a ``(N, V)`` view of the hypotheses (``V`` voxels):
 a metric is a couple of matrix-vector products, never a loop over voxels.
