@@ -221,6 +221,7 @@ def explore(
                     ex.belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=g
                 )
             t1 = time.perf_counter()
+            probe.begin_touch(n, retries + 1)
             obs = probe.touch(sel.target, sel.approach, sel.start)
             t2 = time.perf_counter()
             select_s += t1 - t0

@@ -90,6 +90,10 @@ class Probe(abc.ABC):
         """(M,) bool: which candidate lines (targets (M, 3), approaches (M, 3)) can be tried."""
         return np.ones(np.asarray(targets).reshape(-1, 3).shape[0], dtype=bool)
 
+    def begin_touch(self, touch: int, attempt: int) -> None:  # noqa: B027 - default: nothing
+        """Told before each call of :meth:`touch`: the touch number (1-based) and the
+        attempt within it (1 = first try); probes that name pictures by touch use it."""
+
     def close(self) -> None:  # noqa: B027 - a default that does nothing is the point
         """Release held resources (renderers, simulations); the default holds none."""
 

@@ -79,7 +79,7 @@ from sim.contacts import (
 from sim.decompose import Decomposition, decompose
 from sim.drivers import Driver, make_driver
 from sim.evidence import path_voxels, pose_change
-from sim.render import Snapshots
+from sim.render import Snapshots, TouchFilm
 from sim.scene import Scene, build_scene
 from sim.watch import TouchWatch
 
@@ -119,7 +119,10 @@ class PhysicalProbe(Probe):
         position_tol: IK position tolerance for "on the line", metres.
         angle_tol_deg: IK tolerance on the stylus axis, degrees.
         decomposition: Convex parts; computed with ``decompose(obj.mesh, **coacd)`` if None.
-        snapshot_dir: If set, an offscreen render at each contact is written there (EGL).
+        snapshot_dir: If set, an offscreen render at each contact is written there (EGL),
+            named by touch and attempt (``touch_0003_a2.png``).
+        video_path: If set (``touches.gif`` / ``.mp4``), a film with one frame per touch
+            attempt, seen across the approach line, is written there on :meth:`close`.
         coacd: Options for :func:`sim.decompose.decompose` (threshold, max_convex_hull, seed, timeout_s).
         base_distance: Arm base distance from the object centre, metres.
         base_yaw: Where the base stands around the object (rad, 0 = on the -x side).
@@ -150,6 +153,7 @@ class PhysicalProbe(Probe):
         angle_tol_deg: float = 5.0,
         decomposition: Decomposition | None = None,
         snapshot_dir: str | os.PathLike[str] | None = None,
+        video_path: str | os.PathLike[str] | None = None,
         coacd: dict[str, Any] | None = None,
         base_distance: float = 0.5,
         base_yaw: float = 0.0,
@@ -205,6 +209,8 @@ class PhysicalProbe(Probe):
         self._settled_state = self._get_state()
         self.resets = 0
         self._snapshots = Snapshots(self.model, snapshot_dir) if snapshot_dir is not None else None
+        self._film = TouchFilm(self.model, video_path) if video_path is not None else None
+        self._label = (0, 1)  # (touch, attempt) of the next call, from begin_touch
         self.n_touches = 0
         self.info: dict[str, Any] = {
             "decomposition": decomposition.summary(),
@@ -241,6 +247,9 @@ class PhysicalProbe(Probe):
             if still >= SETTLE_HOLD_S:
                 return t, True
         return t, False
+
+    def begin_touch(self, touch: int, attempt: int) -> None:
+        self._label = (int(touch), int(attempt))
 
     # ------------------------------------------------------------------ the touch
     def touch(
@@ -428,7 +437,8 @@ class PhysicalProbe(Probe):
             else:
                 contact_voxel = cv
             if self._snapshots is not None:
-                info["snapshot"] = self._snapshots.take(d, cp_world, self.n_touches)
+                touch_no, attempt = self._label
+                info["snapshot"] = self._snapshots.take(d, cp_world, touch_no, attempt)
         if outcome in (Outcome.CONTACT, Outcome.MISS, Outcome.OBSTRUCTED):
             # the fingertip's swept path is free of the object whatever stopped it
             # (the object, the table, or another link), so it is observed empty
@@ -443,6 +453,21 @@ class PhysicalProbe(Probe):
                 info["_path_before_motion"] = path_voxels(
                     before, self.grid.shape, max_distance=radius
                 )
+        if self._film is not None:
+            touch_no, attempt = self._label
+            target_world = (
+                pose[:3, :3] @ self.grid.indices_to_points(np.asarray(target)) + pose[:3, 3]
+            )
+            self._film.frame(
+                d,
+                entry=entry,
+                direction=direction,
+                target=target_world,
+                contact=None
+                if outcome != Outcome.CONTACT
+                else np.asarray(info["contact_point_world"]),
+                caption=f"touch {touch_no} (attempt {attempt}): {outcome}",
+            )
         info["retract_ok"] = self._retract(waypoint_q, pre)
         return outcome, path, contact_voxel, info
 
@@ -467,3 +492,8 @@ class PhysicalProbe(Probe):
         if self._snapshots is not None:
             self._snapshots.close()
             self._snapshots = None
+        if self._film is not None:
+            if self._film.frames:
+                self.info["video"] = str(self._film.save())
+            self._film.close()
+            self._film = None

@@ -365,3 +365,19 @@ def test_a_tipped_free_object_gives_moved_and_no_false_free_space():
     obs = fixed.touch(target, np.array([1.0, 0.0, 0.0]), None)
     assert obs.outcome == Outcome.CONTACT
     assert not gt[tuple(obs.path_voxels.T)].any()
+
+
+def test_video_has_a_frame_per_touch_and_snapshots_are_named_by_touch(tmp_path):
+    from PIL import Image
+
+    from core.cli import main
+
+    out = tmp_path / "film"
+    args = ["run", "--object", "box", "--probe", "physical", "--fingertip", "floating",
+            "--resolution", "16", "--n", "6", "--touches", "2", "--video", "--snapshots",
+            "--no-plots", "--quiet", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    film = Image.open(out / "touches.gif")
+    assert film.n_frames >= 2 and film.size == (640, 480)
+    pictures = sorted(p.name for p in (out / "snapshots").glob("*.png"))
+    assert pictures and all(p.startswith("touch_000") and "_a" in p for p in pictures)

@@ -20,6 +20,12 @@ def add_object_options(p: argparse.ArgumentParser) -> None:
 def add_output_options(p: argparse.ArgumentParser, *, out_help: str, snapshots_help: str) -> None:
     """``--snapshots``, ``--out``, ``--force`` and ``--quiet`` of ``run`` and ``compare``."""
     p.add_argument("--snapshots", action="store_true", help=snapshots_help)
+    p.add_argument(
+        "--video",
+        action="store_true",
+        help="physical probe: write touches.gif, one frame per touch attempt seen across the "
+        "approach line (target, line, contact and contact forces drawn)",
+    )
     p.add_argument("--out", metavar="DIR", required=True, help=out_help)
     p.add_argument(
         "--force", action="store_true", help="recompute a finished run with the same config"

@@ -18,7 +18,13 @@ from core.experiments.config import RunConfig
 from core.experiments.inputs import Resolver
 from core.experiments.probes import make_probe
 from core.experiments.results import claim_folder, read_summary, versions, write_csv
-from core.experiments.run import RunResult, cached_upper_bounds, run_loop, single_threaded_blas
+from core.experiments.run import (
+    VIDEO,
+    RunResult,
+    cached_upper_bounds,
+    run_loop,
+    single_threaded_blas,
+)
 from core.experiments.same_line import COMPARISON_COLUMNS, comparison_rows, discrepancy_stats
 from core.io import atomic_write_json
 from core.probe import IdealProbe
@@ -73,7 +79,8 @@ def _compare(
         upper=upper,
     )
     snap = out / "physical" / "snapshots" if config.snapshots else None
-    with make_probe(phys_cfg, inputs, snapshot_dir=snap) as physical:
+    film = out / "physical" / VIDEO if config.video else None
+    with make_probe(phys_cfg, inputs, snapshot_dir=snap, video_path=film) as physical:
         phys_loop = run_loop(
             phys_cfg, phys_res, inputs, out / "physical", physical, quiet=quiet, upper=upper
         )

@@ -214,6 +214,9 @@ class RunConfig:
         False, "physical probe: save an offscreen picture at each contact", cli=False
     )
     plots: bool = option(True, "skip PNG plots and shape pictures", flag="--no-plots")
+    video: bool = option(
+        False, "physical probe: write touches.gif (one frame per touch attempt)", cli=False
+    )
     physical: PhysicalOptions = field(default_factory=PhysicalOptions)
 
     # -------------------------------------------------------------- flat view

@@ -19,13 +19,21 @@ from sim.decompose import decompose
 from sim.probe import PhysicalProbe
 
 
-def make_probe(config: RunConfig, inputs: Inputs, *, snapshot_dir: Path | None = None) -> Probe:
+def make_probe(
+    config: RunConfig,
+    inputs: Inputs,
+    *,
+    snapshot_dir: Path | None = None,
+    video_path: Path | None = None,
+) -> Probe:
     """``IdealProbe`` on the ground truth, or ``sim``'s ``PhysicalProbe`` for ``config``."""
     if config.probe == ProbeKind.IDEAL:
         return IdealProbe(inputs.ground_truth)
     kwargs = config.physical.probe_kwargs()
     if snapshot_dir is not None:
         kwargs["snapshot_dir"] = snapshot_dir
+    if video_path is not None:
+        kwargs["video_path"] = video_path
     return PhysicalProbe(inputs.obj, inputs.grid, **kwargs)
 
 

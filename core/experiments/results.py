@@ -124,7 +124,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
 
 #: Config keys that do not change a run's numbers (ignored when comparing configs).
-NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots"})
+NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video"})
 
 
 # ---------------------------------------------------------------------- cells

@@ -58,6 +58,9 @@ from core.strategies import RandomStrategy, make_run_strategy
 from core.surface_metrics import SurfaceScorer
 from core.truth import PartialTruth
 
+#: the physical probe's touch film in a run folder (``--video``)
+VIDEO = "touches.gif"
+
 #: upper bounds per (hypotheses, ground truth, weight mode); v2: oracle never below best single
 UPPER_BOUNDS_CACHE = DiskCache("upper_bounds", ".json")
 
@@ -351,6 +354,7 @@ def run_experiment(
     with single_threaded_blas():
         inputs = resolver.inputs()
         snap = out_path / "snapshots" if (out_path is not None and config.snapshots) else None
-        with make_probe(config, inputs, snapshot_dir=snap) as probe:
+        film = out_path / VIDEO if (out_path is not None and config.video) else None
+        with make_probe(config, inputs, snapshot_dir=snap, video_path=film) as probe:
             loop = run_loop(config, resolved, inputs, out_path, probe, quiet=quiet)
     return RunResult("done", out_path, loop.summary, loop)

@@ -80,6 +80,9 @@ class LineCastingProbe(Probe):
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
         return self.probe.feasible(targets, approaches)
 
+    def begin_touch(self, touch: int, attempt: int) -> None:
+        self.probe.begin_touch(touch, attempt)
+
     def close(self) -> None:
         self.probe.close()
 
