@@ -138,3 +138,28 @@ def check_warnings(scene: Scene, before: int) -> None:
     """Raise :class:`Unstable` if a warning was raised since ``warning_count`` was ``before``."""
     if warning_count(scene) != before:
         raise Unstable("MuJoCo warned (bad qpos/qvel, or contact/constraint buffer full)")
+
+
+#: A free object has settled when its speed stays below these for SETTLE_HOLD_S (m/s, rad/s),
+#: or when SETTLE_MAX_S simulated seconds have passed (then recorded as not settled)
+SETTLE_LINEAR = 1e-3
+SETTLE_ANGULAR = 1e-2
+SETTLE_HOLD_S = 0.05
+SETTLE_MAX_S = 3.0
+
+
+def settle(scene: Scene) -> tuple[float, bool]:
+    """Step until the free object is still (or SETTLE_MAX_S): (simulated seconds, still?)."""
+    dt = float(scene.model.opt.timestep)
+    dof = scene.object_dof
+    still = 0.0
+    t = 0.0
+    while t < SETTLE_MAX_S:
+        step(scene)
+        t += dt
+        v = scene.data.qvel[dof : dof + 6]
+        slow = np.linalg.norm(v[:3]) < SETTLE_LINEAR and np.linalg.norm(v[3:]) < SETTLE_ANGULAR
+        still = still + dt if slow else 0.0
+        if still >= SETTLE_HOLD_S:
+            return t, True
+    return t, False

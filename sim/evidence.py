@@ -59,3 +59,16 @@ def pose_change(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[float, 
     rel = a[:3, :3].T @ b[:3, :3]
     ang = np.degrees(np.arccos(np.clip((np.trace(rel) - 1) / 2, -1.0, 1.0)))
     return float(1000 * np.linalg.norm(b[:3, 3] - a[:3, 3])), float(ang)
+
+
+#: Tilted this far from its settled pose, or this far below it: toppled or fallen (deg, mm)
+TOPPLED_DEG = 30.0
+FALLEN_MM = 20.0
+
+
+def toppled(settled: NDArray[np.float64], pose: NDArray[np.float64]) -> bool:
+    """Has a free object toppled (tilted) or fallen (dropped) from its ``settled`` pose (4x4)?"""
+    up0, up = settled[:3, 2], pose[:3, 2]
+    tilt = np.degrees(np.arccos(np.clip(float(up0 @ up), -1.0, 1.0)))
+    drop = 1000 * (settled[2, 3] - pose[2, 3])
+    return bool(tilt > TOPPLED_DEG or drop > FALLEN_MM)

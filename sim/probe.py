@@ -73,28 +73,25 @@ from sim.contacts import (
     Unstable,
     check_warnings,
     penetration,
+    settle,
     step,
     warning_count,
 )
 from sim.decompose import Decomposition, decompose
 from sim.drivers import Driver, make_driver
-from sim.evidence import path_voxels, pose_change
+from sim.evidence import path_voxels, pose_change, toppled
 from sim.render import Snapshots, TouchFilm
 from sim.scene import Scene, build_scene
 from sim.watch import TouchWatch
 
-#: A free object has settled when its speed stays below these for SETTLE_HOLD_S (m/s, rad/s)
-SETTLE_LINEAR = 1e-3
-SETTLE_ANGULAR = 1e-2
-SETTLE_HOLD_S = 0.05
-#: ... or when SETTLE_MAX_S simulated seconds have passed (recorded as not settled)
-SETTLE_MAX_S = 3.0
+#: Arm: distances behind the fingertip (along the stylus) of the wrist link's near end and
+#: of the wrist joint, and the height above the table they must keep (m)
+WRIST_BEHIND_M = (0.105, 0.17)
+WRIST_CLEARANCE_M = 0.035
 #: A touch during which the object moved more than this is ``moved`` (mm, degrees)
 MOVED_MM = 2.0
 MOVED_DEG = 2.0
-#: Tilted this far from its settled pose, or this far below it: toppled or fallen, reset
-TOPPLED_DEG = 30.0
-FALLEN_MM = 20.0
+
 #: Simulated seconds the servos get to finish the line after the last waypoint.
 FINISH_S = 0.05
 
@@ -202,7 +199,7 @@ class PhysicalProbe(Probe):
         self.driver.park()
         self.settle_s, self.settled = 0.0, True
         if s.object_mode == ObjectMode.FREE:
-            self.settle_s, self.settled = self._settle()
+            self.settle_s, self.settled = settle(s)
         mujoco.mj_forward(self.model, self.data)
         self.grid_pose = s.object_pose()
         self._state_size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -231,25 +228,6 @@ class PhysicalProbe(Probe):
     def _set_state(self, st: NDArray[np.float64]) -> None:
         mujoco.mj_setState(self.model, self.data, st, mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(self.model, self.data)
-
-    def _settle(self) -> tuple[float, bool]:
-        """Step until the free object is still (or SETTLE_MAX_S): (simulated seconds, still?)."""
-        dt = float(self.model.opt.timestep)
-        dof = self.scene.object_dof
-        still = 0.0
-        t = 0.0
-        while t < SETTLE_MAX_S:
-            step(self.scene)
-            t += dt
-            v = self.data.qvel[dof : dof + 6]
-            slow = np.linalg.norm(v[:3]) < SETTLE_LINEAR and np.linalg.norm(v[3:]) < SETTLE_ANGULAR
-            still = still + dt if slow else 0.0
-            if still >= SETTLE_HOLD_S:
-                return t, True
-        return t, False
-
-    def begin_touch(self, touch: int, attempt: int) -> None:
-        self._label = (int(touch), int(attempt))
 
     # ------------------------------------------------------------------ the touch
     def touch(
@@ -284,7 +262,7 @@ class PhysicalProbe(Probe):
                 # the evidence after the motion began is not where the grid thinks it is
                 outcome, contact = Outcome.MOVED, None
                 path = more.get("_path_before_motion", path)
-            if self._toppled(pose_after):
+            if toppled(self.grid_pose, pose_after):
                 self._set_state(self._settled_state)
                 self.driver.park()
                 self.resets += 1
@@ -298,8 +276,14 @@ class PhysicalProbe(Probe):
         return Observation(path, contact, outcome, extras)
 
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
-        """Cheap geometric pre-check for many touches: False where the pre-approach point
-        lies under the table top (such a touch always comes back ``unreachable``).
+        """Cheap geometric pre-check for many touches, before a strategy chooses.
+
+        False where the pre-approach point lies under the table top, and, for the
+        arm, where its wrist would be in the table when the fingertip reaches the
+        target: the wrist link and the flange sit ``WRIST_BEHIND_M`` behind the
+        fingertip along the stylus, and must stay ``WRIST_CLEARANCE_M`` above the
+        table (a near-horizontal approach low over the table puts them into it:
+        such touches came back ``unreachable`` or ``obstructed``).
 
         Args:
             targets: (M, 3) target voxel indices; approaches: (M, 3) unit approach vectors.
@@ -308,14 +292,17 @@ class PhysicalProbe(Probe):
             (M,) bool. True does not promise the arm can reach (that needs the IK).
         """
         t = np.asarray(targets).reshape(-1, 3)
-        entry_u, a = approach_lines(
-            self.grid.shape, t, np.asarray(approaches, dtype=float).reshape(-1, 3)
-        )
+        a_obj = np.asarray(approaches, dtype=float).reshape(-1, 3)
+        entry_u, a = approach_lines(self.grid.shape, t, a_obj)
         pose = self.scene.object_pose() if self.track_object else self.grid_pose
         p = self.grid.from_voxel_coords(entry_u) @ pose[:3, :3].T + pose[:3, 3]
         d = a @ pose[:3, :3].T
         pre = p - self.standoff * d
         ok: NDArray[np.bool_] = pre[:, 2] >= self.tip_radius
+        if self.scene.fingertip == Fingertip.ARM:
+            tip = self.grid.indices_to_points(t) @ pose[:3, :3].T + pose[:3, 3]
+            for behind in WRIST_BEHIND_M:
+                ok &= (tip - behind * d)[:, 2] >= WRIST_CLEARANCE_M
         return ok
 
     def _line_world(
@@ -470,13 +457,6 @@ class PhysicalProbe(Probe):
             )
         info["retract_ok"] = self._retract(waypoint_q, pre)
         return outcome, path, contact_voxel, info
-
-    def _toppled(self, pose: NDArray[np.float64]) -> bool:
-        """Has the free object toppled (tilted) or fallen (dropped) from its settled pose?"""
-        up0, up = self.grid_pose[:3, 2], pose[:3, 2]
-        tilt = np.degrees(np.arccos(np.clip(float(up0 @ up), -1.0, 1.0)))
-        drop = 1000 * (self.grid_pose[2, 3] - pose[2, 3])
-        return bool(tilt > TOPPLED_DEG or drop > FALLEN_MM)
 
     def _retract(self, waypoint_q: list[NDArray[np.float64]], pre: NDArray[np.float64]) -> bool:
         """Move back through the waypoints to the pre-approach pose; True if it got there cleanly."""

@@ -381,3 +381,23 @@ def test_video_has_a_frame_per_touch_and_snapshots_are_named_by_touch(tmp_path):
     assert film.n_frames >= 2 and film.size == (640, 480)
     pictures = sorted(p.name for p in (out / "snapshots").glob("*.png"))
     assert pictures and all(p.startswith("touch_000") and "_a" in p for p in pictures)
+
+
+def test_arm_pre_check_rules_out_lines_that_put_the_wrist_in_the_table():
+    # a flat 2 cm slab: from the side, low over the table, the wrist would hit the table;
+    # from above it is fine; the floating fingertip has no wrist
+    mesh = trimesh.creation.box((0.12, 0.08, 0.02))
+    obj = ObjectMesh.from_trimesh(mesh, name="slab")
+    grid = Grid.fit(mesh.bounds, 24, 20)
+    dec = decompose(mesh)
+    side, down = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
+    target = np.array([12, 12, 12])
+    arm = PhysicalProbe(obj, grid, fingertip="arm", decomposition=dec)
+    assert arm.feasible(np.stack([target, target]), np.stack([side, down])).tolist() == [
+        False,
+        True,
+    ]
+    touch = arm.touch(target, side, None)  # and indeed it fails when tried
+    assert touch.outcome in (Outcome.UNREACHABLE, Outcome.OBSTRUCTED)
+    floating = PhysicalProbe(obj, grid, fingertip="floating", decomposition=dec)
+    assert floating.feasible(target[None], side[None]).tolist() == [True]
