@@ -17,7 +17,7 @@ from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
 from core.optimise import check_step_size, update_weights
 from core.probe import validate_ground_truth
-from core.strategies import RandomStrategy, Strategy, infeasible_candidates
+from core.strategies import RandomStrategy, Strategy, infeasible_candidates, similar_lines
 from core.truth import PartialTruth
 
 
@@ -114,9 +114,10 @@ def explore(
 ) -> Exploration:
     """Run ``touches`` touches and record each one.
 
-    Per touch: ``strategy.select`` (with ``rng = numpy.random.default_rng(seed)``
-    shared across touches), ``probe.touch``; an ``unreachable`` outcome excludes
-    that target and re-selects, up to ``max_retries`` times. Every target already
+    Per touch: ``strategy.select``, ``probe.touch``; an ``unreachable`` outcome
+    excludes that target, and the nearby candidates whose line is much like it
+    (:func:`core.strategies.similar_lines`), and re-selects, up to
+    ``max_retries`` times. Every target already
     tried in an earlier touch (whatever its outcome) stays excluded for later
     touches: touching the same line again tells nothing new, and a physical
     probe whose contact landed in a neighbour of the target, or which could not
@@ -229,6 +230,8 @@ def explore(
             if obs.outcome != Outcome.UNREACHABLE or retries >= int(max_retries):
                 break
             exclude.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
+            if chooser.uses_candidates:  # neighbours with a similar line would fail the same way
+                exclude |= similar_lines(ex.belief, sel.target, sel.approach)
             retries += 1
         if ex.stopped_before is not None:
             break

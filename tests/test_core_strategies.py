@@ -291,3 +291,18 @@ def test_global_entropy_under_least_change_says_nothing_is_left_to_learn():
     sel = GlobalEntropyStrategy(update="least-change").select(b, truth, np.random.default_rng(0))
     assert not sel.informative
     assert sel.score == pytest.approx(b.global_entropy())
+
+
+def test_similar_lines_are_the_nearby_candidates_with_a_like_approach():
+    from core.strategies import similar_lines
+
+    b = hand_built_belief()  # P is the cube [1, 5)^3
+    p = b.projected()
+    target = np.array([1, 2, 2])  # on the -x face: the approach is +x
+    a = approach_vector(p, target)
+    got = similar_lines(b, target, a)
+    voxels = np.array(np.unravel_index(sorted(got), b.shape)).T
+    assert int(np.ravel_multi_index(tuple(target), b.shape)) in got
+    assert np.all(np.abs(voxels - target).max(axis=1) <= 2)  # within Chebyshev radius 2
+    assert np.all(voxels[:, 0] == 1)  # all on the same face: the top/side faces differ by >= 45 deg
+    assert not similar_lines(b, target, -a)  # the opposite approach is like none of them

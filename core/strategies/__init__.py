@@ -29,6 +29,7 @@ from core.strategies.base import (
     make_strategy,
     register,
     registered_names,
+    similar_lines,
 )
 from core.strategies.random import RandomStrategy
 from core.strategies.local import EntropyStrategy, VarianceStrategy
@@ -67,4 +68,5 @@ __all__ = [
     "make_strategy",
     "register",
     "registered_names",
+    "similar_lines",
 ]

@@ -218,3 +218,36 @@ def infeasible_candidates(
     if not ok.any():
         return frozenset()
     return frozenset(int(x) for x in cand[~ok])
+
+
+def similar_lines(
+    belief: Belief,
+    target: ArrayLike,
+    approach: ArrayLike,
+    *,
+    radius: int = 2,
+    max_angle_deg: float = 25.0,
+) -> frozenset[int]:
+    """Flat indices of the surface voxels near ``target`` whose touch line is much like its.
+
+    The candidates within Chebyshev distance ``radius`` of ``target`` whose
+    approach vector (on the belief's target shape) is within ``max_angle_deg``
+    of ``approach``: after an unreachable line, those would fail the same way,
+    so :func:`core.explore.explore` excludes them with it.
+    """
+    c = belief.combined()
+    shape = c >= 0.5
+    if not shape.any():
+        return frozenset()
+    t = np.asarray(target, dtype=np.int64).reshape(3)
+    lo = np.maximum(t - radius, 0)
+    hi = np.minimum(t + radius + 1, np.asarray(shape.shape))
+    box = np.zeros(shape.shape, dtype=bool)
+    box[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] = True
+    near = np.argwhere(surface_voxels(shape) & box)
+    if near.shape[0] == 0:
+        return frozenset()
+    a = np.asarray(approach, dtype=float).reshape(3)
+    cos = approach_vectors(shape, near) @ (a / np.linalg.norm(a))
+    similar = near[cos >= np.cos(np.deg2rad(max_angle_deg))]
+    return frozenset(int(x) for x in np.ravel_multi_index(tuple(similar.T), shape.shape))
