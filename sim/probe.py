@@ -229,6 +229,9 @@ class PhysicalProbe(Probe):
         mujoco.mj_setState(self.model, self.data, st, mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(self.model, self.data)
 
+    def begin_touch(self, touch: int, attempt: int) -> None:
+        self._label = (int(touch), int(attempt))
+
     # ------------------------------------------------------------------ the touch
     def touch(
         self,
