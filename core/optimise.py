@@ -40,7 +40,7 @@ from core.belief import Belief, check_mode
 from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, WeightError
 from core.lazy import lazy_getattr
-from core.least_change import least_change_weights
+from core.least_change import LeastChangeStatus, least_change_weights
 from core.truth import PartialTruth
 
 if TYPE_CHECKING:  # the deprecated re-exports, resolved lazily by __getattr__ below
@@ -370,7 +370,10 @@ def update_weights(
     observed = truth.values
     w_old = belief.weights
     if method == UpdateMethod.LEAST_CHANGE:
-        w_p = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode).weights
+        res = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode)
+        if res.status in (LeastChangeStatus.UNCHANGED, LeastChangeStatus.KEPT):
+            return belief  # no evidence, no change: the very same weights
+        w_p = res.weights
     else:
         w_p = optimise_weights(w_old, s_obs, observed, belief.mode, anneal=anneal)
     w_new = np.clip(w_old + step * (w_p - w_old), 0.0, 1.0)

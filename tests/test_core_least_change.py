@@ -77,10 +77,16 @@ def test_contradictions_never_lower_the_hard_jaccard():
 def test_on_real_runs_no_update_lowers_the_partial_jaccard_or_moves_without_evidence(
     mode, step, shared_objects
 ):
-    # outside-made objects (YCB scans) and bundled ones, ideal probe, least-change update
+    # outside-made objects (two YCB scans) and three bundled ones, ideal probe, least-change
     from core import load_mesh, load_object, prepare
 
-    objects = [load_mesh(shared_objects / "025_mug.obj"), load_object("can")]
+    objects = [
+        load_mesh(shared_objects / "025_mug.obj"),
+        load_mesh(shared_objects / "011_banana.obj"),
+        load_object("can"),
+        load_object("horseshoe"),
+        load_object("mug"),
+    ]
     for obj in objects:
         prep = prepare(obj, resolution=20, n=20, seed=0)
         belief = Belief(prep.hypotheses, mode=mode)
