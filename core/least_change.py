@@ -29,6 +29,7 @@ observed value (1 occupied, 0 free).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -160,66 +161,67 @@ def _solve(
     return w / w.sum() if mode == WeightMode.NORMALIZED else w
 
 
-def _solve_generated(
+def _generated(
+    solve: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64] | None],
     w_old: NDArray[np.float64],
     a: NDArray[np.float64],
     b: NDArray[np.float64],
-    mode: WeightMode,
     *,
     tol: float = 1e-7,
     rounds: int = 50,
-) -> NDArray[np.float64] | None:
-    """:func:`_solve` by constraint generation: the same optimum, from small QPs.
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]] | None:
+    """Constraint generation: ``solve`` on a growing subset of the rows ``a w <= b``.
 
     Start from the rows the old weights violate, solve, add every row the
-    solution violates, repeat: a solution of the relaxed QP that satisfies
-    every row is the full QP's optimum (the objective is convex). Usually one
-    or two rounds of a handful of rows instead of one QP with every observed
-    voxel. Falls back to the full QP after ``rounds`` rounds.
+    solution violates, repeat. For a convex problem whose rows outside the
+    subset are all satisfied, the subset's optimum is the whole problem's: the
+    same optimum from a handful of rows instead of one per observed voxel.
+    Returns ``(w, active rows)``, or ``None`` when ``solve`` fails (for the QP: a
+    subset of the rows is infeasible, so is the whole) or after ``rounds`` rounds.
     """
     active = a @ w_old > b + tol
     for _ in range(rounds):
-        w = _solve(w_old, *_unique_rows(a[active], b[active]), mode)
+        w = solve(*_unique_rows(a[active], b[active]))
         if w is None:
-            return None  # a subset of the rows is already infeasible: so is the whole
+            return None
         violated = a @ w > b + tol
         if not (violated & ~active).any():
-            return w
+            return w, active
         active |= violated
+    return None
+
+
+def _solve_generated(
+    w_old: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], mode: WeightMode
+) -> NDArray[np.float64] | None:
+    """:func:`_solve` by constraint generation (:func:`_generated`); the full QP after
+    too many rounds."""
+    found = _generated(lambda sa, sb: _solve(w_old, sa, sb, mode), w_old, a, b)
+    if found is not None:
+        return found[0]
     return _solve(w_old, *_unique_rows(a, b), mode)
 
 
 def _keepable_rows(
-    w_old: NDArray[np.float64],
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    mode: WeightMode,
-    *,
-    tol: float = 1e-7,
-    rounds: int = 50,
+    w_old: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], mode: WeightMode
 ) -> NDArray[np.bool_] | None:
     """Rows that can hold together, from the elastic problem (:func:`_elastic`).
 
     Rows the elastic optimum satisfies are kept (an L1 relaxation of "drop the
-    fewest rows"). Solved by constraint generation like :func:`_solve_generated`:
-    the rows the old weights violate, growing by every row the solution
-    violates (a solution that satisfies all the other rows is optimal for the
-    whole problem, whose other rows then need no slack). ``None`` if daqp fails.
+    fewest rows"), solved by constraint generation (:func:`_generated`; rows
+    outside the final subset are satisfied, so they need no slack). ``None`` if
+    daqp fails.
     """
-    active = a @ w_old > b + tol
-    for _ in range(rounds):
-        slack = _elastic(w_old, *_unique_rows(a[active], b[active]), mode)
-        if slack is None:
-            return None
-        w, _ = slack
-        violated = a @ w > b + tol
-        if not (violated & ~active).any():
-            kept = a[active] @ w <= b[active] + tol
-            keep = ~active.copy()
-            keep[np.flatnonzero(active)] = kept
-            return keep
-        active |= violated
-    return None
+
+    def elastic_w(sa: NDArray[np.float64], sb: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        res = _elastic(w_old, sa, sb, mode)
+        return None if res is None else res[0]
+
+    found = _generated(elastic_w, w_old, a, b)
+    if found is None:
+        return None
+    w, _ = found
+    return a @ w <= b + 1e-7  # active rows the optimum satisfies, and all the others
 
 
 def _elastic(
