@@ -50,3 +50,25 @@ class UpdateMethod(StrEnum):
 def values(choice: type[StrEnum]) -> tuple[str, ...]:
     """The string values of a choice, in definition order (for argparse ``choices``)."""
     return tuple(member.value for member in choice)
+
+
+class ObservationKind(StrEnum):
+    """What a contact observes."""
+
+    POINT = "point"  # the contact voxel
+    PATCH = "patch"  # and a disc of the tangent plane (occupied) with a slab in front (empty)
+
+
+class ContactSensing(StrEnum):
+    """What the physical probe detects a contact from (``--sensing``)."""
+
+    CONTACT = "contact"  # MuJoCo's fingertip-object normal force and contact point (exact)
+    WRENCH = "wrench"  # a wrist force/torque sensor: the net external force on the fingertip
+    JOINT_TORQUE = "joint-torque"  # the arm's external joint torques, mapped to a tip force
+
+
+class Detector(StrEnum):
+    """How a force reading becomes a contact (``--detector``)."""
+
+    THRESHOLD = "threshold"  # the reading exceeds the force threshold
+    CUSUM = "cusum"  # a one-sided CUSUM of the reading exceeds the threshold

@@ -37,17 +37,25 @@ class Observation:
             ``None`` when there was no contact.
         outcome: How the touch ended.
         extras: Probe-specific readings, JSON-serialisable: e.g. ``contact_point``
-            (object frame, metres), ``force`` (N), ``object_displacement_mm``,
-            ``object_rotation_deg``, timings in seconds.
+            and ``contact_normal`` (object frame, metres / unit outward), ``force``
+            (N), ``object_displacement_mm``, ``object_rotation_deg``, timings in seconds.
+        patch_voxels: (K, 3) int64 voxels a contact patch adds as occupied (``--observation
+            patch``; empty for a point observation).
+        free_voxels: (L, 3) int64 voxels a contact patch adds as empty (the slab in front
+            of the tangent plane; empty for a point observation).
     """
 
     path_voxels: NDArray[np.int64]
     contact_voxel: NDArray[np.int64] | None
     outcome: Outcome
     extras: dict[str, Any] = field(default_factory=dict)
+    patch_voxels: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    free_voxels: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 3), np.int64))
 
     def __post_init__(self) -> None:
         self.path_voxels = np.asarray(self.path_voxels, dtype=np.int64).reshape(-1, 3)
+        self.patch_voxels = np.asarray(self.patch_voxels, dtype=np.int64).reshape(-1, 3)
+        self.free_voxels = np.asarray(self.free_voxels, dtype=np.int64).reshape(-1, 3)
         if self.contact_voxel is not None:
             self.contact_voxel = np.asarray(self.contact_voxel, dtype=np.int64).reshape(3)
         self.outcome = Outcome(self.outcome)

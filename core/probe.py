@@ -7,6 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.errors import GroundTruthError
 from core.geometry import approach_line, traverse_many
+from core.mesh_ray import MeshRay
 from core.observation import Observation, Outcome, Probe
 
 
@@ -46,13 +47,19 @@ class IdealProbe(Probe):
     the target voxel's centre along ``approach``): the first ground-truth voxel it
     enters is the contact voxel, the voxels entered before it are path voxels.
     A line that leaves the grid without contact is a miss, all its voxels path.
+
+    With ``surface`` (the ground-truth mesh), a contact's extras also give the
+    line's first hit on the mesh: ``contact_point`` (object frame, m) and
+    ``contact_normal`` (the hit face's unit normal, facing the line); absent
+    when the line grazes the contact voxel but misses the mesh.
     """
 
     name = "ideal"
 
-    def __init__(self, ground_truth: ArrayLike) -> None:
+    def __init__(self, ground_truth: ArrayLike, surface: MeshRay | None = None) -> None:
         self.ground_truth = validate_ground_truth(ground_truth)
         self.shape = self.ground_truth.shape
+        self.surface = surface
 
     def touch(
         self, target: ArrayLike, approach: ArrayLike, start: ArrayLike | None = None
@@ -65,6 +72,11 @@ class IdealProbe(Probe):
         entry, direction = approach_line(self.shape, target, approach)
         obs = self.cast(entry, direction)
         obs.extras["entry_point"] = entry.tolist()
+        if self.surface is not None and obs.outcome == Outcome.CONTACT:
+            hit = self.surface.first_hit_voxel_line(entry, direction)
+            if hit is not None:
+                obs.extras["contact_point"] = hit.point.tolist()
+                obs.extras["contact_normal"] = hit.normal.tolist()
         return obs
 
     def cast(self, entry_point: ArrayLike, direction: ArrayLike) -> Observation:

@@ -16,10 +16,12 @@ _UNSEEN = np.int8(-1)
 class PartialTruth:
     """Observed voxels ``T_i = T_{i-1} u V_path u {v_c}`` on a grid of ``shape``.
 
-    Path voxels carry value 0, the contact voxel value 1. A voxel observed again
+    Path voxels carry value 0, the contact voxel value 1 (a contact patch adds
+    occupied and empty voxels around it). A voxel observed again
     keeps its latest value; if that flips an earlier value it counts as a
     conflict (only a physical probe can contradict itself, e.g. when the object
-    moved). Within one observation the contact voxel wins over a path voxel.
+    moved). Within one observation the contact voxel wins over a path voxel
+    (see :meth:`add`).
     Observations that carry nothing (unreachable, obstructed ...) add nothing.
     """
 
@@ -41,12 +43,26 @@ class PartialTruth:
         return cast(NDArray[np.int64], flat.astype(np.int64))
 
     def add(self, observation: Observation) -> int:
-        """Add an observation; return the number of new conflicts it caused."""
-        flat = self._flat(observation.path_voxels, "path")
-        vals = np.zeros(flat.shape[0], dtype=np.int8)
+        """Add an observation; return the number of new conflicts it caused.
+
+        Within the observation, later wins: a patch's free slab (0), its
+        occupied disc (1), the path (0, swept for certain), the contact voxel (1).
+        """
+        parts = (
+            (observation.free_voxels, 0, "free"),
+            (observation.patch_voxels, 1, "patch"),
+            (observation.path_voxels, 0, "path"),
+        )
+        flats = [self._flat(v, what) for v, _, what in parts]
+        valss = [
+            np.full(f.shape[0], value, dtype=np.int8)
+            for f, (_, value, _) in zip(flats, parts, strict=True)
+        ]
         if observation.contact_voxel is not None:
-            flat = np.concatenate([flat, self._flat(observation.contact_voxel, "contact")])
-            vals = np.concatenate([vals, np.ones(1, dtype=np.int8)])
+            flats.append(self._flat(observation.contact_voxel, "contact"))
+            valss.append(np.ones(1, dtype=np.int8))
+        flat = np.concatenate(flats)
+        vals = np.concatenate(valss)
         if flat.size == 0:
             return 0
         # last occurrence wins inside one observation

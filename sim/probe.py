@@ -65,7 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.choices import Fingertip, ObjectMode
 from core.errors import ConfigError
-from core.geometry import approach_line, approach_lines
+from core.geometry import approach_line
 from core.grid import Grid
 from core.objects import ObjectMesh
 from core.observation import Observation, Outcome, Probe
@@ -78,16 +78,14 @@ from sim.contacts import (
     warning_count,
 )
 from sim.decompose import Decomposition, decompose
-from sim.drivers import Driver, make_driver
+from sim.drivers import ArmDriver, Driver, make_driver
 from sim.evidence import path_voxels, pose_change, toppled
+from sim.reach import feasible_lines
 from sim.render import Snapshots, TouchFilm
 from sim.scene import Scene, build_scene
+from sim.sensing import SensingModel, Sensor
 from sim.watch import TouchWatch
 
-#: Arm: distances behind the fingertip (along the stylus) of the wrist link's near end and
-#: of the wrist joint, and the height above the table they must keep (m)
-WRIST_BEHIND_M = (0.105, 0.17)
-WRIST_CLEARANCE_M = 0.035
 #: A touch during which the object moved more than this is ``moved`` (mm, degrees)
 MOVED_MM = 2.0
 MOVED_DEG = 2.0
@@ -123,6 +121,8 @@ class PhysicalProbe(Probe):
         coacd: Options for :func:`sim.decompose.decompose` (threshold, max_convex_hull, seed, timeout_s).
         base_distance: Arm base distance from the object centre, metres.
         base_yaw: Where the base stands around the object (rad, 0 = on the -x side).
+        sensing: How contacts are sensed and the fingertip located (:mod:`sim.sensing`;
+            default: exact). Its noise is drawn per touch and attempt from its seed.
 
     Raises:
         ConfigError: An option out of range (or an unknown fingertip / object mode).
@@ -154,7 +154,9 @@ class PhysicalProbe(Probe):
         coacd: dict[str, Any] | None = None,
         base_distance: float = 0.5,
         base_yaw: float = 0.0,
+        sensing: SensingModel | None = None,
     ) -> None:
+        self.sensing = SensingModel() if sensing is None else sensing
         if not force_threshold > 0:
             raise ConfigError(
                 f"force_threshold must be a positive force in N, got {force_threshold!r}"
@@ -193,6 +195,7 @@ class PhysicalProbe(Probe):
             base_yaw=base_yaw,
         )
         s = self.scene
+        self.sensing.check(s.fingertip)
         self.model, self.data = s.model, s.data
         self.tip_radius = s.tip_radius
         self.driver: Driver = make_driver(s)  # the arm solves and stores its home pose here
@@ -217,6 +220,7 @@ class PhysicalProbe(Probe):
             "timestep_s": float(self.model.opt.timestep),
             "settle_s": self.settle_s,
             "settled": self.settled,
+            "sensing": self.sensing.to_dict(),
         }
 
     # ------------------------------------------------------------------ state helpers
@@ -279,34 +283,19 @@ class PhysicalProbe(Probe):
         return Observation(path, contact, outcome, extras)
 
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
-        """Cheap geometric pre-check for many touches, before a strategy chooses.
-
-        False where the pre-approach point lies under the table top, and, for the
-        arm, where its wrist would be in the table when the fingertip reaches the
-        target: the wrist link and the flange sit ``WRIST_BEHIND_M`` behind the
-        fingertip along the stylus, and must stay ``WRIST_CLEARANCE_M`` above the
-        table (a near-horizontal approach low over the table puts them into it:
-        such touches came back ``unreachable`` or ``obstructed``).
-
-        Args:
-            targets: (M, 3) target voxel indices; approaches: (M, 3) unit approach vectors.
-
-        Returns:
-            (M,) bool. True does not promise the arm can reach (that needs the IK).
-        """
-        t = np.asarray(targets).reshape(-1, 3)
-        a_obj = np.asarray(approaches, dtype=float).reshape(-1, 3)
-        entry_u, a = approach_lines(self.grid.shape, t, a_obj)
+        """Cheap geometric pre-check for many touches, before a strategy chooses
+        (:func:`sim.reach.feasible_lines`: pre-approach point above the table, the
+        arm's wrist clear of it). True does not promise the arm can reach."""
         pose = self.scene.object_pose() if self.track_object else self.grid_pose
-        p = self.grid.from_voxel_coords(entry_u) @ pose[:3, :3].T + pose[:3, 3]
-        d = a @ pose[:3, :3].T
-        pre = p - self.standoff * d
-        ok: NDArray[np.bool_] = pre[:, 2] >= self.tip_radius
-        if self.scene.fingertip == Fingertip.ARM:
-            tip = self.grid.indices_to_points(t) @ pose[:3, :3].T + pose[:3, 3]
-            for behind in WRIST_BEHIND_M:
-                ok &= (tip - behind * d)[:, 2] >= WRIST_CLEARANCE_M
-        return ok
+        return feasible_lines(
+            self.grid,
+            pose,
+            targets,
+            approaches,
+            standoff=self.standoff,
+            tip_radius=self.tip_radius,
+            arm=self.scene.fingertip == Fingertip.ARM,
+        )
 
     def _line_world(
         self, target: ArrayLike, approach: ArrayLike
@@ -373,7 +362,7 @@ class PhysicalProbe(Probe):
 
         wps, s_fine = self._waypoints(length)
         waypoint_q: list[NDArray[np.float64]] = [q_prev]
-        watch = TouchWatch(s, self.force_threshold)
+        watch = TouchWatch(s, self.force_threshold, self._sensor(direction))
         s_prev = 0.0
         warn0 = warning_count(s)
         for s_k in wps:
@@ -414,12 +403,13 @@ class PhysicalProbe(Probe):
         path = None
         if outcome == Outcome.CONTACT:
             c = watch.contact
-            assert c is not None and c.point is not None and c.normal is not None
+            assert c is not None and c.point is not None
             cp_world = c.point
             cp_obj = inv_r @ (cp_world - inv_t)
             info["contact_point"] = cp_obj.tolist()
             info["contact_point_world"] = cp_world.tolist()
-            info["contact_normal"] = (inv_r @ c.normal).tolist()
+            normal = c.normal if c.normal is not None else -direction
+            info["contact_normal"] = (inv_r @ normal).tolist()
             cv = self.grid.points_to_indices(cp_obj)
             if not bool(self.grid.contains(cv)):
                 outcome = Outcome.OBSTRUCTED
@@ -460,6 +450,19 @@ class PhysicalProbe(Probe):
             )
         info["retract_ok"] = self._retract(waypoint_q, pre)
         return outcome, path, contact_voxel, info
+
+    def _sensor(self, direction: NDArray[np.float64]) -> Sensor:
+        """This touch's sensor: noise drawn from (seed, touch, attempt, probe call)."""
+        touch_no, attempt = self._label
+        rng = np.random.default_rng((self.sensing.seed, touch_no, attempt, self.n_touches))
+        forward = None
+        if isinstance(self.driver, ArmDriver):
+            ik = self.driver.ik
+
+            def forward(q: NDArray[np.float64]) -> NDArray[np.float64]:
+                return ik.forward(q)[0]
+
+        return Sensor(self.scene, self.sensing, self.force_threshold, rng, direction, forward)
 
     def _retract(self, waypoint_q: list[NDArray[np.float64]], pre: NDArray[np.float64]) -> bool:
         """Move back through the waypoints to the pre-approach pose; True if it got there cleanly."""

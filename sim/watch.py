@@ -10,6 +10,7 @@ from core.observation import Outcome
 from sim.contacts import ContactReading, read_contacts
 from sim.evidence import pose_change
 from sim.scene import Scene
+from sim.sensing import Sensor
 
 #: The object counts as moving from the first step it is this far from where it was (mm, deg)
 MOTION_MM = 0.2
@@ -22,13 +23,16 @@ class TouchWatch:
 
     An obstruction (another link or the table) above the threshold ends the
     touch as ``obstructed``; otherwise a fingertip-object force above it ends
-    it as ``contact``.
+    it as ``contact``. Where the fingertip is and whether it touched are what
+    ``sensor`` senses (:mod:`sim.sensing`; exact by default); the obstruction
+    check and ``max_force`` (the true fingertip-object force) are exact.
     """
 
-    def __init__(self, scene: Scene, force_threshold: float) -> None:
+    def __init__(self, scene: Scene, force_threshold: float, sensor: Sensor) -> None:
         self.scene = scene
         self.force_threshold = force_threshold
-        self.samples = [scene.tip_position()]
+        self.sensor = sensor
+        self.samples = [sensor.tip_position()]
         self.pose0 = scene.object_pose()
         #: index into ``samples`` of the first step at which the object had moved (or None)
         self.motion_began: int | None = None
@@ -38,7 +42,7 @@ class TouchWatch:
         self.contact: ContactReading | None = None
 
     def __call__(self) -> bool:
-        self.samples.append(self.scene.tip_position())
+        self.samples.append(self.sensor.tip_position())
         if self.motion_began is None and self.scene.object_mode == ObjectMode.FREE:
             mm, deg = pose_change(self.pose0, self.scene.object_pose())
             if mm > MOTION_MM or deg > MOTION_DEG:
@@ -50,7 +54,10 @@ class TouchWatch:
                 Outcome.OBSTRUCTED,
                 {"reason": c.obstruction, "obstruction_force": c.obstruction_force},
             )
-        elif c.tip_force > self.force_threshold:
-            self.result = (Outcome.CONTACT, {"force": c.tip_force})
-            self.contact = c
+        elif self.sensor.detect(c):
+            more: dict[str, Any] = {"force": self.sensor.force}
+            if self.sensor.false_alarm:
+                more["false_alarm"] = True
+            self.result = (Outcome.CONTACT, more)
+            self.contact = self.sensor.contact
         return self.result is not None

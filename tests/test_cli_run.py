@@ -8,9 +8,11 @@ import sys
 
 import numpy as np
 import pytest
+import trimesh
 
 from core.cli import main
 from core.experiments.results import EXTRA_COLUMNS, TOUCH_COLUMNS, parse_vector, read_csv
+from core.objects import load_object
 
 SMALL = ["--resolution", "16", "--n", "12", "--touches", "3"]
 
@@ -47,17 +49,25 @@ def test_run_writes_the_results_contract(ideal_run):
     assert set(s["upper_bounds"]) >= {"best_single", "oracle_weights"}
     assert sum(s["outcomes"].values()) == 3
     rows = read_csv(ideal_run / "touches.csv")
+    box_mesh = load_object("box").mesh
     header = (ideal_run / "touches.csv").read_text().splitlines()[0].split(",")
     assert tuple(header) == TOUCH_COLUMNS + EXTRA_COLUMNS
     assert [int(r["touch"]) for r in rows] == [1, 2, 3]
     assert [float(r["jaccard"]) for r in rows] == s["jaccard"][1:]
     for r in rows:
         assert r["probe"] == "ideal" and r["strategy"] == "entropy"
-        assert r["contact_point"] == r["force"] == r["object_displacement_mm"] == ""
+        assert r["force"] == r["object_displacement_mm"] == ""
         assert parse_vector(r["target"], int).shape == (3,)
         assert np.linalg.norm(parse_vector(r["approach"])) == pytest.approx(1.0)
-        if r["outcome"] == "contact":
+        if r["outcome"] == "contact":  # the ideal line's hit on the box mesh, and its normal
             assert parse_vector(r["contact_voxel"], int).shape == (3,)
+            point, normal = parse_vector(r["contact_point"]), parse_vector(r["contact_normal"])
+            assert np.linalg.norm(normal) == pytest.approx(1.0)
+            assert np.max(np.abs(np.abs(normal) - np.abs(normal).round())) < 1e-9  # a box face
+            _, dist, _ = trimesh.proximity.closest_point(box_mesh, point[None])
+            assert dist[0] < 1e-9
+        else:
+            assert r["contact_point"] == r["contact_normal"] == ""
     for png in ("jaccard.png", "shape_touch0.png", "shape_final.png"):
         assert (ideal_run / png).read_bytes()[:4] == b"\x89PNG"
     assert not (ideal_run / "progress.json").exists()
@@ -232,4 +242,10 @@ def test_observations_npz_is_the_evidence_and_it_is_true(ideal_run):
     assert not gt[tuple(path.T)].any()
     cv = obs["contact_voxel"][obs["contact_voxel"][:, 0] >= 0]
     assert gt[tuple(cv.T)].all()
-    assert np.isnan(obs["contact_normal"]).all()  # the ideal probe measures no normal
+    # the ideal probe's normal is the mesh's at the line's hit: unit where it touched, else NaN
+    touched = obs["contact_voxel"][:, 0] >= 0
+    np.testing.assert_allclose(np.linalg.norm(obs["contact_normal"][touched], axis=1), 1.0)
+    assert np.isnan(obs["contact_normal"][~touched]).all()
+    # a point observation adds no patch
+    assert obs["patch_voxels"].shape == (0, 3) and obs["free_voxels"].shape == (0, 3)
+    assert obs["patch_offsets"].tolist() == [0] * (len(rows) + 1)

@@ -1,7 +1,8 @@
 """The options of one run: the one place their names, defaults, ranges and help live.
 
-:class:`RunConfig` holds the run's own options and two nested sections,
-:class:`PhysicalOptions` (the MuJoCo fingertip, with its :class:`CoacdOptions`).
+:class:`RunConfig` holds the run's own options and the nested section
+:class:`PhysicalOptions` (the MuJoCo fingertip, with its :class:`CoacdOptions` and
+:class:`SensingOptions`; all in :mod:`core.experiments.options`).
 Each field carries its command-line flag and help in its metadata; the
 ``run``, ``compare`` and ``sweep`` parsers are built from them
 (:func:`add_run_options`), so a default is written once. Lengths are metres,
@@ -22,117 +23,34 @@ from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
-from core.choices import Fingertip, ObjectMode, ProbeKind, UpdateMethod, WeightMode, values
+from core.choices import (
+    ContactSensing,
+    Fingertip,
+    ObservationKind,
+    ProbeKind,
+    UpdateMethod,
+    WeightMode,
+    values,
+)
 from core.errors import ConfigError
+from core.experiments.options import CoacdOptions, PhysicalOptions, SensingOptions, option
 from core.strategies import DEFAULT_STRATEGY, STRATEGIES
 
-
-def option(
-    default: Any,
-    help: str,
-    *,
-    flag: str | None = None,
-    metavar: str | None = None,
-    choices: type[StrEnum] | tuple[str, ...] | None = None,
-    sweepable: bool = False,
-    cli: bool = True,
-) -> Any:
-    """A dataclass field with its command-line flag, help and choices in its metadata.
-
-    ``sweepable`` options are not among ``sweep``'s shared options: it takes them
-    as lists under plural names (``--strategies``, ...) or not at all;
-    ``cli=False`` fields are set by the commands themselves, not by a flag.
-    """
-    return field(
-        default=default,
-        metadata={
-            "help": help,
-            "flag": flag,
-            "metavar": metavar,
-            "choices": choices,
-            "sweepable": sweepable,
-            "cli": cli,
-        },
-    )
-
-
-@dataclass(frozen=True)
-class CoacdOptions:
-    """coacd convex decomposition of the ground-truth mesh (physical probe)."""
-
-    threshold: float = option(
-        0.05, "physical probe: coacd concavity threshold", flag="--coacd-threshold"
-    )
-    max_hulls: int = option(
-        -1,
-        "physical probe: coacd maximum number of convex parts (-1: no limit)",
-        flag="--coacd-max-hulls",
-    )
-    timeout: float = option(
-        120.0,
-        "physical probe: seconds before coacd falls back to the convex hull",
-        flag="--coacd-timeout",
-        metavar="S",
-    )
-
-
-@dataclass(frozen=True)
-class PhysicalOptions:
-    """The MuJoCo fingertip: how it is carried, the object, contact sensing, the arm's base."""
-
-    object_mode: ObjectMode = option(
-        ObjectMode.FIXED,
-        "physical probe: object fixed, or free on the table",
-        choices=ObjectMode,
-    )
-    fingertip: Fingertip = option(
-        Fingertip.ARM,
-        "physical probe: fingertip on the arm, or floating",
-        choices=Fingertip,
-    )
-    tip_radius: float = option(
-        0.005, "physical probe: fingertip sphere radius in metres", metavar="M"
-    )
-    track_object: bool = option(
-        False, "physical probe: re-attach the grid to the object's pose before each touch"
-    )
-    force_threshold: float = option(
-        0.5,
-        "physical probe: contact force that stops the fingertip, newtons",
-        metavar="N",
-    )
-    base_distance: float = option(
-        0.5,
-        "physical probe, arm: distance of the arm's base from the object, metres",
-        metavar="M",
-    )
-    base_yaw: float = option(
-        0.0,
-        "physical probe, arm: where the base stands around the object, radians (0 = -x side)",
-        metavar="RAD",
-    )
-    coacd: CoacdOptions = field(default_factory=CoacdOptions)
-
-    def probe_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of ``sim.probe.PhysicalProbe`` for these options."""
-        return {
-            "fingertip": self.fingertip,
-            "object_mode": self.object_mode,
-            "tip_radius": float(self.tip_radius),
-            "track_object": bool(self.track_object),
-            "force_threshold": float(self.force_threshold),
-            "base_distance": float(self.base_distance),
-            "base_yaw": float(self.base_yaw),
-            "coacd": {
-                "threshold": float(self.coacd.threshold),
-                "max_convex_hull": int(self.coacd.max_hulls),
-                "timeout_s": float(self.coacd.timeout),
-            },
-        }
+__all__ = [
+    "DEFAULTS",
+    "FLAT_KEYS",
+    "CoacdOptions",
+    "PhysicalOptions",
+    "RunConfig",
+    "SensingOptions",
+    "add_run_options",
+    "config_from_args",
+    "shared_options",
+]
 
 
 #: prefix of a section's fields in the flat view ("" = the run's own options)
-_PREFIX = {"": "", "physical": "", "coacd": "coacd_"}
+_PREFIX = {"": "", "physical": "", "coacd": "coacd_", "sensing": ""}
 
 #: order of the flat keys in results files (the order they have always had); keys
 #: not listed follow in declaration order
@@ -210,6 +128,17 @@ class RunConfig:
         None, "seed of the hypothesis generator (default: --seed)", metavar="S"
     )
     max_retries: int = option(3, "next-best targets tried after an unreachable one")
+    observation: ObservationKind = option(
+        ObservationKind.POINT,
+        "what a contact observes: the contact voxel (point), or also a disc of the tangent "
+        "plane as occupied and a one-voxel slab in front of it as empty (patch)",
+        choices=ObservationKind,
+    )
+    patch_radius: float | None = option(
+        None,
+        "--observation patch: disc radius in metres (default: the fingertip radius)",
+        metavar="M",
+    )
     snapshots: bool = option(
         False, "physical probe: save an offscreen picture at each contact", cli=False
     )
@@ -239,12 +168,15 @@ class RunConfig:
         unknown = sorted(set(changes) - set(FLAT_KEYS))
         if unknown:
             raise ConfigError(f"unknown run option(s) {', '.join(unknown)}")
-        by_section: dict[str, dict[str, Any]] = {"": {}, "physical": {}, "coacd": {}}
+        by_section: dict[str, dict[str, Any]] = {"": {}, "physical": {}, "coacd": {}, "sensing": {}}
         for key, value in changes.items():
             section, name = FLAT_KEYS[key]
             by_section[section][name] = value
         coacd = dataclasses.replace(self.physical.coacd, **by_section["coacd"])
-        physical = dataclasses.replace(self.physical, **by_section["physical"], coacd=coacd)
+        sensing = dataclasses.replace(self.physical.sensing, **by_section["sensing"])
+        physical = dataclasses.replace(
+            self.physical, **by_section["physical"], coacd=coacd, sensing=sensing
+        )
         return dataclasses.replace(self, **by_section[""], physical=physical)
 
     # -------------------------------------------------------------- checks
@@ -277,6 +209,10 @@ class RunConfig:
             (int(self.resolution) >= 8, f"--resolution must be >= 8 voxels, got {self.resolution}"),
             (int(self.max_retries) >= 0, f"--max-retries must be >= 0, got {self.max_retries}"),
             (
+                self.patch_radius is None or 0.0 < float(self.patch_radius) < 0.1,
+                f"--patch-radius must be in (0, 0.1) metres, got {self.patch_radius}",
+            ),
+            (
                 float(p.force_threshold) > 0,
                 f"--force-threshold must be > 0 N, got {p.force_threshold}",
             ),
@@ -293,11 +229,44 @@ class RunConfig:
                 f"--base-distance must be in [0.1, 2] metres, got {p.base_distance}",
             ),
             (int(self.seed) >= 0, f"--seed must be >= 0, got {self.seed}"),
+            (
+                float(p.sensing.force_noise) >= 0,
+                f"--force-noise must be >= 0 N, got {p.sensing.force_noise}",
+            ),
+            (
+                p.sensing.cusum_drift is None or float(p.sensing.cusum_drift) >= 0,
+                f"--cusum-drift must be >= 0 N, got {p.sensing.cusum_drift}",
+            ),
+            (
+                int(p.sensing.latency_steps) >= 0,
+                f"--latency-steps must be >= 0, got {p.sensing.latency_steps}",
+            ),
+            (
+                float(p.sensing.fk_offset_mm) >= 0,
+                f"--fk-offset-mm must be >= 0, got {p.sensing.fk_offset_mm}",
+            ),
+            (
+                float(p.sensing.encoder_noise_deg) >= 0,
+                f"--encoder-noise-deg must be >= 0, got {p.sensing.encoder_noise_deg}",
+            ),
+            (
+                p.fingertip == Fingertip.ARM
+                or (
+                    p.sensing.sensing != ContactSensing.JOINT_TORQUE
+                    and not p.sensing.encoder_noise_deg
+                ),
+                "--sensing joint-torque and --encoder-noise-deg need --fingertip arm (joints to read)",
+            ),
         )
         for ok, message in checks:
             if not ok:
                 raise ConfigError(message)
         return self
+
+    @property
+    def effective_patch_radius(self) -> float:
+        """The patch disc radius in metres: ``patch_radius``, else the fingertip radius."""
+        return float(self.physical.tip_radius if self.patch_radius is None else self.patch_radius)
 
     @property
     def effective_hypotheses_seed(self) -> int:
@@ -321,7 +290,7 @@ class RunConfig:
 def _walk(obj: Any, section: str = "") -> Iterator[tuple[dataclasses.Field[Any], Any, str, str]]:
     """(field, value, flat key, section) of every leaf option, in declaration order.
 
-    ``section`` is ``""`` (the run's own options), ``"physical"`` or ``"coacd"``.
+    ``section`` is ``""`` (the run's own options), ``"physical"``, ``"coacd"`` or ``"sensing"``.
     """
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)

@@ -9,14 +9,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from core.choices import ProbeKind
+from core.choices import ObservationKind, ProbeKind
 from core.experiments.config import RunConfig
 from core.experiments.inputs import Inputs
 from core.experiments.same_line import LineCastingProbe
+from core.mesh_ray import MeshRay
 from core.observation import Probe
+from core.patch import PatchingProbe
 from core.probe import IdealProbe
 from sim.decompose import decompose
 from sim.probe import PhysicalProbe
+from sim.sensing import SensingModel
 
 
 def make_probe(
@@ -27,14 +30,27 @@ def make_probe(
     video_path: Path | None = None,
 ) -> Probe:
     """``IdealProbe`` on the ground truth, or ``sim``'s ``PhysicalProbe`` for ``config``."""
+    probe: Probe
     if config.probe == ProbeKind.IDEAL:
-        return IdealProbe(inputs.ground_truth)
-    kwargs = config.physical.probe_kwargs()
-    if snapshot_dir is not None:
-        kwargs["snapshot_dir"] = snapshot_dir
-    if video_path is not None:
-        kwargs["video_path"] = video_path
-    return PhysicalProbe(inputs.obj, inputs.grid, **kwargs)
+        probe = IdealProbe(inputs.ground_truth, MeshRay(inputs.obj.mesh, inputs.grid))
+    else:
+        kwargs = config.physical.probe_kwargs()
+        if snapshot_dir is not None:
+            kwargs["snapshot_dir"] = snapshot_dir
+        if video_path is not None:
+            kwargs["video_path"] = video_path
+        sensing = SensingModel(**config.physical.sensing.model_kwargs(), seed=int(config.seed))
+        probe = PhysicalProbe(inputs.obj, inputs.grid, sensing=sensing, **kwargs)
+    if config.observation == ObservationKind.PATCH:
+        probe = PatchingProbe(probe, inputs.grid, config.effective_patch_radius)
+    return probe
+
+
+def inner_probe(probe: Probe) -> Probe:
+    """The probe inside any wrappers (same-line casting, patches)."""
+    while isinstance(probe, (LineCastingProbe, PatchingProbe)):
+        probe = probe.probe
+    return probe
 
 
 def prebuild(config: RunConfig, inputs: Inputs) -> None:
@@ -50,7 +66,7 @@ def prebuild(config: RunConfig, inputs: Inputs) -> None:
 
 def decomposition_info(probe: Probe) -> dict[str, Any] | None:
     """The physical probe's coacd decomposition record (``None`` for the ideal probe)."""
-    inner = probe.probe if isinstance(probe, LineCastingProbe) else probe
+    inner = inner_probe(probe)
     if not isinstance(inner, PhysicalProbe):
         return None
     record = inner.decomposition.summary()
@@ -61,7 +77,12 @@ def decomposition_info(probe: Probe) -> dict[str, Any] | None:
 def physical_info(probe: Probe) -> dict[str, Any] | None:
     """A physical probe's free-object record: settle time, whether it came to rest, and how
     often a toppled or fallen object was reset (``None`` for the ideal probe)."""
-    inner = probe.probe if isinstance(probe, LineCastingProbe) else probe
+    inner = inner_probe(probe)
     if not isinstance(inner, PhysicalProbe):
         return None
-    return {"settle_s": inner.settle_s, "settled": inner.settled, "resets": inner.resets}
+    return {
+        "settle_s": inner.settle_s,
+        "settled": inner.settled,
+        "resets": inner.resets,
+        "sensing": inner.sensing.to_dict(),
+    }

@@ -41,8 +41,11 @@ A run's folder holds (a stable contract; outside scripts read these):
     ``i``'s being rows ``path_offsets[i]:path_offsets[i + 1]`` (``path_offsets``
     (K + 1,)); ``contact_voxel`` (K, 3) int64, -1 where there was none;
     ``outcome`` (K,) str; ``contact_point`` (K, 3) object frame, metres, and
-    ``contact_normal`` (K, 3) unit, NaN where not measured (ideal probe, no
-    contact).
+    ``contact_normal`` (K, 3) unit, NaN where not measured (no contact; the
+    ideal probe's are its line's hit on the ground-truth mesh and that face's
+    normal). With ``--observation patch``: ``patch_voxels`` / ``patch_offsets``
+    (observed occupied) and ``free_voxels`` / ``free_offsets`` (observed empty),
+    concatenated per touch like the path (empty for point observations).
 ``jaccard.png``, ``shape_touch0.png``, ``shape_final.png``
     Jaccard vs touch; the ground truth, combined and projected shapes before
     the first and after the last touch (touched voxels red, path voxels cyan).
@@ -70,6 +73,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from core import __version__
 from core.errors import ResultsError
@@ -244,23 +248,37 @@ OBSERVATIONS = "observations.npz"
 
 def write_observations(path: str | Path, records: Sequence[TouchRecord]) -> None:
     """``observations.npz``: the evidence each touch gave the belief (format in the module doc)."""
-    paths, contact, outcome = [], [], []
+    paths, patches, frees, contact, outcome = [], [], [], [], []
+    none = np.zeros((0, 3), np.int64)
     points = np.full((len(records), 3), np.nan)
     normals = np.full((len(records), 3), np.nan)
     for i, r in enumerate(records):
         obs = r.observation
-        paths.append(np.zeros((0, 3), np.int64) if obs is None else obs.path_voxels)
+        paths.append(none if obs is None else obs.path_voxels)
+        patches.append(none if obs is None else obs.patch_voxels)
+        frees.append(none if obs is None else obs.free_voxels)
         cv = None if obs is None else obs.contact_voxel
         contact.append(np.full(3, -1, np.int64) if cv is None else np.asarray(cv, np.int64))
         outcome.append(str(r.outcome))
         for key, out in (("contact_point", points), ("contact_normal", normals)):
             if r.extras.get(key) is not None:
                 out[i] = np.asarray(r.extras[key], dtype=float)
-    offsets = np.concatenate([[0], np.cumsum([len(p) for p in paths])]).astype(np.int64)
+
+    def joined(parts: list[NDArray[np.int64]]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        offsets = np.concatenate([[0], np.cumsum([len(p) for p in parts])]).astype(np.int64)
+        return (np.concatenate(parts).astype(np.int64) if parts else none), offsets
+
+    path_voxels, path_offsets = joined(paths)
+    patch_voxels, patch_offsets = joined(patches)
+    free_voxels, free_offsets = joined(frees)
     atomic_save_npz(
         path,
-        path_voxels=np.concatenate(paths).astype(np.int64) if paths else np.zeros((0, 3), np.int64),
-        path_offsets=offsets,
+        path_voxels=path_voxels,
+        path_offsets=path_offsets,
+        patch_voxels=patch_voxels,
+        patch_offsets=patch_offsets,
+        free_voxels=free_voxels,
+        free_offsets=free_offsets,
         contact_voxel=np.array(contact, dtype=np.int64).reshape(-1, 3),
         outcome=np.array(outcome, dtype=str),
         contact_point=points,

@@ -1,0 +1,168 @@
+"""The option sections of a run: how each field becomes a command-line flag, and the
+physical probe's options (the fingertip, the coacd decomposition, how contacts are sensed).
+
+:func:`option` makes a dataclass field that carries its flag, help and
+choices; :class:`PhysicalOptions` (with :class:`CoacdOptions` and
+:class:`SensingOptions`) is the ``physical`` section of
+:class:`core.experiments.config.RunConfig`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+from core.choices import ContactSensing, Detector, Fingertip, ObjectMode
+
+
+def option(
+    default: Any,
+    help: str,
+    *,
+    flag: str | None = None,
+    metavar: str | None = None,
+    choices: type[StrEnum] | tuple[str, ...] | None = None,
+    sweepable: bool = False,
+    cli: bool = True,
+) -> Any:
+    """A dataclass field with its command-line flag, help and choices in its metadata.
+
+    ``sweepable`` options are not among ``sweep``'s shared options: it takes them
+    as lists under plural names (``--strategies``, ...) or not at all;
+    ``cli=False`` fields are set by the commands themselves, not by a flag.
+    """
+    return field(
+        default=default,
+        metadata={
+            "help": help,
+            "flag": flag,
+            "metavar": metavar,
+            "choices": choices,
+            "sweepable": sweepable,
+            "cli": cli,
+        },
+    )
+
+
+@dataclass(frozen=True)
+class CoacdOptions:
+    """coacd convex decomposition of the ground-truth mesh (physical probe)."""
+
+    threshold: float = option(
+        0.05, "physical probe: coacd concavity threshold", flag="--coacd-threshold"
+    )
+    max_hulls: int = option(
+        -1,
+        "physical probe: coacd maximum number of convex parts (-1: no limit)",
+        flag="--coacd-max-hulls",
+    )
+    timeout: float = option(
+        120.0,
+        "physical probe: seconds before coacd falls back to the convex hull",
+        flag="--coacd-timeout",
+        metavar="S",
+    )
+
+
+@dataclass(frozen=True)
+class SensingOptions:
+    """How the physical probe senses (``sim.sensing``); the defaults are exact sensing."""
+
+    sensing: ContactSensing = option(
+        ContactSensing.CONTACT,
+        "physical probe: detect contacts from MuJoCo's contact force (exact), a wrist "
+        "force/torque sensor (wrench) or the arm's joint torques",
+        choices=ContactSensing,
+    )
+    force_noise: float = option(
+        0.0, "physical probe: Gaussian noise on the force reading, N (std)", metavar="N"
+    )
+    detector: Detector = option(
+        Detector.THRESHOLD,
+        "physical probe: contact when the force reading, or its CUSUM, exceeds the threshold",
+        choices=Detector,
+    )
+    cusum_drift: float | None = option(
+        None, "physical probe: CUSUM drift, N (default: half the force threshold)", metavar="N"
+    )
+    latency_steps: int = option(
+        0, "physical probe: physics steps before the detector sees a reading", metavar="K"
+    )
+    fk_offset_mm: float = option(
+        0.0,
+        "physical probe: fixed fingertip position error (calibration), mm along a direction "
+        "drawn from the seed",
+        metavar="MM",
+    )
+    encoder_noise_deg: float = option(
+        0.0, "physical probe, arm: Gaussian joint-angle reading noise, degrees (std)", metavar="DEG"
+    )
+
+    def model_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``sim.sensing.SensingModel`` (without its seed)."""
+        return {
+            "source": str(self.sensing),
+            "force_noise": float(self.force_noise),
+            "detector": str(self.detector),
+            "cusum_drift": None if self.cusum_drift is None else float(self.cusum_drift),
+            "latency_steps": int(self.latency_steps),
+            "fk_offset_mm": float(self.fk_offset_mm),
+            "encoder_noise_deg": float(self.encoder_noise_deg),
+        }
+
+
+@dataclass(frozen=True)
+class PhysicalOptions:
+    """The MuJoCo fingertip: how it is carried, the object, contact sensing, the arm's base."""
+
+    object_mode: ObjectMode = option(
+        ObjectMode.FIXED,
+        "physical probe: object fixed, or free on the table",
+        choices=ObjectMode,
+    )
+    fingertip: Fingertip = option(
+        Fingertip.ARM,
+        "physical probe: fingertip on the arm, or floating",
+        choices=Fingertip,
+    )
+    tip_radius: float = option(
+        0.005, "physical probe: fingertip sphere radius in metres", metavar="M"
+    )
+    track_object: bool = option(
+        False, "physical probe: re-attach the grid to the object's pose before each touch"
+    )
+    force_threshold: float = option(
+        0.5,
+        "physical probe: contact force that stops the fingertip, newtons",
+        metavar="N",
+    )
+    base_distance: float = option(
+        0.5,
+        "physical probe, arm: distance of the arm's base from the object, metres",
+        metavar="M",
+    )
+    base_yaw: float = option(
+        0.0,
+        "physical probe, arm: where the base stands around the object, radians (0 = -x side)",
+        metavar="RAD",
+    )
+    coacd: CoacdOptions = field(default_factory=CoacdOptions)
+    sensing: SensingOptions = field(default_factory=SensingOptions)
+
+    def probe_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``sim.probe.PhysicalProbe`` for these options."""
+        return {
+            "fingertip": self.fingertip,
+            "object_mode": self.object_mode,
+            "tip_radius": float(self.tip_radius),
+            "track_object": bool(self.track_object),
+            "force_threshold": float(self.force_threshold),
+            "base_distance": float(self.base_distance),
+            "base_yaw": float(self.base_yaw),
+            "coacd": {
+                "threshold": float(self.coacd.threshold),
+                "max_convex_hull": int(self.coacd.max_hulls),
+                "timeout_s": float(self.coacd.timeout),
+            },
+        }

@@ -1,0 +1,270 @@
+"""What the robot senses during a touch: exact by default, imperfect on purpose.
+
+The thesis (section 3.3.2) names the error sources that separate a
+simulated touch from a real one: how a contact is detected, sensor noise,
+latency and errors in forward kinematics. A :class:`SensingModel` chooses
+them; a :class:`Sensor` applies them to one touch, step by step:
+
+* **source** (:class:`core.choices.ContactSensing`): ``contact`` reads
+  MuJoCo's fingertip-object normal force and contact point (exact);
+  ``wrench`` a wrist force/torque sensor that measures the net contact force
+  on the fingertip (whatever it touches; perfect gravity compensation);
+  ``joint-torque`` (arm only) the external joint torques ``tau = J^T f``
+  (MuJoCo's constraint forces on the arm's joints), mapped back to a
+  fingertip force by least squares with the fingertip's translational
+  Jacobian. The last two do not know where the contact is: they estimate it
+  as the point of the fingertip sphere facing the force,
+  ``p = c_est - r f / |f|``, with normal ``f / |f|`` (friction tilts it).
+* **noise**: Gaussian, ``force_noise`` N standard deviation on each component
+  of the force reading (on the normal force for ``contact``), every step.
+* **detector** (:class:`core.choices.Detector`): ``threshold``: the reading's
+  magnitude exceeds the force threshold; ``cusum``: the one-sided CUSUM
+  ``g_k = max(0, g_{k-1} + f_k - drift)`` exceeds the force threshold
+  (``drift`` default: half the threshold).
+* **latency**: the detector sees the reading of ``latency_steps`` physics
+  steps ago, so the fingertip keeps pushing that long.
+* **forward kinematics**: ``fk_offset_mm``, a fixed calibration error of the
+  fingertip position (that length, along a direction drawn once from the
+  run's seed); ``encoder_noise_deg`` (arm only), Gaussian noise on each joint
+  angle reading, propagated through the arm's kinematics every step. Both
+  move the sampled fingertip path and the contact point, as a real robot
+  computes both from its joint readings.
+
+The obstruction check (another link or the table pushing harder than the
+threshold ends the touch as ``obstructed``) stays exact: it stands for the
+collision monitoring a real cell has. A detection with no true
+fingertip-object contact at that step is still reported as a contact (the
+robot cannot tell) and flagged ``false_alarm`` in the touch's extras.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from core.choices import ContactSensing, Detector, Fingertip
+from core.errors import ConfigError
+from sim.contacts import ContactReading
+from sim.scene import Scene
+
+
+@dataclass(frozen=True)
+class SensingModel:
+    """The sensing options (module docstring); the defaults are exact sensing.
+
+    Attributes:
+        source: What contacts are detected from.
+        force_noise: Gaussian noise standard deviation per force component, N.
+        detector: Threshold or CUSUM.
+        cusum_drift: CUSUM drift, N (None: half the force threshold).
+        latency_steps: Physics steps between a reading and the detector seeing it.
+        fk_offset_mm: Fixed fingertip position error (calibration), mm.
+        encoder_noise_deg: Joint-angle reading noise (arm), degrees standard deviation.
+        seed: Seeds the offset direction and every touch's noise.
+    """
+
+    source: ContactSensing = ContactSensing.CONTACT
+    force_noise: float = 0.0
+    detector: Detector = Detector.THRESHOLD
+    cusum_drift: float | None = None
+    latency_steps: int = 0
+    fk_offset_mm: float = 0.0
+    encoder_noise_deg: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "source", ContactSensing(self.source))
+            object.__setattr__(self, "detector", Detector(self.detector))
+        except ValueError as exc:
+            raise ConfigError(f"sensing: {exc}") from None
+        checks = (
+            (self.force_noise >= 0, f"--force-noise must be >= 0 N, got {self.force_noise}"),
+            (
+                self.cusum_drift is None or self.cusum_drift >= 0,
+                f"--cusum-drift must be >= 0 N, got {self.cusum_drift}",
+            ),
+            (
+                int(self.latency_steps) >= 0,
+                f"--latency-steps must be >= 0, got {self.latency_steps}",
+            ),
+            (self.fk_offset_mm >= 0, f"--fk-offset-mm must be >= 0, got {self.fk_offset_mm}"),
+            (
+                self.encoder_noise_deg >= 0,
+                f"--encoder-noise-deg must be >= 0, got {self.encoder_noise_deg}",
+            ),
+        )
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(message)
+
+    @property
+    def exact(self) -> bool:
+        """Today's exact sensing (MuJoCo's contact, no noise, latency or FK error)?"""
+        return self == SensingModel(seed=self.seed)
+
+    def check(self, fingertip: Fingertip | str) -> None:
+        """Raise :class:`ConfigError` for options the fingertip has no sensor for."""
+        if Fingertip(fingertip) != Fingertip.ARM:
+            if self.source == ContactSensing.JOINT_TORQUE:
+                raise ConfigError("--sensing joint-torque needs --fingertip arm (joints to read)")
+            if self.encoder_noise_deg > 0:
+                raise ConfigError("--encoder-noise-deg needs --fingertip arm (joints to read)")
+
+    def offset(self) -> NDArray[np.float64]:
+        """The fixed FK offset (world, m): ``fk_offset_mm`` along a direction drawn from the seed."""
+        if self.fk_offset_mm == 0:
+            return np.zeros(3)
+        v = np.random.default_rng((int(self.seed), 0xF0)).normal(size=3)
+        return 1e-3 * float(self.fk_offset_mm) * v / np.linalg.norm(v)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["source"], d["detector"] = str(self.source), str(self.detector)
+        return d
+
+
+def tip_net_force(scene: Scene) -> NDArray[np.float64]:
+    """Net contact force on the fingertip geom (world, N): what a wrist F/T sensor measures."""
+    model, d = scene.model, scene.data
+    total = np.zeros(3)
+    f6 = np.zeros(6)
+    for i in range(d.ncon):
+        g1, g2 = int(d.contact.geom[i, 0]), int(d.contact.geom[i, 1])
+        if scene.tip_geom not in (g1, g2):
+            continue
+        mujoco.mj_contactForce(model, d, i, f6)
+        f_world = d.contact.frame[i].reshape(3, 3).T @ f6[:3]  # on geom2, from geom1
+        total += f_world if g2 == scene.tip_geom else -f_world
+    return total
+
+
+def joint_torque_force(scene: Scene) -> NDArray[np.float64]:
+    """The fingertip force (world, N) that explains the arm's external joint torques best.
+
+    ``tau_ext = qfrc_constraint`` on the arm's joints (the model-based estimate
+    ``M qacc + c - tau_motor``); solved as ``J^T f = tau_ext`` in the least-squares
+    sense with the translational Jacobian ``J`` (3 x 6) of the fingertip centre.
+    """
+    model, d = scene.model, scene.data
+    jacp = np.zeros((3, model.nv))
+    mujoco.mj_jacSite(model, d, jacp, None, scene.tip_site)
+    j = jacp[:, scene.arm_dof]
+    tau = d.qfrc_constraint[scene.arm_dof]
+    f, *_ = np.linalg.lstsq(j.T, tau, rcond=None)
+    return np.asarray(f, dtype=float)
+
+
+class Sensor:
+    """One touch's sensing: the fingertip position the robot believes, and contact detection.
+
+    Args:
+        scene: The simulation.
+        model: The sensing options.
+        force_threshold: The detector's threshold, N.
+        rng: This touch's noise stream.
+        direction: The touch's unit approach direction (world): where a detection without
+            a measured point is assumed to be (the sphere's front).
+        forward: The arm's forward kinematics (joint angles -> fingertip centre, world),
+            needed for encoder noise.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        model: SensingModel,
+        force_threshold: float,
+        rng: np.random.Generator,
+        direction: NDArray[np.float64],
+        forward: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    ) -> None:
+        self.scene = scene
+        self.direction = np.asarray(direction, dtype=float)
+        self.model = model
+        self.threshold = float(force_threshold)
+        self.rng = rng
+        self.forward = forward
+        self._offset = model.offset()
+        drift = model.cusum_drift
+        self._drift = 0.5 * self.threshold if drift is None else float(drift)
+        self._cusum = 0.0
+        self._queue: deque[tuple[float, NDArray[np.float64] | None, ContactReading]] = deque()
+        self._exact = model.exact
+        #: the sensed force magnitude (N) at the detection, and the reading it came from
+        self.force = 0.0
+        self.contact: ContactReading | None = None
+        self.false_alarm = False
+
+    def tip_position(self) -> NDArray[np.float64]:
+        """The fingertip centre the robot computes from its joint readings (world, m)."""
+        true = self.scene.tip_position()
+        if self._exact:
+            return true
+        est = true + self._offset
+        if self.model.encoder_noise_deg > 0 and self.forward is not None:
+            q = self.scene.data.qpos[self.scene.arm_qpos]
+            noise = np.deg2rad(self.model.encoder_noise_deg) * self.rng.normal(size=q.shape)
+            est = est + (self.forward(q + noise) - self.forward(q))
+        return est
+
+    def _reading(self, c: ContactReading) -> tuple[float, NDArray[np.float64] | None]:
+        """(sensed magnitude N, sensed force vector on the tip or None for ``contact``)."""
+        sigma = self.model.force_noise
+        source = self.model.source
+        if source == ContactSensing.CONTACT:
+            f = c.tip_force + (sigma * self.rng.normal() if sigma > 0 else 0.0)
+            return abs(f), None
+        vec = tip_net_force(self.scene) if source == ContactSensing.WRENCH else None
+        if vec is None:
+            vec = joint_torque_force(self.scene)
+        if sigma > 0:
+            vec = vec + sigma * self.rng.normal(size=3)
+        return float(np.linalg.norm(vec)), vec
+
+    def detect(self, c: ContactReading) -> bool:
+        """Feed the true contacts after a physics step; True when a contact is detected.
+
+        Sets :attr:`force` and :attr:`contact` (the contact as the robot perceives it:
+        point and normal in the world) on detection.
+        """
+        if self._exact:
+            if c.tip_force > self.threshold:
+                self.force, self.contact = c.tip_force, c
+                return True
+            return False
+        magnitude, vec = self._reading(c)
+        self._queue.append((magnitude, vec, c))
+        if len(self._queue) <= int(self.model.latency_steps):
+            return False
+        seen, _, _ = self._queue.popleft()  # the reading of latency_steps steps ago
+        if self.model.detector == Detector.CUSUM:
+            self._cusum = max(0.0, self._cusum + seen - self._drift)
+            fired = self._cusum > self.threshold
+        else:
+            fired = seen > self.threshold
+        if not fired:
+            return False
+        # the robot acts now, on what it reads now (the latest reading)
+        magnitude, vec, current = (magnitude, vec, c)
+        self.force = magnitude
+        self.false_alarm = current.tip_force <= 0.0
+        tip = self.tip_position()
+        if vec is None:  # contact sensing: MuJoCo's point, seen through the FK error
+            point = (
+                None if current.point is None else current.point + (tip - self.scene.tip_position())
+            )
+            normal = current.normal
+            if point is None or normal is None:  # noise alone fired: assume the sphere's front
+                point = tip + self.scene.tip_radius * self.direction
+                normal = -self.direction
+        else:
+            n = vec / max(float(np.linalg.norm(vec)), 1e-12)
+            point, normal = tip - self.scene.tip_radius * n, n
+        self.contact = ContactReading(magnitude, point, normal, 0.0, "")
+        return True
