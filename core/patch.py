@@ -56,10 +56,12 @@ def contact_patch(
     A voxel with centre ``c`` has signed height ``h = (c - p) . n`` over the
     tangent plane and lateral distance ``rho = |(c - p) - h n|`` from the
     contact. Its cube meets the plane iff ``|h| <= e`` with
-    ``e = (|n_x| + |n_y| + |n_z|) / 2``; it lies entirely in front iff ``h > e``.
+    ``e = (|n_x| + |n_y| + |n_z|) / 2``, and lies in front of it iff ``h >= e``.
+    Half-open, like the voxels themselves (a plane on a voxel boundary marks
+    the voxel behind it, not the one in front):
 
-    * occupied: ``|h| <= e`` and ``rho <= radius``;
-    * free: ``e < h <= e + slab`` and ``rho <= radius``.
+    * occupied: ``-e <= h < e`` and ``rho <= radius``;
+    * free: ``e <= h < e + slab`` and ``rho <= radius``.
 
     Args:
         point: (3,) contact point, continuous voxel coordinates.
@@ -92,8 +94,9 @@ def contact_patch(
     h = rel @ n
     rho = np.linalg.norm(rel - h[:, None] * n, axis=1)
     near = rho <= float(radius) + 1e-9
-    occupied = near & (np.abs(h) <= e + 1e-9)
-    free = near & (h > e + 1e-9) & (h <= e + float(slab) + 1e-9)
+    eps = 1e-9
+    occupied = near & (h >= -e - eps) & (h < e - eps)
+    free = near & (h >= e - eps) & (h < e + float(slab) - eps)
     return Patch(vox[occupied].astype(np.int64), vox[free].astype(np.int64))
 
 

@@ -413,7 +413,11 @@ class PhysicalProbe(Probe):
             cv = self.grid.points_to_indices(cp_obj)
             if not bool(self.grid.contains(cv)):
                 outcome = Outcome.OBSTRUCTED
-                info["reason"] = "contact point outside the grid (the object moved)"
+                info["reason"] = "contact point outside the grid " + (
+                    "(a false alarm of the sensing: no fingertip-object contact)"
+                    if info.get("false_alarm")
+                    else "(the object moved)"
+                )
             else:
                 contact_voxel = cv
             if self._snapshots is not None:
