@@ -5,8 +5,14 @@
 * the same for the floating fingertip (reference in the same run);
 * decomposition seconds per object, first run (empty cache) and cache hit.
 
+* both with the new checks off (fixed object, point observations, no pre-check) and on
+  (a free object: settling and the motion / toppled checks; the reachability
+  pre-check over every candidate line before each touch; contact patches), on the
+  same lines, and the ratio on/off in the same run.
+
 Run: ``python bench/bench_sim.py [--objects mug can ...] [--touches 30]``.
-Aims (issue 4): <= 1 s wall per touch with the arm, >= 10x real time.
+Aims (issues 4, 10): <= 1 s wall per touch with the arm, >= 10x real time; median
+< 0.1 s per arm touch with the checks on.
 
 ``--decomposition-table`` instead compares coacd settings per object: first-run
 seconds (each setting in its own empty cache; objects one after another, with
@@ -166,35 +172,59 @@ def main() -> int:
             f"{name:10s} {d1.n_parts:5d} {d1.seconds:8.2f} {d2.seconds:9.4f}  fallback={d1.fallback}"
         )
 
-    rng = np.random.default_rng(args.seed)
+    from core.patch import PatchingProbe
+
     for fingertip in ("arm", "floating"):
-        walls, sims, cwalls, csims = [], [], [], []
-        outcomes: dict[str, int] = {}
-        agree = both = 0
-        for obj, dec in decs.values():
-            grid = Grid.fit(obj.mesh.bounds, 40, 32)
-            gt = ground_truth_voxels(obj.mesh, grid)
-            probe = PhysicalProbe(obj, grid, fingertip=fingertip, decomposition=dec)
-            ideal = IdealProbe(gt)
-            surf = np.argwhere(surface_voxels(gt))
-            for t in surf[rng.choice(len(surf), args.touches, replace=False)]:
-                a = approach_vector(gt, t)
-                o = probe.touch(t, a, start_voxel(gt.shape, t, a))
-                oi = ideal.touch(t, a, None)
-                if o.outcome == "contact" and oi.outcome == "contact":
-                    both += 1
-                    agree += int(np.abs(o.contact_voxel - oi.contact_voxel).max() <= 1)
-                outcomes[str(o.outcome)] = outcomes.get(str(o.outcome), 0) + 1
-                walls.append(o.extras["wall_time_s"])
-                sims.append(o.extras["sim_time_s"])
-                if o.outcome == "contact":
-                    cwalls.append(o.extras["wall_time_s"])
-                    csims.append(o.extras["sim_time_s"])
+        medians = {}
+        for checks in ("off", "on"):
+            rng = np.random.default_rng(args.seed)  # the same lines with the checks off and on
+            walls, sims, cwalls, csims = [], [], [], []
+            outcomes: dict[str, int] = {}
+            agree = both = 0
+            for obj, dec in decs.values():
+                grid = Grid.fit(obj.mesh.bounds, 40, 32)
+                gt = ground_truth_voxels(obj.mesh, grid)
+                # checks on: a free object (settling, motion watch, moved/toppled checks), the
+                # reachability pre-check over every candidate line before each touch, patches
+                probe = PhysicalProbe(
+                    obj,
+                    grid,
+                    fingertip=fingertip,
+                    decomposition=dec,
+                    object_mode="free" if checks == "on" else "fixed",
+                )
+                touching = PatchingProbe(probe, grid, 0.005) if checks == "on" else probe
+                ideal = IdealProbe(gt)
+                surf = np.argwhere(surface_voxels(gt))
+                approaches = np.array([approach_vector(gt, t) for t in surf])
+                for t in surf[rng.choice(len(surf), args.touches, replace=False)]:
+                    a = approach_vector(gt, t)
+                    t0 = time.perf_counter()
+                    if checks == "on":
+                        probe.feasible(surf, approaches)
+                    pre = time.perf_counter() - t0
+                    o = touching.touch(t, a, start_voxel(gt.shape, t, a))
+                    wall = time.perf_counter() - t0
+                    oi = ideal.touch(t, a, None)
+                    if o.outcome == "contact" and oi.outcome == "contact":
+                        both += 1
+                        agree += int(np.abs(o.contact_voxel - oi.contact_voxel).max() <= 1)
+                    outcomes[str(o.outcome)] = outcomes.get(str(o.outcome), 0) + 1
+                    walls.append(wall if checks == "on" else o.extras["wall_time_s"] + pre)
+                    sims.append(o.extras["sim_time_s"])
+                    if o.outcome == "contact":
+                        cwalls.append(walls[-1])
+                        csims.append(o.extras["sim_time_s"])
+            medians[checks] = float(np.median(walls))
+            print(
+                f"{fingertip:9s} checks {checks:3s} touches={len(walls)} outcomes={outcomes}\n"
+                f"          median wall s/touch (contact) = {np.median(cwalls):.3f}, (all) = {np.median(walls):.3f}\n"
+                f"          sim s per wall s (contact) = {sum(csims) / sum(cwalls):.1f}, (all) = {sum(sims) / sum(walls):.1f}\n"
+                f"          contact voxel = ideal's or a 26-neighbour: {agree}/{both}"
+            )
         print(
-            f"{fingertip:9s} touches={len(walls)} outcomes={outcomes}\n"
-            f"          median wall s/touch (contact) = {np.median(cwalls):.3f}, (all) = {np.median(walls):.3f}\n"
-            f"          sim s per wall s (contact) = {sum(csims) / sum(cwalls):.1f}, (all) = {sum(sims) / sum(walls):.1f}\n"
-            f"          contact voxel = ideal's or a 26-neighbour: {agree}/{both}"
+            f"{fingertip:9s} median wall s/touch: checks off {medians['off']:.3f}, on "
+            f"{medians['on']:.3f}, ratio on/off {medians['on'] / medians['off']:.2f}"
         )
     return 0
 

@@ -3,8 +3,12 @@
 Frames. The grid lives in the object's frame. The robot does not track the
 object: the object-frame -> world transform used for every touch is the
 object's pose after it settled, captured before the first touch, so a pushed
-object shows up as error. With ``track_object=True`` the current pose is used
-before each touch instead (perfect tracking).
+object shows up as error. A free object that ends a touch more than
+``MOVED_MM`` / ``MOVED_DEG`` from that pose (or toppled, or fallen) is put back
+(the scene is reset to the settled state, counted in ``resets``): otherwise
+every later touch would observe in a frame the object has left. With
+``track_object=True`` the current pose is used before each touch instead
+(perfect tracking; only a toppled or fallen object is reset).
 
 A touch (``touch(target, approach, start)``):
 
@@ -269,11 +273,19 @@ class PhysicalProbe(Probe):
                 # the evidence after the motion began is not where the grid thinks it is
                 outcome, contact = Outcome.MOVED, None
                 path = more.get("_path_before_motion", path)
+            drift_mm, drift_deg = pose_change(self.grid_pose, pose_after)
             if toppled(self.grid_pose, pose_after):
+                reset = "toppled or fallen"
+            elif not self.track_object and (drift_mm > MOVED_MM or drift_deg > MOVED_DEG):
+                # the next touch would observe in a frame the object has left
+                reset = f"moved {drift_mm:.1f} mm / {drift_deg:.1f} deg from the grid's pose"
+            else:
+                reset = ""
+            if reset:
                 self._set_state(self._settled_state)
                 self.driver.park()
                 self.resets += 1
-                extras["reset"] = "toppled or fallen: scene reset to the settled pose"
+                extras["reset"] = f"{reset}: scene reset to the settled pose"
         extras.pop("_path_before_motion", None)
         extras["sim_time_s"] = float(self.data.time - sim0)
         extras["wall_time_s"] = float(time.perf_counter() - wall0)

@@ -3,12 +3,12 @@ moved, and whether a contact or an obstruction ends the touch."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from core.choices import ObjectMode
 from core.observation import Outcome
 from sim.contacts import ContactReading, read_contacts
-from sim.evidence import pose_change
 from sim.scene import Scene
 from sim.sensing import Sensor
 
@@ -33,7 +33,9 @@ class TouchWatch:
         self.force_threshold = force_threshold
         self.sensor = sensor
         self.samples = [sensor.tip_position()]
-        self.pose0 = scene.object_pose()
+        body = scene.object_body
+        self._pos0 = scene.data.xpos[body].copy()
+        self._quat0 = scene.data.xquat[body].copy()
         #: index into ``samples`` of the first step at which the object had moved (or None)
         self.motion_began: int | None = None
         # a miss with max_force > 0 pushed something lighter than the threshold out of the way
@@ -44,8 +46,7 @@ class TouchWatch:
     def __call__(self) -> bool:
         self.samples.append(self.sensor.tip_position())
         if self.motion_began is None and self.scene.object_mode == ObjectMode.FREE:
-            mm, deg = pose_change(self.pose0, self.scene.object_pose())
-            if mm > MOTION_MM or deg > MOTION_DEG:
+            if self._moved():
                 self.motion_began = len(self.samples) - 1
         c = read_contacts(self.scene)
         self.max_force = max(self.max_force, c.tip_force)
@@ -61,3 +62,13 @@ class TouchWatch:
             self.result = (Outcome.CONTACT, more)
             self.contact = self.sensor.contact
         return self.result is not None
+
+    def _moved(self) -> bool:
+        """Has the object moved more than MOTION_MM / MOTION_DEG since the touch began?
+        (From the body's position and quaternion: cheap enough for every step.)"""
+        d, body = self.scene.data, self.scene.object_body
+        dp = d.xpos[body] - self._pos0
+        if 1e6 * float(dp @ dp) > MOTION_MM**2:
+            return True
+        cos_half = min(abs(float(d.xquat[body] @ self._quat0)), 1.0)
+        return 2.0 * math.degrees(math.acos(cos_half)) > MOTION_DEG

@@ -278,7 +278,7 @@ def test_rotated_rest_pose_contacts_are_in_the_object_frame():
         assert np.linalg.norm(np.asarray(obs.extras["contact_point_world"]) - world) < 1e-3
 
 
-def test_pushed_object_shows_up_as_error_unless_tracked():
+def test_pushed_object_is_put_back_or_tracked():
     mesh = trimesh.creation.box((0.05, 0.05, 0.05))
     obj = ObjectMesh.from_trimesh(mesh, name="block", density=1000.0, friction=0.8)
     grid = Grid.fit(mesh.bounds, 40, 32)
@@ -287,20 +287,23 @@ def test_pushed_object_shows_up_as_error_unless_tracked():
     before = probe.touch(*side, None)
     assert before.outcome == Outcome.CONTACT
     probe.force_threshold = 8.0  # press hard: the block slides along +x
-    probe.touch(np.array([3, 24, 20]), np.array([1.0, 0.0, 0.0]), None)
+    push = probe.touch(np.array([3, 24, 20]), np.array([1.0, 0.0, 0.0]), None)
+    assert push.outcome == Outcome.MOVED and push.extras["object_displacement_mm"] > 2.0
+    # not tracking: the object is put back, so the next touch observes where the grid is
+    assert "moved" in push.extras["reset"] and probe.resets == 1
     probe.force_threshold = 0.5
-    drift = probe.touch(*side, None)
-    assert drift.outcome == Outcome.CONTACT
-    moved_mm = drift.extras["object_drift_mm"]
-    assert moved_mm > 2 * 1000 * grid.pitch
-    # not tracking: the contact appears shifted in the (stale) grid by the drift
-    shift = drift.extras["contact_point"][0] - before.extras["contact_point"][0]
-    assert shift == pytest.approx(moved_mm / 1000, abs=1.5e-3)
-    assert drift.contact_voxel[0] > before.contact_voxel[0]
-    # tracking: the grid follows the object and the contact voxel is the old one again
+    again = probe.touch(*side, None)
+    assert again.outcome == Outcome.CONTACT and again.extras["object_drift_mm"] < 0.5
+    np.testing.assert_array_equal(again.contact_voxel, before.contact_voxel)
+    # tracking: a pushed object stays where it went, and the grid follows it
     probe.track_object = True
+    probe.force_threshold = 8.0
+    push = probe.touch(np.array([3, 24, 20]), np.array([1.0, 0.0, 0.0]), None)
+    assert "reset" not in push.extras and probe.resets == 1
+    probe.force_threshold = 0.5
     tracked = probe.touch(*side, None)
     assert tracked.outcome == Outcome.CONTACT
+    assert tracked.extras["object_drift_mm"] > 2 * 1000 * grid.pitch
     assert np.abs(tracked.contact_voxel - before.contact_voxel).max() <= 1
 
 
