@@ -11,10 +11,11 @@ sensing, patches, a wrist force/torque sensor, force noise with a threshold and
 with a CUSUM detector, detection latency, a forward-kinematics offset; and the
 arm with exact and with joint-torque sensing.
 
-Per variant the table gives: the median distance (voxels) between the
-physical contact voxel and the ideal probe's on the same line, over touches
-where both touched; the share of touches whose outcome differs from the ideal
-probe's on the same line; the mean final Jaccard; and, paired on (object,
+Per variant the table gives: the mean distance (voxels) between the physical
+contact voxel and the ideal probe's on the same line, over touches where both
+touched, and the share of those more than one voxel apart; the share of
+touches whose outcome differs from the ideal probe's on the same line; the
+share of false alarms; the mean final Jaccard; and, paired on (object,
 seed), the Jaccard gap to the ideal probe with the same observation kind
 (final Jaccard, physical - ideal) with a 95% t interval and the Wilcoxon p.
 Patches: paired (patch - point) final Jaccard, ideal and physical.
@@ -46,10 +47,15 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "wrench (F/T)": ("physical", {**FLOAT, "sensing": "wrench"}),
     "noise 0.1 N": ("physical", {**FLOAT, "force_noise": 0.1}),
     "noise 0.1 N + CUSUM": ("physical", {**FLOAT, "force_noise": 0.1, "detector": "cusum"}),
+    "noise 0.3 N": ("physical", {**FLOAT, "force_noise": 0.3}),
+    "noise 0.3 N + CUSUM": ("physical", {**FLOAT, "force_noise": 0.3, "detector": "cusum"}),
     "latency 20 steps": ("physical", {**FLOAT, "latency_steps": 20}),
+    "latency 100 steps": ("physical", {**FLOAT, "latency_steps": 100}),
     "FK offset 2 mm": ("physical", {**FLOAT, "fk_offset_mm": 2.0}),
+    "FK offset 5 mm": ("physical", {**FLOAT, "fk_offset_mm": 5.0}),
     "arm exact": ("physical", {"fingertip": "arm"}),
     "arm joint-torque": ("physical", {"fingertip": "arm", "sensing": "joint-torque"}),
+    "arm encoder noise 0.5 deg": ("physical", {"fingertip": "arm", "encoder_noise_deg": 0.5}),
 }
 
 
@@ -88,17 +94,26 @@ def final_jaccard(run: Path) -> float:
     return float(json.loads((run / "summary.json").read_text())["jaccard"][-1])
 
 
-def touch_stats(runs: dict[tuple[str, str], Path]) -> tuple[float, float, int]:
-    """(median contact distance voxels, share of touches with another outcome, touches)."""
-    dist, differ, n = [], 0, 0
+def touch_stats(runs: dict[tuple[str, str], Path]) -> dict[str, float]:
+    """Over all touches of the runs: mean contact distance (voxels) where both probes
+    touched, the share of those more than one voxel apart, the share of touches whose
+    outcome differs from the ideal probe's on the same line, and of false alarms."""
+    dist, differ, alarms, n = [], 0, 0, 0
     for run in runs.values():
         with (run / "touches.csv").open() as f:
             for r in csv.DictReader(f):
                 n += 1
                 differ += r["outcome"] != r.get("ideal_outcome_same_line", r["outcome"])
+                alarms += r.get("false_alarm") == "true"
                 if r.get("contact_distance_voxels"):
                     dist.append(float(r["contact_distance_voxels"]))
-    return (float(np.median(dist)) if dist else float("nan")), differ / max(n, 1), n
+    d = np.asarray(dist)
+    return {
+        "distance": float(d.mean()) if d.size else float("nan"),
+        "far": float(np.mean(d > 1.0 + 1e-9)) if d.size else float("nan"),
+        "differ": differ / max(n, 1),
+        "alarms": alarms / max(n, 1),
+    }
 
 
 def report(root: Path) -> str:
@@ -106,9 +121,9 @@ def report(root: Path) -> str:
         name: {k: final_jaccard(p) for k, p in runs_of(root, name).items()} for name in VARIANTS
     }
     lines = [
-        "| variant | runs | contact distance, median (voxels) | outcome differs from ideal "
-        "| final Jaccard | gap to ideal (physical - ideal), 95% CI | p |",
-        "|---|---|---|---|---|---|---|",
+        "| variant | runs | contact distance, mean (voxels) | > 1 voxel | outcome differs "
+        "| false alarms | final Jaccard | gap to ideal (physical - ideal), 95% CI | p |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, (probe, options) in VARIANTS.items():
         runs = runs_of(root, name)
@@ -116,15 +131,16 @@ def report(root: Path) -> str:
             continue
         mean = t_interval(list(finals[name].values())).mean
         if probe == "ideal":
-            lines.append(f"| {name} | {len(runs)} | - | - | {mean:.3f} | - | - |")
+            lines.append(f"| {name} | {len(runs)} | - | - | - | - | {mean:.3f} | - | - |")
             continue
-        med, differ, _ = touch_stats(runs)
+        st = touch_stats(runs)
         ideal = "ideal patch" if options.get("observation") == "patch" else "ideal point"
         gap = paired(finals[name], finals[ideal])
         gap_text = "-" if gap is None else gap.difference.text()
         p_text = "-" if gap is None else f"{gap.p_value:.2g}"
         lines.append(
-            f"| {name} | {len(runs)} | {med:.2f} | {differ:.0%} | {mean:.3f} | {gap_text} | {p_text} |"
+            f"| {name} | {len(runs)} | {st['distance']:.2f} | {st['far']:.0%} | {st['differ']:.0%} "
+            f"| {st['alarms']:.0%} | {mean:.3f} | {gap_text} | {p_text} |"
         )
     lines += ["", "| patches (patch - point), final Jaccard | pairs | mean, 95% CI | p |"]
     lines += ["|---|---|---|---|"]

@@ -30,7 +30,11 @@ A run's folder holds (a stable contract; outside scripts read these):
     ``failure_reason`` why the last call did not make contact (physical probe),
     ``contact_normal`` the outward unit surface normal at the contact (object
     frame, from MuJoCo's contact frame; physical probe) and ``max_force`` the
-    largest fingertip-object normal force during the touch (N). Floats are written with ``repr`` so they round-trip
+    largest fingertip-object normal force during the touch (N); ``false_alarm``
+    ``true`` where the (imperfect, ``--sensing`` / ``--force-noise``) detector fired
+    with no fingertip-object contact; ``patch_occupied`` / ``patch_free`` the voxels
+    a contact patch added (``--observation patch``); ``reset`` why a free object was
+    put back after the touch. Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -123,6 +127,10 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "failure_reason",
     "contact_normal",
     "max_force",
+    "false_alarm",
+    "patch_occupied",
+    "patch_free",
+    "reset",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -194,6 +202,10 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "failure_reason": extras.get("reason"),
         "contact_normal": extras.get("contact_normal"),
         "max_force": extras.get("max_tip_force_N"),
+        "false_alarm": extras.get("false_alarm"),
+        "patch_occupied": extras.get("patch_occupied"),
+        "patch_free": extras.get("patch_free"),
+        "reset": extras.get("reset"),
     }
     return {k: format_cell(v) for k, v in values.items()}
 
