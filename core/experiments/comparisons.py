@@ -50,8 +50,8 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
         "Gain J_K - J_0, paired on (object, seed): mean difference with its 95% t interval "
         "and the two-sided Wilcoxon signed-rank p-value.",
         "",
-        "| comparison | pairs | difference [95% CI] | Wilcoxon p |",
-        "|---|---|---|---|",
+        "| comparison | setting | pairs | difference [95% CI] | Wilcoxon p |",
+        "|---|---|---|---|---|",
     ]
     for label, a, b in comparisons:
         res = paired(a.gains, b.gains)
