@@ -49,6 +49,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "noise 0.1 N + CUSUM": ("physical", {**FLOAT, "force_noise": 0.1, "detector": "cusum"}),
     "noise 0.3 N": ("physical", {**FLOAT, "force_noise": 0.3}),
     "noise 0.3 N + CUSUM": ("physical", {**FLOAT, "force_noise": 0.3, "detector": "cusum"}),
+    "noise 0.3 N + CUSUM drift 0.5 N": (
+        "physical",
+        {**FLOAT, "force_noise": 0.3, "detector": "cusum", "cusum_drift": 0.5},
+    ),
     "latency 20 steps": ("physical", {**FLOAT, "latency_steps": 20}),
     "latency 100 steps": ("physical", {**FLOAT, "latency_steps": 100}),
     "FK offset 2 mm": ("physical", {**FLOAT, "fk_offset_mm": 2.0}),
