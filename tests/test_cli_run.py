@@ -168,7 +168,37 @@ def test_bad_inputs_are_one_line_errors_with_exit_code_2(tmp_path, capsys):
     assert code == 2 and "wrong.npz" in err
     code, _, err = _run(["--object", "box", "--step-size", "1.5", "--out", str(out)], capsys)
     assert code == 2 and "--step-size" in err
+    for bad_option, named in (
+        (["--probe", "physical", "--fingertip", "floating", "--sensing", "joint-torque"], "arm"),
+        (["--probe", "physical", "--force-noise", "-1"], "--force-noise"),
+        (["--observation", "patch", "--patch-radius", "0"], "--patch-radius"),
+    ):
+        code, _, err = _run(["--object", "box", *bad_option, "--out", str(out)], capsys)
+        assert code == 2 and named in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_patch_observation_reaches_the_belief_and_the_files(tmp_path):
+    out = tmp_path / "patch"
+    assert _run(["--object", "box", *SMALL, "--observation", "patch", "--patch-radius", "0.04",
+                 "--quiet", "--no-plots", "--out", str(out)])[0] == 0  # fmt: skip
+    s = json.loads((out / "summary.json").read_text())
+    assert s["config"]["observation"] == "patch" and s["config"]["patch_radius"] == 0.04
+    obs = np.load(out / "observations.npz")
+    rows = read_csv(out / "touches.csv")
+    contacts = [i for i, r in enumerate(rows) if r["outcome"] == "contact"]
+    assert contacts
+    for i in contacts:  # every contact added its disc and slab, and the counts say so
+        n_occ = obs["patch_offsets"][i + 1] - obs["patch_offsets"][i]
+        n_free = obs["free_offsets"][i + 1] - obs["free_offsets"][i]
+        assert n_occ == int(rows[i]["patch_occupied"]) > 1
+        assert n_free == int(rows[i]["patch_free"]) > 0
+    # the box's patches are true evidence: slab outside, disc on the box's surface voxels
+    from core.pipeline import prepare
+
+    gt = prepare(load_object("box"), resolution=16, n=12, seed=0).ground_truth
+    assert not gt[tuple(obs["free_voxels"].T)].any()
+    assert gt[tuple(obs["patch_voxels"].T)].mean() > 0.8
 
 
 def test_help_builds_without_heavy_imports():
