@@ -72,3 +72,24 @@ def toppled(settled: NDArray[np.float64], pose: NDArray[np.float64]) -> bool:
     tilt = np.degrees(np.arccos(np.clip(float(up0 @ up), -1.0, 1.0)))
     drop = 1000 * (settled[2, 3] - pose[2, 3])
     return bool(tilt > TOPPLED_DEG or drop > FALLEN_MM)
+
+
+def reset_reason(
+    grid_pose: NDArray[np.float64],
+    pose: NDArray[np.float64],
+    track_object: bool,
+    moved_mm: float,
+    moved_deg: float,
+) -> str:
+    """Why a free object at ``pose`` must be put back to where the grid is (``""``: it need not).
+
+    Toppled or fallen (:func:`toppled`); or, when the robot does not track the
+    object, more than ``moved_mm`` / ``moved_deg`` from ``grid_pose``: the next
+    touch would observe in a frame the object has left.
+    """
+    if toppled(grid_pose, pose):
+        return "toppled or fallen"
+    drift_mm, drift_deg = pose_change(grid_pose, pose)
+    if not track_object and (drift_mm > moved_mm or drift_deg > moved_deg):
+        return f"moved {drift_mm:.1f} mm / {drift_deg:.1f} deg from the grid's pose"
+    return ""

@@ -83,7 +83,7 @@ from sim.contacts import (
 )
 from sim.decompose import Decomposition, decompose
 from sim.drivers import ArmDriver, Driver, make_driver
-from sim.evidence import path_voxels, pose_change, toppled
+from sim.evidence import path_voxels, pose_change, reset_reason
 from sim.reach import feasible_lines
 from sim.render import Snapshots, TouchFilm
 from sim.scene import Scene, build_scene
@@ -273,14 +273,7 @@ class PhysicalProbe(Probe):
                 # the evidence after the motion began is not where the grid thinks it is
                 outcome, contact = Outcome.MOVED, None
                 path = more.get("_path_before_motion", path)
-            drift_mm, drift_deg = pose_change(self.grid_pose, pose_after)
-            if toppled(self.grid_pose, pose_after):
-                reset = "toppled or fallen"
-            elif not self.track_object and (drift_mm > MOVED_MM or drift_deg > MOVED_DEG):
-                # the next touch would observe in a frame the object has left
-                reset = f"moved {drift_mm:.1f} mm / {drift_deg:.1f} deg from the grid's pose"
-            else:
-                reset = ""
+            reset = reset_reason(self.grid_pose, pose_after, self.track_object, MOVED_MM, MOVED_DEG)
             if reset:
                 self._set_state(self._settled_state)
                 self.driver.park()
