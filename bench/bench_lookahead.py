@@ -22,7 +22,11 @@ from threadpoolctl import threadpool_limits
 
 from core import Belief, IdealProbe, explore, load_object, make_strategy, prepare
 from core.strategies import candidate_targets
-from core.strategies.global_entropy import ExpectedGlobalEntropyStrategy, GlobalEntropyStrategy
+from core.strategies.global_entropy import (
+    REFINE,
+    ExpectedGlobalEntropyStrategy,
+    GlobalEntropyStrategy,
+)
 
 OBJECTS = ("mug", "can", "banana", "horseshoe", "bottle", "bowl")
 
@@ -41,8 +45,10 @@ def state(name: str, r: int, n: int, touches: int, mode: str):
 def fidelity(states: int) -> None:
     print("(1) batched vs exact look-ahead, global-entropy, thesis update, N = 20, R = 20")
     print(f"{'object':10s} {'mode':13s} {'touches':>7s} {'cands':>5s} {'same':>5s} "
-          f"{'rank':>5s} {'spearman':>8s} {'batched s':>9s} {'exact s':>8s}")  # fmt: skip
+          f"{'rank':>5s} {'spearman':>8s} {'batched s':>9s} {'exact s':>8s} "
+          f"{'refined rank':>12s} {'refine s':>8s}")  # fmt: skip
     ranks = []
+    ranks_refined = []
     cases = [(o, m, t) for o in OBJECTS for m in ("normalized", "unnormalized") for t in (0, 2)]
     for name, mode, touches in cases[:states]:
         belief, truth = state(name, 20, 20, touches, mode)
@@ -54,13 +60,23 @@ def fidelity(states: int) -> None:
         t2 = time.perf_counter()
         rank = int(np.sum(exact < exact[int(np.argmin(fast))] - 1e-9)) + 1
         ranks.append(rank)
+        strategy = GlobalEntropyStrategy()  # the default: batched, then the best REFINE exactly
+        refined = strategy.refined_scores(belief, truth, p, cand, fast)
+        t3 = time.perf_counter()
+        strategy.refined_scores(belief, truth, p, cand, fast)
+        refine_s = time.perf_counter() - t3
+        rank_r = int(np.sum(exact < exact[int(np.argmin(refined))] - 1e-9)) + 1
+        ranks_refined.append(rank_r)
         rho = spearmanr(fast, exact).statistic
         print(f"{name:10s} {mode:13s} {touches:7d} {cand.size:5d} "
               f"{'yes' if rank == 1 else 'no':>5s} {rank:5d} "
-              f"{rho:8.3f} {t1 - t0:9.2f} {t2 - t1:8.1f}")  # fmt: skip
+              f"{rho:8.3f} {t1 - t0:9.2f} {t2 - t1:8.1f} {rank_r:12d} {refine_s:8.2f}")  # fmt: skip
     r = np.array(ranks)
     print(f"batched choice = exact choice in {np.mean(r == 1):.0%}, among the exact top 3 in "
           f"{np.mean(r <= 3):.0%} of {r.size} states")  # fmt: skip
+    rr = np.array(ranks_refined)
+    print(f"refined (best {REFINE} rescored exactly): exact choice in {np.mean(rr == 1):.0%}, "
+          f"among the exact top 3 in {np.mean(rr <= 3):.0%}")  # fmt: skip
 
 
 def times() -> None:

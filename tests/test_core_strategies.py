@@ -169,7 +169,7 @@ def test_global_entropy_fast_path_equals_brute_force(mode):
     b, gt = small_belief(mode)
     truth = observed_truth(b, gt)
     opts = dict(iters=3, first_iters=10, anneal=Anneal(stages=12))
-    fast = GlobalEntropyStrategy(**opts)
+    fast = GlobalEntropyStrategy(refine=0, **opts)  # the batched semantics alone
     p, cand = candidate_targets(b)
     h_fast = fast.scores(b, truth, p, cand)
     cand_ref, h_ref = brute_force_global_entropy(b, truth, **opts)
@@ -306,3 +306,25 @@ def test_similar_lines_are_the_nearby_candidates_with_a_like_approach():
     assert np.all(np.abs(voxels - target).max(axis=1) <= 2)  # within Chebyshev radius 2
     assert np.all(voxels[:, 0] == 1)  # all on the same face: the top/side faces differ by >= 45 deg
     assert not similar_lines(b, target, -a)  # the opposite approach is like none of them
+
+
+def test_refined_global_entropy_choice_is_the_exact_loops():
+    b, gt = small_belief("normalized")
+    truth = observed_truth(b, gt)
+    p, cand = candidate_targets(b)
+    exact = GlobalEntropyStrategy(lookahead="slsqp").scores(b, truth, p, cand)
+    # refining every candidate is the thesis's exact loop: the same choice
+    everything = GlobalEntropyStrategy(refine=cand.size).select(b, truth, np.random.default_rng(0))
+    best = np.flatnonzero(exact <= exact.min() + 1e-9)
+    assert np.ravel_multi_index(tuple(everything.target), b.shape) in cand[best]
+    # the default refines the batched look-ahead's best few with exactly those scores
+    s = GlobalEntropyStrategy()
+    h = s.scores(b, truth, p, cand)
+    refined = s.refined_scores(b, truth, p, cand, h)
+    top = np.argsort(h, kind="stable")[: s.refine]
+    assert np.isfinite(refined).sum() == s.refine
+    np.testing.assert_allclose(refined[top], exact[top], rtol=1e-9)
+    # off, least-change, or another look-ahead: nothing is rescored
+    assert GlobalEntropyStrategy(refine=0).refined_scores(b, truth, p, cand, h) is h
+    lc = GlobalEntropyStrategy(update="least-change")
+    assert lc.refined_scores(b, truth, p, cand, h) is h

@@ -62,6 +62,9 @@ from core.truth import PartialTruth
 #: 12 of 14) at about 1.3x the time (bench/bench_lookahead.py)
 ITERS = 8
 FIRST_ITERS = 100
+#: candidates the batched thesis look-ahead ranks best that are rescored exactly (the choice
+#: is then made among them by the exact score; bench/bench_lookahead.py measures it)
+REFINE = 6
 
 
 @dataclass(frozen=True)
@@ -287,7 +290,10 @@ class GlobalEntropyStrategy(Strategy):
     ``"least-change"``, exactly; a run passes its own), ``anneal`` (the
     steepness schedule, :class:`core.optimise.Anneal`), ``iters`` /
     ``first_iters`` (gradient steps per stage / in the first stage of the
-    batched look-ahead), ``lookahead`` in ``("batched", "loop", "slsqp")``.
+    batched look-ahead), ``lookahead`` in ``("batched", "loop", "slsqp")``,
+    ``refine`` (with the batched thesis look-ahead: the ``refine`` candidates it
+    ranks best are scored again by the thesis's exact loop, cast + full SLSQP
+    update, and the choice is made among them by that score; 0 = off).
     """
 
     name = "global-entropy"
@@ -303,6 +309,7 @@ class GlobalEntropyStrategy(Strategy):
         iters: int = ITERS,
         first_iters: int = FIRST_ITERS,
         lookahead: str = "batched",
+        refine: int = REFINE,
     ) -> None:
         if lookahead not in self.LOOKAHEADS:
             raise ConfigError(
@@ -310,6 +317,9 @@ class GlobalEntropyStrategy(Strategy):
             )
         if int(iters) < 1:
             raise ConfigError(f"iters must be a positive integer, got {iters!r}")
+        if int(refine) < 0:
+            raise ConfigError(f"refine must be >= 0 candidates, got {refine!r}")
+        self.refine = int(refine)
         self.step_size = check_step_size(step_size)
         self.update = UpdateMethod(update)
         self.anneal = anneal
@@ -373,14 +383,49 @@ class GlobalEntropyStrategy(Strategy):
             for i in range(cand.size):
                 out[i] = self._lookahead_one(belief, truth, scenarios, i)
             return out
-        probe = IdealProbe(p)  # the thesis's loop: cast, full SLSQP update, H_all
-        for i in range(cand.size):
-            obs = probe.touch(targets[i], a[i])
+        return self.exact_scores(belief, truth, p, targets, a)
+
+    def exact_scores(
+        self,
+        belief: Belief,
+        truth: PartialTruth,
+        p: NDArray[np.bool_],
+        targets: NDArray[np.int64],
+        approaches: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The thesis's loop (C,): for each line, cast on ``p``, the full SLSQP update, ``H_all``."""
+        probe = IdealProbe(p)
+        out = np.empty(len(targets))
+        for i in range(len(targets)):
             t2 = truth.copy()
-            t2.add(obs)
+            t2.add(probe.touch(targets[i], approaches[i]))
             out[i] = update_weights(
                 belief, t2, self.step_size, method="thesis", anneal=self.anneal
             ).global_entropy()
+        return out
+
+    def refined_scores(
+        self,
+        belief: Belief,
+        truth: PartialTruth,
+        p: NDArray[np.bool_],
+        cand: NDArray[np.int64],
+        h: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """``h`` with the ``refine`` best-ranked candidates rescored by :meth:`exact_scores`
+        and every other candidate set to +inf (so the choice is made among the rescored);
+        ``h`` itself where refinement does not apply (off, least-change, other look-aheads)."""
+        if (
+            self.refine < 1
+            or self.lookahead != "batched"
+            or self.update != UpdateMethod.THESIS
+            or cand.size <= 1
+        ):
+            return h
+        top = np.argsort(h, kind="stable")[: self.refine]
+        targets, a, _ = self.simulate(p, cand[top])
+        out = np.full(h.shape, np.inf)
+        out[top] = self.exact_scores(belief, truth, p, targets, a)
         return out
 
     def select(
@@ -393,7 +438,7 @@ class GlobalEntropyStrategy(Strategy):
         ground_truth: NDArray[np.bool_] | None = None,
     ) -> Selection:
         p, cand = candidate_targets(belief, exclude, truth)
-        h = self.scores(belief, truth, p, cand)
+        h = self.refined_scores(belief, truth, p, cand, self.scores(belief, truth, p, cand))
         variance = belief.variance().reshape(-1)[cand]
         i = best_candidate(-h, variance, belief.entropy().reshape(-1)[cand])
         h_now = belief.global_entropy()
@@ -426,6 +471,7 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
             iters=iters,
             first_iters=first_iters,
             lookahead=lookahead,
+            refine=0,  # its exact reference is an expectation over outcomes: not refined
         )
         if not (0.0 <= float(min_probability) < 1.0):
             raise ConfigError(f"min_probability must be in [0, 1), got {min_probability!r}")
