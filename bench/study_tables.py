@@ -1,12 +1,15 @@
 """The docs/study.md tables that `tactile-glances report` does not write, from finished sweeps.
 
     python bench/study_tables.py results/study [--steps results/study_steps]
+        [--patch results/study_patch --point results/study_physical]
 
 From the main sweep (docs/study.toml): normalised vs unnormalised weights paired on
 (scan, seed) (thesis 5.2); the gain by how good the hypotheses are (tertiles of the best
 single hypothesis's Jaccard, 5.3); the share of the gap to the upper bounds the touches
 close (5.6); scans whose volume lies partly outside the grid. From the step-size sweep
-(docs/study_steps.toml): the gain per step size and paired against step 1 (5.5). Means
+(docs/study_steps.toml): the gain per step size and paired against step 1 (5.5). From the
+patch sweep and its point twin (docs/study_patch.toml, docs/study_physical.toml): patch - point
+gain per strategy and probe, and the voxels a patch adds per contact. Means
 over runs with 95% Student-t intervals; paired differences with the Wilcoxon p-value.
 """
 
@@ -104,14 +107,61 @@ def step_tables(root: Path) -> list[str]:
     return out
 
 
+def patch_tables(patch_root: Path, point_root: Path) -> list[str]:
+    def gains(root: Path) -> dict[tuple[str, str], dict[tuple[str, str], float]]:
+        out: dict[tuple[str, str], dict[tuple[str, str], float]] = defaultdict(dict)
+        for r in finished(root):
+            out[(r["strategy"], r["probe"])][(r["object"], r["seed"])] = gain(r)
+        return out
+
+    patch, point = gains(patch_root), gains(point_root)
+    added: dict[str, list[int]] = defaultdict(list)
+    for r in finished(patch_root):
+        with (patch_root / r["folder"] / "touches.csv").open() as f:
+            for t in csv.DictReader(f):
+                if t.get("patch_occupied"):
+                    added["occupied"].append(int(t["patch_occupied"]))
+                    added["free"].append(int(t["patch_free"]))
+    out = ["### contact patches (patch - point gain, same scans, seeds, strategy, probe)", ""]
+    out += [
+        "| strategy | probe | pairs | point gain | patch gain | patch - point [95% CI] | p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key in sorted(patch):
+        if key not in point:
+            continue
+        d = paired(patch[key], point[key])
+        if d is None:
+            continue
+        common = [k for k in patch[key] if k in point[key]]
+        gp = t_interval([point[key][k] for k in common]).text()
+        gq = t_interval([patch[key][k] for k in common]).text()
+        out.append(
+            f"| {key[0]} | {key[1]} | {d.difference.n} | {gp} | {gq} "
+            f"| {d.difference.text()} | {d.p_value:.2g} |"
+        )
+    if added["occupied"]:
+        out += [
+            "",
+            f"A patch added {np.mean(added['occupied']):.1f} occupied and "
+            f"{np.mean(added['free']):.1f} empty voxels per contact on average "
+            f"({len(added['occupied'])} contacts).",
+        ]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("study", type=Path)
     ap.add_argument("--steps", type=Path, default=None)
+    ap.add_argument("--patch", type=Path, default=None)
+    ap.add_argument("--point", type=Path, default=None)
     args = ap.parse_args()
     lines = main_tables(args.study)
     if args.steps is not None:
         lines += [""] + step_tables(args.steps)
+    if args.patch is not None and args.point is not None:
+        lines += [""] + patch_tables(args.patch, args.point)
     print("\n".join(lines))
 
 
