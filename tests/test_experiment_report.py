@@ -146,3 +146,14 @@ def test_export_actvh_writes_repetitions_by_touches_per_object(tmp_path):
     np.testing.assert_array_equal(data["jaccard"], [[0.2, 0.3, 0.5], [0.1, 0.4, 0.4]])
     np.testing.assert_array_equal(data["chamfer"], [[9, 7, 5], [8, 6, 6]])
     np.testing.assert_array_equal(data["seeds"], [0, 1])
+
+
+def test_options_note_names_what_differs_from_the_defaults():
+    from core.experiments.config import DEFAULTS, options_note
+
+    base = dict(DEFAULTS, object="mug")
+    assert options_note([base, dict(base, seed=3, strategy="random")]) == ""  # axes are not named
+    note = options_note([dict(base, observation="patch", fingertip="floating"),
+                         dict(base, observation="patch", fingertip="arm")])  # fmt: skip
+    assert note == "fingertip=arm|floating, observation=patch"
+    assert options_note([{"object": "mug", "latency_steps": 20}]) == "latency_steps=20"

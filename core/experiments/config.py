@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -45,6 +45,7 @@ __all__ = [
     "SensingOptions",
     "add_run_options",
     "config_from_args",
+    "options_note",
     "shared_options",
 ]
 
@@ -307,6 +308,27 @@ FLAT_KEYS: dict[str, tuple[str, str]] = {
 
 #: defaults by flat key
 DEFAULTS: dict[str, Any] = RunConfig().to_dict()
+
+
+#: flat keys a sweep varies or that name a run's inputs (left out of :func:`options_note`)
+_AXES = frozenset({
+    "object", "mesh", "hypotheses", "probe", "strategy", "step_size", "weights", "update",
+    "seed", "hypotheses_seed", "snapshots", "plots", "video",
+})  # fmt: skip
+
+
+def options_note(configs: Sequence[Mapping[str, Any]]) -> str:
+    """One line naming the options (flat keys, not the sweep's axes) that differ from the
+    defaults in these runs' configs: ``"observation=patch, fingertip=floating"``, with
+    ``key=a|b`` where the runs disagree; ``""`` when every run used the defaults."""
+    parts = []
+    for key, default in DEFAULTS.items():
+        if key in _AXES:
+            continue
+        seen = sorted({str(c.get(key, default)) for c in configs})
+        if seen != [str(default)]:
+            parts.append(f"{key}={'|'.join(seen)}")
+    return ", ".join(parts)
 
 
 def _flag(f: dataclasses.Field[Any], key: str) -> str:

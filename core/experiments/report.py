@@ -37,6 +37,7 @@ import numpy as np
 
 from core.errors import ResultsError
 from core.experiments.comparisons import paired_markdown
+from core.experiments.config import options_note
 from core.experiments.plots import jaccard_plot
 from core.experiments.results import write_csv
 from core.experiments.stats import Interval, t_interval
@@ -85,6 +86,7 @@ class RunSummary:
     discrepancy: dict[str, Any] = field(default_factory=dict)
     update: str = "thesis"  # results from before the option existed used the thesis update
     chamfer: list[float] = field(default_factory=list)  # mm per touch (empty before it existed)
+    config: dict[str, Any] = field(default_factory=dict)  # the run's flat config
 
     @property
     def unit(self) -> tuple[str, int]:
@@ -172,6 +174,7 @@ def find_runs(root: str | Path) -> list[RunSummary]:
                 upper_bounds=dict(data.get("upper_bounds") or {}),
                 outcomes={str(k): int(v) for k, v in (data.get("outcomes") or {}).items()},
                 discrepancy=dict(data.get("discrepancy") or {}),
+                config=dict(cfg),
             )
         )
     if not runs:
@@ -294,8 +297,9 @@ def _f(x: float) -> str:
     return "" if x is None or not np.isfinite(x) else f"{x:.3f}"
 
 
-def markdown(rows: list[GroupRow], root: Path) -> str:
-    """The report as Markdown: one section per (weights, step size)."""
+def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = None) -> str:
+    """The report as Markdown: one section per (weights, step size); with ``runs``, a line
+    naming the options that differ from the defaults (:func:`options_note`)."""
     lines = [
         f"# tactile-glances report: {root}",
         "",
@@ -310,6 +314,9 @@ def markdown(rows: list[GroupRow], root: Path) -> str:
         "Upper bounds: best single hypothesis, and weights optimised on the full ground truth.",
         "",
     ]
+    note = options_note([r.config for r in runs]) if runs else ""
+    if note:
+        lines += [f"Options other than the defaults: {note}.", ""]
     sections: dict[tuple[str, float, str], list[GroupRow]] = defaultdict(list)
     for r in rows:
         sections[(r.weights, r.step_size, r.update)].append(r)
@@ -438,9 +445,10 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
 def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], list[Path]]:
     """Write ``report.md``, ``report.csv`` and plots into ``root``; return rows and files."""
     root = Path(root)
-    rows = group_rows(find_runs(root))
+    runs = find_runs(root)
+    rows = group_rows(runs)
     files = [root / "report.md", root / "report.csv"]
-    atomic_write_text(files[0], markdown(rows, root))
+    atomic_write_text(files[0], markdown(rows, root, runs))
     data, cols = csv_rows(rows)
     write_csv(files[1], data, cols)
     if plots:
