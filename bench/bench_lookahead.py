@@ -21,12 +21,8 @@ from scipy.stats import spearmanr
 from threadpoolctl import threadpool_limits
 
 from core import Belief, IdealProbe, explore, load_object, make_strategy, prepare
-from core.strategies import candidate_targets
-from core.strategies.global_entropy import (
-    REFINE,
-    ExpectedGlobalEntropyStrategy,
-    GlobalEntropyStrategy,
-)
+from core.strategies import ExpectedGlobalEntropyStrategy, candidate_targets
+from core.strategies.global_entropy import REFINE, GlobalEntropyStrategy
 
 OBJECTS = ("mug", "can", "banana", "horseshoe", "bottle", "bowl")
 

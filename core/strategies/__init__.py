@@ -8,8 +8,8 @@ Every strategy is a :class:`Strategy` with a ``name`` and
   registry, :func:`candidate_targets`, :func:`infeasible_candidates`;
 * :mod:`core.strategies.random`: ``random`` (random lines sure to hit);
 * :mod:`core.strategies.local`: ``variance``, ``entropy`` (argmax over candidates);
-* :mod:`core.strategies.global_entropy`: ``global-entropy``,
-  ``expected-global-entropy`` and their batched look-ahead.
+* :mod:`core.strategies.global_entropy`: ``global-entropy`` and the batched
+  look-ahead; :mod:`core.strategies.expected_global_entropy`: ``expected-global-entropy``.
 
 :data:`STRATEGIES` lists the registered names in registration order, which is
 the order the modules are imported below.
@@ -34,11 +34,11 @@ from core.strategies.base import (
 from core.strategies.random import RandomStrategy
 from core.strategies.local import EntropyStrategy, VarianceStrategy
 from core.strategies.global_entropy import (
-    ExpectedGlobalEntropyStrategy,
     GlobalEntropyStrategy,
     Scenarios,
     lookahead_global_entropy,
 )
+from core.strategies.expected_global_entropy import ExpectedGlobalEntropyStrategy
 
 # isort: on
 from core.errors import NoCandidateError
