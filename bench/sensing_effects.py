@@ -53,6 +53,10 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
         "physical",
         {**FLOAT, "force_noise": 0.3, "detector": "cusum", "cusum_drift": 0.5},
     ),
+    "noise 0.3 N + filter 25 steps": (
+        "physical",
+        {**FLOAT, "force_noise": 0.3, "filter_steps": 25},
+    ),
     "latency 20 steps": ("physical", {**FLOAT, "latency_steps": 20}),
     "latency 100 steps": ("physical", {**FLOAT, "latency_steps": 100}),
     "FK offset 2 mm": ("physical", {**FLOAT, "fk_offset_mm": 2.0}),

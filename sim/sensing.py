@@ -16,7 +16,10 @@ them; a :class:`Sensor` applies them to one touch, step by step:
   as the point of the fingertip sphere facing the force,
   ``p = c_est - r f / |f|``, with normal ``f / |f|`` (friction tilts it).
 * **noise**: Gaussian, ``force_noise`` N standard deviation on each component
-  of the force reading (on the normal force for ``contact``), every step.
+  of the force reading (on the normal force for ``contact``), every step;
+  ``filter_steps`` > 1 averages the last that many readings (a moving-average
+  low-pass, as a controller would apply; it delays the reading by about half
+  the window).
 * **detector** (:class:`core.choices.Detector`): ``threshold``: the reading's
   magnitude exceeds the force threshold; ``cusum``: the one-sided CUSUM
   ``g_k = max(0, g_{k-1} + f_k - drift)`` exceeds the force threshold
@@ -64,6 +67,7 @@ class SensingModel:
         detector: Threshold or CUSUM.
         cusum_drift: CUSUM drift, N (None: half the force threshold).
         latency_steps: Physics steps between a reading and the detector seeing it.
+        filter_steps: Moving-average window over the force readings, physics steps (1: none).
         fk_offset_mm: Fixed fingertip position error (calibration), mm.
         encoder_noise_deg: Joint-angle reading noise (arm), degrees standard deviation.
         seed: Seeds the offset direction and every touch's noise.
@@ -74,6 +78,7 @@ class SensingModel:
     detector: Detector = Detector.THRESHOLD
     cusum_drift: float | None = None
     latency_steps: int = 0
+    filter_steps: int = 1
     fk_offset_mm: float = 0.0
     encoder_noise_deg: float = 0.0
     seed: int = 0
@@ -93,6 +98,10 @@ class SensingModel:
             (
                 int(self.latency_steps) >= 0,
                 f"--latency-steps must be >= 0, got {self.latency_steps}",
+            ),
+            (
+                int(self.filter_steps) >= 1,
+                f"--filter-steps must be >= 1, got {self.filter_steps}",
             ),
             (self.fk_offset_mm >= 0, f"--fk-offset-mm must be >= 0, got {self.fk_offset_mm}"),
             (
@@ -196,6 +205,7 @@ class Sensor:
         self._cusum = 0.0
         self._queue: deque[tuple[float, NDArray[np.float64] | None, ContactReading]] = deque()
         self._exact = model.exact
+        self._window: deque[NDArray[np.float64]] = deque(maxlen=max(int(model.filter_steps), 1))
         #: the sensed force magnitude (N) at the detection, and the reading it came from
         self.force = 0.0
         self.contact: ContactReading | None = None
@@ -219,13 +229,21 @@ class Sensor:
         source = self.model.source
         if source == ContactSensing.CONTACT:
             f = c.tip_force + (sigma * self.rng.normal() if sigma > 0 else 0.0)
-            return abs(f), None
+            return abs(float(self._filtered(np.array([f]))[0])), None
         vec = tip_net_force(self.scene) if source == ContactSensing.WRENCH else None
         if vec is None:
             vec = joint_torque_force(self.scene)
         if sigma > 0:
             vec = vec + sigma * self.rng.normal(size=3)
+        vec = self._filtered(vec)
         return float(np.linalg.norm(vec)), vec
+
+    def _filtered(self, reading: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The mean of the last ``filter_steps`` readings (this one included)."""
+        if self._window.maxlen == 1:
+            return reading
+        self._window.append(reading)
+        return np.asarray(np.mean(self._window, axis=0))
 
     def detect(self, c: ContactReading) -> bool:
         """Feed the true contacts after a physics step; True when a contact is detected.

@@ -83,6 +83,34 @@ def test_claim_folder_rules(tmp_path):
         claim_folder(out, cfg)
 
 
+def test_results_from_before_an_option_stay_valid_and_keep_their_key(tmp_path):
+    from core.experiments.results import COMPATIBLE_DEFAULTS
+    from core.experiments.sweep import run_key
+
+    cfg = RunConfig(object="mug").to_dict()
+    old = {k: v for k, v in cfg.items() if k not in COMPATIBLE_DEFAULTS}  # as written before
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text(json.dumps({"config": old, "jaccard": [0.1]}))
+    assert claim_folder(out, cfg) is True  # the same run: the new options at their defaults
+    with pytest.raises(ResultsError, match="observation"):
+        claim_folder(out, dict(cfg, observation="patch"))
+    # at their defaults the new options leave a run's key as it was; changed, they enter it
+    key = run_key(RunConfig(object="mug"))
+    assert key == run_key(RunConfig(object="mug", seed=0))
+    assert run_key(RunConfig(object="mug").replace(latency_steps=5)) != key
+    # ... namely the hash of the options without them (what the key was before they existed)
+    from core.experiments.sweep import _key_dict
+    from core.io import content_key
+
+    before = {
+        k: v
+        for k, v in _key_dict(RunConfig(object="mug")).items()
+        if k not in COMPATIBLE_DEFAULTS and k not in ("snapshots", "plots", "video")
+    }
+    assert content_key(before)[:12] == key
+
+
 class _FakeProbe:
     """Reports contact one voxel further along x than the true surface (like a padded tip)."""
 

@@ -96,6 +96,9 @@ def test_cusum_waits_for_evidence_and_noise_can_fake_a_contact(box):
     fake = _touch(_probe(box, force_noise=2.0), TOP)
     assert fake.extras.get("false_alarm") is True
     assert fake.extras["max_tip_force_N"] == 0.0
+    # a moving average over 25 steps (noise / 5) keeps the threshold detector honest
+    filtered = _touch(_probe(box, force_noise=0.3, filter_steps=25), TOP)
+    assert filtered.outcome == Outcome.CONTACT and "false_alarm" not in filtered.extras
     # the same seed gives the same touch
     again = _touch(_probe(box, force_noise=2.0), TOP)
     assert again.extras["contact_point"] == fake.extras["contact_point"]

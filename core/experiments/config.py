@@ -243,6 +243,10 @@ class RunConfig:
                 f"--latency-steps must be >= 0, got {p.sensing.latency_steps}",
             ),
             (
+                int(p.sensing.filter_steps) >= 1,
+                f"--filter-steps must be >= 1, got {p.sensing.filter_steps}",
+            ),
+            (
                 float(p.sensing.fk_offset_mm) >= 0,
                 f"--fk-offset-mm must be >= 0, got {p.sensing.fk_offset_mm}",
             ),

@@ -89,6 +89,11 @@ class SensingOptions:
     latency_steps: int = option(
         0, "physical probe: physics steps before the detector sees a reading", metavar="K"
     )
+    filter_steps: int = option(
+        1,
+        "physical probe: moving-average window over the force readings, physics steps (1: none)",
+        metavar="K",
+    )
     fk_offset_mm: float = option(
         0.0,
         "physical probe: fixed fingertip position error (calibration), mm along a direction "
@@ -107,6 +112,7 @@ class SensingOptions:
             "detector": str(self.detector),
             "cusum_drift": None if self.cusum_drift is None else float(self.cusum_drift),
             "latency_steps": int(self.latency_steps),
+            "filter_steps": int(self.filter_steps),
             "fk_offset_mm": float(self.fk_offset_mm),
             "encoder_noise_deg": float(self.encoder_noise_deg),
         }

@@ -81,6 +81,7 @@ from numpy.typing import NDArray
 
 from core import __version__
 from core.errors import ResultsError
+from core.experiments.config import DEFAULTS
 from core.explore import TouchRecord
 from core.io import atomic_save_npz, atomic_write_json, atomic_write_text, json_default
 
@@ -137,6 +138,22 @@ TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "
 
 #: Config keys that do not change a run's numbers (ignored when comparing configs).
 NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video"})
+
+#: Options added after results files existed whose defaults reproduce the runs made before
+#: them: a config without one of them means it at its default (so older run folders and
+#: sweeps stay valid and resumable), and at its default it does not enter a run's key.
+COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
+    "observation", "patch_radius", "sensing", "force_noise", "detector", "cusum_drift",
+    "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg",
+})  # fmt: skip
+
+
+def with_compatible_defaults(config: Mapping[str, Any]) -> dict[str, Any]:
+    """``config`` with every :data:`COMPATIBLE_DEFAULTS` key it lacks set to its default."""
+    out = dict(config)
+    for key in COMPATIBLE_DEFAULTS:
+        out.setdefault(key, DEFAULTS[key])
+    return out
 
 
 # ---------------------------------------------------------------------- cells
@@ -335,7 +352,7 @@ def _normalise(value: Any) -> Any:
 
 def config_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
     """Keys whose values differ between two configs (ignoring :data:`NON_RESULT_KEYS`)."""
-    a, b = _normalise(dict(a)), _normalise(dict(b))
+    a, b = _normalise(with_compatible_defaults(a)), _normalise(with_compatible_defaults(b))
     keys = sorted((set(a) | set(b)) - NON_RESULT_KEYS)
     return [k for k in keys if a.get(k) != b.get(k)]
 

@@ -44,15 +44,17 @@ from typing import Any
 from tqdm import tqdm
 
 from core.errors import ConfigError, ResultsError
-from core.experiments.config import RunConfig
+from core.experiments.config import DEFAULTS, RunConfig
 from core.experiments.inputs import Resolver
 from core.experiments.probes import prebuild
 from core.experiments.results import (
+    COMPATIBLE_DEFAULTS,
     NON_RESULT_KEYS,
     config_diff,
     read_csv,
     read_summary,
     versions,
+    with_compatible_defaults,
     write_csv,
 )
 from core.experiments.run import run_experiment, single_threaded_blas
@@ -93,7 +95,11 @@ GRID_KEYS = ("object", "strategy", "step_size", "weights", "update", "probe", "s
 
 def run_key(config: RunConfig) -> str:
     """A short stable hash of the options that change a run's numbers."""
-    d = {k: v for k, v in _key_dict(config).items() if k not in NON_RESULT_KEYS}
+    d = {
+        k: v
+        for k, v in _key_dict(config).items()
+        if k not in NON_RESULT_KEYS and not (k in COMPATIBLE_DEFAULTS and v == DEFAULTS[k])
+    }
     return content_key(d)[:12]
 
 
@@ -131,6 +137,7 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
             want.pop(k)
     if object_sha256 is not None:
         want["object_sha256"] = object_sha256
+    existing = with_compatible_defaults(existing)
     mine = {k: existing.get(k) for k in want}
     return existing.get("command", "run") == "run" and not config_diff(mine, want)
 
