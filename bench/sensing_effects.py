@@ -1,6 +1,6 @@
 """What contact patches and each sensing imperfection do to the ideal-vs-physical comparison.
 
-    python bench/sensing_effects.py --out results/sensing            # runs (resumable), then the table
+    python bench/sensing_effects.py --out results/sensing [--workers 2]   # runs (resumable), table
     python bench/sensing_effects.py --out results/sensing --report   # the table from finished runs
 
 One sweep folder per variant under ``--out`` (objects x seeds, the random strategy,
