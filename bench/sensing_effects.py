@@ -24,7 +24,6 @@ Patches: paired (patch - point) final Jaccard, ideal and physical.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import time
 from pathlib import Path
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from core.experiments.results import read_csv
 from core.experiments.stats import paired, t_interval
 from core.experiments.sweep import run_sweep
 from core.experiments.sweep_spec import SweepSpec
@@ -93,8 +93,7 @@ def runs_of(root: Path, name: str) -> dict[tuple[str, str], Path]:
     index = folder(root, name) / "runs.csv"
     if not index.is_file():
         return {}
-    with index.open() as f:
-        rows = [r for r in csv.DictReader(f) if r["status"] == "finished"]
+    rows = [r for r in read_csv(index) if r["status"] == "finished"]
     return {(r["object"], r["seed"]): folder(root, name) / r["folder"] for r in rows}
 
 
@@ -108,13 +107,12 @@ def touch_stats(runs: dict[tuple[str, str], Path]) -> dict[str, float]:
     outcome differs from the ideal probe's on the same line, and of false alarms."""
     dist, differ, alarms, n = [], 0, 0, 0
     for run in runs.values():
-        with (run / "touches.csv").open() as f:
-            for r in csv.DictReader(f):
-                n += 1
-                differ += r["outcome"] != r.get("ideal_outcome_same_line", r["outcome"])
-                alarms += r.get("false_alarm") == "true"
-                if r.get("contact_distance_voxels"):
-                    dist.append(float(r["contact_distance_voxels"]))
+        for r in read_csv(run / "touches.csv"):
+            n += 1
+            differ += r["outcome"] != r.get("ideal_outcome_same_line", r["outcome"])
+            alarms += r.get("false_alarm") == "true"
+            if r.get("contact_distance_voxels"):
+                dist.append(float(r["contact_distance_voxels"]))
     d = np.asarray(dist)
     return {
         "distance": float(d.mean()) if d.size else float("nan"),

@@ -16,19 +16,18 @@ over runs with 95% Student-t intervals; paired differences with the Wilcoxon p-v
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
+from core.experiments.results import read_csv
 from core.experiments.stats import paired, t_interval
 
 
 def finished(root: Path) -> list[dict[str, str]]:
-    with (root / "runs.csv").open() as f:
-        return [r for r in csv.DictReader(f) if r["status"] == "finished"]
+    return [r for r in read_csv(root / "runs.csv") if r["status"] == "finished"]
 
 
 def gain(r: dict[str, str]) -> float:
@@ -117,11 +116,10 @@ def patch_tables(patch_root: Path, point_root: Path) -> list[str]:
     patch, point = gains(patch_root), gains(point_root)
     added: dict[str, list[int]] = defaultdict(list)
     for r in finished(patch_root):
-        with (patch_root / r["folder"] / "touches.csv").open() as f:
-            for t in csv.DictReader(f):
-                if t.get("patch_occupied"):
-                    added["occupied"].append(int(t["patch_occupied"]))
-                    added["free"].append(int(t["patch_free"]))
+        for t in read_csv(patch_root / r["folder"] / "touches.csv"):
+            if t.get("patch_occupied"):
+                added["occupied"].append(int(t["patch_occupied"]))
+                added["free"].append(int(t["patch_free"]))
     out = ["### contact patches (patch - point gain, same scans, seeds, strategy, probe)", ""]
     out += [
         "| strategy | probe | pairs | point gain | patch gain | patch - point [95% CI] | p |",

@@ -110,3 +110,21 @@ class Probe(abc.ABC):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class ProbeWrapper(Probe):
+    """A probe around another (:attr:`probe`) that changes what ``touch`` returns or records:
+    its name, pre-check, touch labels and ``close`` are the wrapped probe's."""
+
+    def __init__(self, probe: Probe) -> None:
+        self.probe = probe
+        self.name = probe.name
+
+    def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
+        return self.probe.feasible(targets, approaches)
+
+    def begin_touch(self, touch: int, attempt: int) -> None:
+        self.probe.begin_touch(touch, attempt)
+
+    def close(self) -> None:
+        self.probe.close()

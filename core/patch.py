@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.errors import ConfigError, GridError
 from core.grid import Grid
-from core.observation import Observation, Outcome, Probe
+from core.observation import Observation, Outcome, Probe, ProbeWrapper
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ def contact_patch(
     return Patch(vox[occupied].astype(np.int64), vox[free].astype(np.int64))
 
 
-class PatchingProbe(Probe):
+class PatchingProbe(ProbeWrapper):
     """A probe whose contacts also observe a patch (``--observation patch``).
 
     Wraps any probe that reports ``contact_point`` and ``contact_normal``
@@ -122,11 +122,10 @@ class PatchingProbe(Probe):
     def __init__(self, probe: Probe, grid: Grid, radius_m: float, slab_voxels: float = 1.0) -> None:
         if not radius_m > 0:
             raise ConfigError(f"patch radius must be > 0 metres, got {radius_m!r}")
-        self.probe = probe
+        super().__init__(probe)
         self.grid = grid
         self.radius_m = float(radius_m)
         self.slab = float(slab_voxels)
-        self.name = probe.name
 
     def touch(
         self,
@@ -153,12 +152,3 @@ class PatchingProbe(Probe):
         return dataclasses.replace(
             obs, extras=extras, patch_voxels=patch.occupied, free_voxels=patch.free
         )
-
-    def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
-        return self.probe.feasible(targets, approaches)
-
-    def begin_touch(self, touch: int, attempt: int) -> None:
-        self.probe.begin_touch(touch, attempt)
-
-    def close(self) -> None:
-        self.probe.close()

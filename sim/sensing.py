@@ -44,99 +44,17 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
-from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from core.choices import ContactSensing, Detector, Fingertip
-from core.errors import ConfigError
+from core.choices import ContactSensing, Detector
+from core.sensing_model import SensingModel
 from sim.contacts import ContactReading
 from sim.scene import Scene
 
-
-@dataclass(frozen=True)
-class SensingModel:
-    """The sensing options (module docstring); the defaults are exact sensing.
-
-    Attributes:
-        source: What contacts are detected from.
-        force_noise: Gaussian noise standard deviation per force component, N.
-        detector: Threshold or CUSUM.
-        cusum_drift: CUSUM drift, N (None: half the force threshold).
-        latency_steps: Physics steps between a reading and the detector seeing it.
-        filter_steps: Moving-average window over the force readings, physics steps (1: none).
-        fk_offset_mm: Fixed fingertip position error (calibration), mm.
-        encoder_noise_deg: Joint-angle reading noise (arm), degrees standard deviation.
-        seed: Seeds the offset direction and every touch's noise.
-    """
-
-    source: ContactSensing = ContactSensing.CONTACT
-    force_noise: float = 0.0
-    detector: Detector = Detector.THRESHOLD
-    cusum_drift: float | None = None
-    latency_steps: int = 0
-    filter_steps: int = 1
-    fk_offset_mm: float = 0.0
-    encoder_noise_deg: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        try:
-            object.__setattr__(self, "source", ContactSensing(self.source))
-            object.__setattr__(self, "detector", Detector(self.detector))
-        except ValueError as exc:
-            raise ConfigError(f"sensing: {exc}") from None
-        checks = (
-            (self.force_noise >= 0, f"--force-noise must be >= 0 N, got {self.force_noise}"),
-            (
-                self.cusum_drift is None or self.cusum_drift >= 0,
-                f"--cusum-drift must be >= 0 N, got {self.cusum_drift}",
-            ),
-            (
-                int(self.latency_steps) >= 0,
-                f"--latency-steps must be >= 0, got {self.latency_steps}",
-            ),
-            (
-                int(self.filter_steps) >= 1,
-                f"--filter-steps must be >= 1, got {self.filter_steps}",
-            ),
-            (self.fk_offset_mm >= 0, f"--fk-offset-mm must be >= 0, got {self.fk_offset_mm}"),
-            (
-                self.encoder_noise_deg >= 0,
-                f"--encoder-noise-deg must be >= 0, got {self.encoder_noise_deg}",
-            ),
-        )
-        for ok, message in checks:
-            if not ok:
-                raise ConfigError(message)
-
-    @property
-    def exact(self) -> bool:
-        """Today's exact sensing (MuJoCo's contact, no noise, latency or FK error)?"""
-        return self == SensingModel(seed=self.seed)
-
-    def check(self, fingertip: Fingertip | str) -> None:
-        """Raise :class:`ConfigError` for options the fingertip has no sensor for."""
-        if Fingertip(fingertip) != Fingertip.ARM:
-            if self.source == ContactSensing.JOINT_TORQUE:
-                raise ConfigError("--sensing joint-torque needs --fingertip arm (joints to read)")
-            if self.encoder_noise_deg > 0:
-                raise ConfigError("--encoder-noise-deg needs --fingertip arm (joints to read)")
-
-    def offset(self) -> NDArray[np.float64]:
-        """The fixed FK offset (world, m): ``fk_offset_mm`` along a direction drawn from the seed."""
-        if self.fk_offset_mm == 0:
-            return np.zeros(3)
-        v = np.random.default_rng((int(self.seed), 0xF0)).normal(size=3)
-        return 1e-3 * float(self.fk_offset_mm) * v / np.linalg.norm(v)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["source"], d["detector"] = str(self.source), str(self.detector)
-        return d
+__all__ = ["SensingModel", "Sensor", "joint_torque_force", "tip_net_force"]
 
 
 def tip_net_force(scene: Scene) -> NDArray[np.float64]:
@@ -268,16 +186,13 @@ class Sensor:
             fired = seen > self.threshold
         if not fired:
             return False
-        # the robot acts now, on what it reads now (the latest reading)
-        magnitude, vec, current = (magnitude, vec, c)
+        # the robot acts now, on what it reads now (the latest reading, c)
         self.force = magnitude
-        self.false_alarm = current.tip_force <= 0.0
+        self.false_alarm = c.tip_force <= 0.0
         tip = self.tip_position()
         if vec is None:  # contact sensing: MuJoCo's point, seen through the FK error
-            point = (
-                None if current.point is None else current.point + (tip - self.scene.tip_position())
-            )
-            normal = current.normal
+            point = None if c.point is None else c.point + (tip - self.scene.tip_position())
+            normal = c.normal
             if point is None or normal is None:  # noise alone fired: assume the sphere's front
                 point = tip + self.scene.tip_radius * self.direction
                 normal = -self.direction

@@ -24,8 +24,6 @@ from pathlib import Path
 from typing import Any
 
 from core.choices import (
-    ContactSensing,
-    Fingertip,
     ObservationKind,
     ProbeKind,
     UpdateMethod,
@@ -34,6 +32,7 @@ from core.choices import (
 )
 from core.errors import ConfigError
 from core.experiments.options import CoacdOptions, PhysicalOptions, SensingOptions, option
+from core.sensing_model import SensingModel
 from core.strategies import DEFAULT_STRATEGY, STRATEGIES
 
 __all__ = [
@@ -230,42 +229,12 @@ class RunConfig:
                 f"--base-distance must be in [0.1, 2] metres, got {p.base_distance}",
             ),
             (int(self.seed) >= 0, f"--seed must be >= 0, got {self.seed}"),
-            (
-                float(p.sensing.force_noise) >= 0,
-                f"--force-noise must be >= 0 N, got {p.sensing.force_noise}",
-            ),
-            (
-                p.sensing.cusum_drift is None or float(p.sensing.cusum_drift) >= 0,
-                f"--cusum-drift must be >= 0 N, got {p.sensing.cusum_drift}",
-            ),
-            (
-                int(p.sensing.latency_steps) >= 0,
-                f"--latency-steps must be >= 0, got {p.sensing.latency_steps}",
-            ),
-            (
-                int(p.sensing.filter_steps) >= 1,
-                f"--filter-steps must be >= 1, got {p.sensing.filter_steps}",
-            ),
-            (
-                float(p.sensing.fk_offset_mm) >= 0,
-                f"--fk-offset-mm must be >= 0, got {p.sensing.fk_offset_mm}",
-            ),
-            (
-                float(p.sensing.encoder_noise_deg) >= 0,
-                f"--encoder-noise-deg must be >= 0, got {p.sensing.encoder_noise_deg}",
-            ),
-            (
-                p.fingertip == Fingertip.ARM
-                or (
-                    p.sensing.sensing != ContactSensing.JOINT_TORQUE
-                    and not p.sensing.encoder_noise_deg
-                ),
-                "--sensing joint-torque and --encoder-noise-deg need --fingertip arm (joints to read)",
-            ),
         )
         for ok, message in checks:
             if not ok:
                 raise ConfigError(message)
+        # the sensing options are checked where the simulator checks them: one set of rules
+        SensingModel(**p.sensing.model_kwargs()).check(p.fingertip)
         return self
 
     @property

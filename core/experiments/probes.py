@@ -12,14 +12,13 @@ from typing import Any
 from core.choices import ObservationKind, ProbeKind
 from core.experiments.config import RunConfig
 from core.experiments.inputs import Inputs
-from core.experiments.same_line import LineCastingProbe
 from core.mesh_ray import MeshRay
-from core.observation import Probe
+from core.observation import Probe, ProbeWrapper
 from core.patch import PatchingProbe
 from core.probe import IdealProbe
+from core.sensing_model import SensingModel
 from sim.decompose import decompose
 from sim.probe import PhysicalProbe
-from sim.sensing import SensingModel
 
 
 def make_probe(
@@ -48,7 +47,7 @@ def make_probe(
 
 def inner_probe(probe: Probe) -> Probe:
     """The probe inside any wrappers (same-line casting, patches)."""
-    while isinstance(probe, (LineCastingProbe, PatchingProbe)):
+    while isinstance(probe, ProbeWrapper):
         probe = probe.probe
     return probe
 

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.explore import TouchRecord
 from core.grid import Grid
-from core.observation import Observation, Probe
+from core.observation import Observation, Probe, ProbeWrapper
 from core.probe import IdealProbe
 
 #: Columns of ``comparison.csv`` (exact names and order).
@@ -57,7 +57,7 @@ class LineCall:
     ideal: Observation
 
 
-class LineCastingProbe(Probe):
+class LineCastingProbe(ProbeWrapper):
     """A probe that also casts every touch's line with the ideal probe.
 
     ``touch`` returns the wrapped probe's observation unchanged; the ideal
@@ -66,9 +66,8 @@ class LineCastingProbe(Probe):
     """
 
     def __init__(self, probe: Probe, ideal: IdealProbe) -> None:
-        self.probe = probe
+        super().__init__(probe)
         self.ideal = ideal
-        self.name = probe.name
         self.calls: list[LineCall] = []
 
     def touch(self, target: ArrayLike, approach: ArrayLike, start: ArrayLike) -> Observation:
@@ -76,15 +75,6 @@ class LineCastingProbe(Probe):
         ref = self.ideal.touch(target, approach, start)
         self.calls.append(LineCall(np.array(target), np.array(approach), np.array(start), obs, ref))
         return obs
-
-    def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
-        return self.probe.feasible(targets, approaches)
-
-    def begin_touch(self, touch: int, attempt: int) -> None:
-        self.probe.begin_touch(touch, attempt)
-
-    def close(self) -> None:
-        self.probe.close()
 
 
 def comparison_rows(

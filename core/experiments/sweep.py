@@ -54,7 +54,6 @@ from core.experiments.results import (
     read_csv,
     read_summary,
     versions,
-    with_compatible_defaults,
     write_csv,
 )
 from core.experiments.run import run_experiment, single_threaded_blas
@@ -137,8 +136,8 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
             want.pop(k)
     if object_sha256 is not None:
         want["object_sha256"] = object_sha256
-    existing = with_compatible_defaults(existing)
-    mine = {k: existing.get(k) for k in want}
+    # keys it lacks are left out: config_diff fills the compatible ones with their defaults
+    mine = {k: existing[k] for k in want if k in existing}
     return existing.get("command", "run") == "run" and not config_diff(mine, want)
 
 
