@@ -10,12 +10,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from core.audit import effective_hypotheses, repeat_flags
 from core.belief import Belief
 from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, NoCandidateError
 from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
-from core.optimise import check_step_size, update_weights
+from core.optimise import check_step_size, update_belief
 from core.probe import validate_ground_truth
 from core.strategies import RandomStrategy, Strategy, infeasible_candidates, similar_lines
 from core.truth import PartialTruth
@@ -46,6 +47,11 @@ class TouchRecord:
     chamfer_mm: float = float("nan")  # symmetric Chamfer to the mesh surface, mm
     fscore: float = float("nan")  # F-score at the scorer's threshold
     chosen_by: str = ""  # the strategy that chose the line (the fallback when nothing was left)
+    weights_moved: float = 0.0  # max |w_new - w_old| of this touch's update
+    update_status: str = "unchanged"  # unchanged, explained, relaxed or kept
+    repeat: bool = False  # contact within 2 voxels of an earlier one, approach < 25 deg apart
+    target_observed: bool = False  # the target voxel is in the partial truth after the touch
+    effective_hypotheses: float = float("nan")  # 1 / sum(w_hat^2) after the update
     extras: dict[str, Any] = field(default_factory=dict)
     observation: Observation | None = field(default=None, repr=False, compare=False)
 
@@ -186,6 +192,8 @@ def explore(
     ex.chamfer_mm.append(c0)
     ex.fscore.append(f0)
     tried: set[int] = set()  # targets of earlier touches, excluded from later ones
+    contacts: list[NDArray[np.int64] | None] = []  # every touch's contact voxel, for repeats
+    approaches: list[NDArray[np.float64]] = []
     pre_check = strategy.uses_candidates  # the probe's pre-check applies to candidates
     for n in range(1, int(touches) + 1):
         rng = np.random.default_rng((int(seed), n))  # one stream per touch
@@ -241,10 +249,17 @@ def explore(
         conflicts = truth.add(obs)
         changed = len(truth) != before or conflicts > 0  # new voxels or flipped values
         update_s = 0.0
+        status = "unchanged"
+        w_before = ex.belief.weights
         if changed:
             t3 = time.perf_counter()
-            ex.belief = update_weights(ex.belief, truth, step_size=step, method=method)
+            upd = update_belief(ex.belief, truth, step_size=step, method=method)
+            ex.belief, status = upd.belief, upd.status
             update_s = time.perf_counter() - t3
+        target_flat = int(np.ravel_multi_index(tuple(sel.target), belief.shape))
+        contacts.append(obs.contact_voxel)
+        approaches.append(np.asarray(sel.approach, dtype=float))
+        repeat = bool(repeat_flags(contacts, np.asarray(approaches))[-1])
         projected = ex.belief.projected()
         j = jaccard(projected, g)
         chamfer, fscore = surface(projected) if surface is not None else nan2
@@ -273,6 +288,11 @@ def explore(
             chosen_by=chooser.name,
             chamfer_mm=chamfer,
             fscore=fscore,
+            weights_moved=float(np.max(np.abs(ex.belief.weights - w_before))),
+            update_status=status,
+            repeat=repeat,
+            target_observed=bool(truth.state[target_flat] >= 0),
+            effective_hypotheses=effective_hypotheses(ex.belief.weights),
             extras=dict(obs.extras),
             observation=obs,
         )

@@ -20,8 +20,12 @@ the observed voxels no weights can explain even alone are dropped first; if
 the rest still cannot all hold, an elastic QP (a penalty per unit of each
 row's violation, by constraint generation) finds the rows that can be kept
 together, and the least change that keeps
-them is taken; it replaces the old weights only if it raises the hard
-partial-truth Jaccard, so the update never lowers it.
+them is taken; it replaces the old weights only if it explains more observed
+voxels (on the right side of 0.5) than they do, so the update never explains
+fewer. The guard counts observed-free voxels too: the hard partial-truth
+Jaccard (eq. 17) is blind to them, so a guard on it would keep weights that a
+touch showed wrong on its free path whenever its contact voxel is one that no
+hypothesis has.
 
 ``S_v`` is the (N,) vector of hypothesis values at voxel v; ``o(v)`` the
 observed value (1 occupied, 0 free).
@@ -57,7 +61,7 @@ class LeastChangeStatus(StrEnum):
     UNCHANGED = "unchanged"  # the old weights already explained every observation
     EXPLAINED = "explained"  # the new weights explain every observation
     RELAXED = "relaxed"  # no weights explain all: the rows that can be kept together are
-    KEPT = "kept"  # no weights found that raise the hard Jaccard: the old ones stay
+    KEPT = "kept"  # no weights found that explain more observed voxels: the old ones stay
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,11 @@ class LeastChange:
         status: How the update ended.
         unexplained: Observed voxels the new weights do not explain.
         jaccard_before: Hard partial-truth Jaccard of the old weights.
-        jaccard_after: Hard partial-truth Jaccard of the new weights (>= before).
+        jaccard_after: Hard partial-truth Jaccard of the new weights (it can fall
+            when more free voxels are explained).
+        explained_before: Observed voxels the old weights explain.
+        explained_after: Observed voxels the new weights explain (> before unless
+            the old weights stay).
     """
 
     weights: NDArray[np.float64]
@@ -77,6 +85,8 @@ class LeastChange:
     unexplained: int
     jaccard_before: float
     jaccard_after: float
+    explained_before: int = 0
+    explained_after: int = 0
 
 
 def explained(c_obs: NDArray[np.float64], observed: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -273,8 +283,8 @@ def least_change_weights(
         margin: m, how far inside the threshold 0.5 an explained row must be.
 
     Returns:
-        The new weights and how they were found; their hard partial-truth
-        Jaccard is never below the old weights'.
+        The new weights and how they were found; they never explain fewer
+        observed voxels than the old weights.
     """
     s = np.asarray(s_obs, dtype=np.float64)
     o = np.asarray(observed, dtype=np.float64).reshape(-1)
@@ -289,8 +299,9 @@ def least_change_weights(
     mode = WeightMode(mode)
     c0 = s @ w0
     j0 = partial_jaccard(c0, o)
-    if o.size == 0 or explained(c0, o).all():
-        return LeastChange(w0.copy(), LeastChangeStatus.UNCHANGED, 0, j0, j0)
+    e0 = int(np.count_nonzero(explained(c0, o)))
+    if o.size == 0 or e0 == o.size:
+        return LeastChange(w0.copy(), LeastChangeStatus.UNCHANGED, 0, j0, j0, e0, e0)
     a, b = _signed_rows(s, o, float(margin))
     w = _solve_generated(w0, a, b, mode)
     status = LeastChangeStatus.EXPLAINED
@@ -304,9 +315,7 @@ def least_change_weights(
             if keep is not None:
                 w = _solve_generated(w0, a[keep], b[keep], mode)
     if w is not None:
-        j1 = partial_jaccard(s @ w, o)
-        if j1 > j0:
-            unexplained = int(np.count_nonzero(~explained(s @ w, o)))
-            return LeastChange(w, status, unexplained, j0, j1)
-    unexplained = int(np.count_nonzero(~explained(c0, o)))
-    return LeastChange(w0.copy(), LeastChangeStatus.KEPT, unexplained, j0, j0)
+        e1 = int(np.count_nonzero(explained(s @ w, o)))
+        if e1 > e0:
+            return LeastChange(w, status, o.size - e1, j0, partial_jaccard(s @ w, o), e0, e1)
+    return LeastChange(w0.copy(), LeastChangeStatus.KEPT, o.size - e0, j0, j0, e0, e0)

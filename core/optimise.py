@@ -337,6 +337,66 @@ def optimise_weights(
     return w
 
 
+@dataclass(frozen=True)
+class WeightUpdate:
+    """A belief after an update and how the update ended.
+
+    Attributes:
+        belief: The new belief (the very same object when nothing moved).
+        status: ``unchanged`` (the old weights already explained every observed
+            voxel), ``explained`` (the new ones do), ``relaxed`` (no weights explain
+            all; the rows that hold together are), ``kept`` (nothing found that
+            explains more: the old weights stay). The thesis update has no guard:
+            it is ``unchanged`` only when its weights did not move, else
+            ``explained`` or ``relaxed`` by what its result explains.
+    """
+
+    belief: Belief
+    status: str
+
+
+def update_belief(
+    belief: Belief,
+    truth: PartialTruth,
+    step_size: float = 1.0,
+    *,
+    method: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
+    anneal: Anneal = DEFAULT_ANNEAL,
+) -> WeightUpdate:
+    """:func:`update_weights` with the update's status (:class:`WeightUpdate`)."""
+    method = UpdateMethod(method)
+    step = check_step_size(step_size)
+    if tuple(truth.shape) != tuple(belief.shape):
+        raise GridError(
+            f"partial truth has shape {truth.shape}, expected the belief's {belief.shape}"
+        )
+    if len(truth) == 0:
+        return WeightUpdate(belief.with_weights(belief.weights), LeastChangeStatus.UNCHANGED.value)
+    s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64)
+    observed = truth.values
+    w_old = belief.weights
+    if method == UpdateMethod.LEAST_CHANGE:
+        res = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode)
+        if res.status in (LeastChangeStatus.UNCHANGED, LeastChangeStatus.KEPT):
+            return WeightUpdate(belief, res.status.value)  # no evidence, no change
+        w_p = res.weights
+        status = res.status.value
+    else:
+        w_p = optimise_weights(w_old, s_obs, observed, belief.mode, anneal=anneal)
+        status = ""
+    w_new = np.clip(w_old + step * (w_p - w_old), 0.0, 1.0)
+    if w_new.sum() <= 0:  # cannot happen with a contact observed; keep the belief valid
+        w_new = w_old
+    new = belief.with_weights(w_new)
+    if not status:
+        if np.array_equal(new.weights, w_old):
+            status = LeastChangeStatus.UNCHANGED.value
+        else:
+            ok = ((new.weights @ s_obs) >= 0.5) == (observed >= 0.5)
+            status = (LeastChangeStatus.EXPLAINED if ok.all() else LeastChangeStatus.RELAXED).value
+    return WeightUpdate(new, status)
+
+
 def update_weights(
     belief: Belief,
     truth: PartialTruth,
@@ -354,32 +414,12 @@ def update_weights(
       leaves the weights unchanged;
     * ``"least-change"``: :func:`core.least_change.least_change_weights`, the
       weights closest to the old ones that explain the observations (unchanged
-      when the old ones already do; never a lower hard partial-truth Jaccard).
+      when the old ones already do; never fewer observed voxels explained).
 
-    An empty partial truth leaves the weights unchanged.
+    An empty partial truth leaves the weights unchanged. :func:`update_belief`
+    also says how the update ended.
     """
-    method = UpdateMethod(method)
-    step = check_step_size(step_size)
-    if tuple(truth.shape) != tuple(belief.shape):
-        raise GridError(
-            f"partial truth has shape {truth.shape}, expected the belief's {belief.shape}"
-        )
-    if len(truth) == 0:
-        return belief.with_weights(belief.weights)
-    s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64)
-    observed = truth.values
-    w_old = belief.weights
-    if method == UpdateMethod.LEAST_CHANGE:
-        res = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode)
-        if res.status in (LeastChangeStatus.UNCHANGED, LeastChangeStatus.KEPT):
-            return belief  # no evidence, no change: the very same weights
-        w_p = res.weights
-    else:
-        w_p = optimise_weights(w_old, s_obs, observed, belief.mode, anneal=anneal)
-    w_new = np.clip(w_old + step * (w_p - w_old), 0.0, 1.0)
-    if w_new.sum() <= 0:  # cannot happen with a contact observed; keep the belief valid
-        w_new = w_old
-    return belief.with_weights(w_new)
+    return update_belief(belief, truth, step_size, method=method, anneal=anneal).belief
 
 
 # ---------------------------------------------------------------------- moved names
@@ -402,6 +442,7 @@ __all__ = [
     "STAGES",
     "STEP_SIZES",
     "Anneal",
+    "WeightUpdate",
     "LookaheadProblem",
     "anneal_schedule",
     "check_step_size",
@@ -410,6 +451,7 @@ __all__ = [
     "project_simplex",
     "soft_jaccard",
     "soft_jaccard_grad",
+    "update_belief",
     "update_weights",
     "value_and_grad",
 ]

@@ -57,7 +57,11 @@ def test_matches_a_reference_qp(mode):
     np.testing.assert_allclose(res.weights, ref.x, atol=1e-5)
 
 
-def test_contradictions_never_lower_the_hard_jaccard():
+def n_explained(c_obs, observed):
+    return int(np.count_nonzero((np.asarray(c_obs) >= 0.5) == (np.asarray(observed) >= 0.5)))
+
+
+def test_contradictions_never_explain_fewer_observed_voxels():
     rng = np.random.default_rng(0)
     for trial in range(10):
         s = (rng.random((60, 20)) < 0.5) * 0.9 + 0.05
@@ -65,7 +69,11 @@ def test_contradictions_never_lower_the_hard_jaccard():
         w0 = rng.dirichlet(np.ones(20))
         for mode in ("normalized", "unnormalized"):
             res = least_change_weights(s, observed, w0, mode=mode)
-            assert res.jaccard_after >= res.jaccard_before, (trial, mode)
+            assert res.explained_after >= res.explained_before, (trial, mode)
+            assert res.explained_before == n_explained(s @ w0, observed)
+            assert res.explained_after == n_explained(s @ res.weights, observed)
+            if res.status != LeastChangeStatus.KEPT:
+                assert res.explained_after > res.explained_before
             assert partial_jaccard(s @ res.weights, observed) == pytest.approx(res.jaccard_after)
             if mode == "normalized":
                 assert res.weights.sum() == pytest.approx(1.0)
@@ -73,8 +81,32 @@ def test_contradictions_never_lower_the_hard_jaccard():
 
 
 @pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_a_correctable_contradiction_is_corrected_beside_an_unexplainable_contact(mode):
+    # 4 hypotheses on 6 voxels along a line: voxels 0-3 path (observed free), 4 the contact
+    # (observed occupied) that no hypothesis has, 5 unobserved. Hypotheses 0-2 fill voxels 2-3
+    # (a bulge the path showed empty), hypothesis 3 does not. The hard partial-truth Jaccard
+    # is 0 for every weight vector (no weights put c >= 0.5 on the contact voxel), so a guard
+    # on it kept the uniform weights; counting explained voxels moves weight to hypothesis 3.
+    s = np.zeros((5, 4))
+    s[2:4, :3] = 1.0  # voxels 2, 3 filled by hypotheses 0, 1, 2
+    observed = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
+    w0 = np.full(4, 0.25)
+    res = least_change_weights(s, observed, w0, mode=mode)
+    assert res.jaccard_before == 0.0 and res.jaccard_after == 0.0
+    assert res.explained_before == 2 and res.explained_after == 4  # voxels 0, 1; then 0-3
+    assert res.status == LeastChangeStatus.RELAXED
+    c = s @ res.weights
+    assert c[2] <= 0.5 - 0.02 + 1e-9 and c[3] <= 0.5 - 0.02 + 1e-9
+    # hand-solved least change: normalised, c(2) = 3 w_b <= 0.48 with w_b the common weight of
+    # hypotheses 0-2 (symmetric), w_3 = 1 - 3 w_b: w_b = 0.16, w_3 = 0.52; unnormalised, only
+    # the three bulging weights move, to 0.16 each, and w_3 stays 0.25
+    expected = [0.16, 0.16, 0.16, 0.52] if mode == "normalized" else [0.16, 0.16, 0.16, 0.25]
+    np.testing.assert_allclose(res.weights, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
 @pytest.mark.parametrize("step", [1.0, 0.6])
-def test_on_real_runs_no_update_lowers_the_partial_jaccard_or_moves_without_evidence(
+def test_on_real_runs_no_update_explains_fewer_voxels_or_moves_without_evidence(
     mode, step, shared_objects
 ):
     # outside-made objects (two YCB scans) and three bundled ones, ideal probe, least-change
@@ -105,10 +137,10 @@ def test_on_real_runs_no_update_lowers_the_partial_jaccard_or_moves_without_evid
         for record, w_after in zip(ex.records, seen, strict=True):
             truth.add(record.observation)
             s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64).T
-            j_before = partial_jaccard(s_obs @ weights, truth.values)
-            j_after = partial_jaccard(s_obs @ w_after, truth.values)
+            e_before = n_explained(s_obs @ weights, truth.values)
+            e_after = n_explained(s_obs @ w_after, truth.values)
             if step == 1.0:
-                assert j_after >= j_before, (obj.name, record.touch)
+                assert e_after >= e_before, (obj.name, record.touch)
             explained = ((s_obs @ weights) >= 0.5) == (truth.values >= 0.5)
             if explained.all():
                 np.testing.assert_array_equal(w_after, weights)

@@ -42,6 +42,7 @@ def test_registry_and_unknown_name():
         "entropy",
         "global-entropy",
         "expected-global-entropy",
+        "information-gain",
     )
     for name in STRATEGIES:
         assert make_strategy(name).name == name

@@ -50,9 +50,10 @@ def test_groups_average_seeds_first_then_objects(tmp_path):
     )
     rows = group_rows(find_runs(tmp_path))
     assert [(r.weights, r.strategy, r.probe) for r in rows] == [
-        ("normalized", "entropy", "ideal"),
-        ("normalized", "entropy", "physical"),
-        ("unnormalized", "variance", "ideal"),
+        # summaries without a score are from before --score: the thesis's target rule
+        ("normalized", "entropy [target]", "ideal"),
+        ("normalized", "entropy [target]", "physical"),
+        ("unnormalized", "variance [target]", "ideal"),
     ]
     ideal = rows[0]
     assert ideal.n_objects == 2 and ideal.n_runs == 3
@@ -79,10 +80,13 @@ def test_report_files_side_by_side(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert (
         "| strategy | objects | ideal J_0 | ideal J_K | ideal Δ ± std | ideal Δ runs [95% CI] "
-        "| ideal half gap | ideal Chamfer | physical J_0 |"
+        "| ideal half gap | ideal Chamfer | ideal repeats | physical J_0 |"
     ) in md
     # ideal: one run, gain 0.2; half the gap 0.2 -> 0.9 is 0.55, never reached (J_1 = 0.4)
-    assert "| entropy | 1 | 0.200 | 0.400 | +0.200 ± 0.000 | +0.200 (n = 1) |  |  | 0.200 |" in md
+    assert (
+        "| entropy [target] | 1 | 0.200 | 0.400 | +0.200 ± 0.000 | +0.200 (n = 1) |  |  |  | 0.200 |"
+        in md
+    )
     assert "| 0.300 | +0.100 ± 0.000 | +0.100 [+0.100, +0.100] (n = 2) |" in md
     csv = read_csv(tmp_path / "report.csv")
     assert [(r["probe"], float(r["j_1"])) for r in csv] == [("ideal", 0.4), ("physical", 0.3)]
@@ -90,10 +94,15 @@ def test_report_files_side_by_side(tmp_path):
     assert float(phys["contact_fraction"]) == 0.5 and float(phys["unreachable_fraction"]) == 0.5
     assert int(phys["both_contact"]) == 4 and float(phys["within_26_fraction"]) == 0.75
     assert float(phys["mean_distance_voxels"]) == pytest.approx(0.75)
-    assert "| entropy | physical | 8 | 50% | 0% | 50% | 0% | 0% | 2/4 | 3/4 (75%) | 0.75 |" in md
+    assert (
+        "| entropy [target] | physical | 8 | 50% | 0% | 50% | 0% | 0% | 2/4 | 3/4 (75%) | 0.75 |"
+        in md
+    )
     assert csv[0]["both_contact"] == ""  # ideal rows have no discrepancy
     # paired on (object a, seed 0): physical 0.1 - ideal 0.2 = -0.1 (one pair: no interval)
-    assert "| physical - ideal | entropy, normalized, step 1, thesis | 1 | -0.100 | 1 |" in md
+    assert (
+        "| physical - ideal | entropy [target], normalized, step 1, thesis | 1 | -0.100 | 1 |" in md
+    )
     assert all(f.exists() for f in files)
 
 
@@ -107,7 +116,7 @@ def test_intervals_half_gap_and_paired_tests_by_hand(tmp_path):
         _write(tmp_path, f"r{obj}", obj, "ideal", "random", 0, jr)
         _write(tmp_path, f"v{obj}", obj, "ideal", "variance", 0, jv)
     rows = {r.strategy: r for r in group_rows(find_runs(tmp_path))}
-    v = rows["variance"]
+    v = rows["variance [target]"]
     # gains 0.5, 0.3, 0.5: mean 0.4333, sd 0.11547, t(0.975, 2) = 4.3027 -> half 0.28685
     assert v.improvement_ci.mean == pytest.approx(0.43333333)
     assert v.improvement_ci.high - v.improvement_ci.mean == pytest.approx(0.28685, rel=1e-4)
@@ -117,7 +126,7 @@ def test_intervals_half_gap_and_paired_tests_by_hand(tmp_path):
     md = (write_report(tmp_path, plots=False)[0], (tmp_path / "report.md").read_text())[1]
     # variance - random gains: 0.5-0.2, 0.3-0.1, 0.5-0.2 = 0.3, 0.2, 0.3 -> mean +0.267;
     # Wilcoxon exact two-sided p for three positive differences is 2/8 = 0.25
-    assert "| variance - random | ideal, normalized, step 1, thesis | 3 | +0.267 [" in md
+    assert "| variance [target] - random | ideal, normalized, step 1, thesis | 3 | +0.267 [" in md
     assert "| 0.25 |" in md
 
 
@@ -141,7 +150,7 @@ def test_export_actvh_writes_repetitions_by_touches_per_object(tmp_path):
         _write(tmp_path, f"r{seed}", "ycb:025_mug", "ideal", "variance", seed, j,
                extra={"chamfer_mm": c})  # fmt: skip
     assert main(["report", str(tmp_path), "--no-plots", "--export", "actvh"]) == 0
-    path = tmp_path / "actvh" / "ideal_variance_normalized_d1_thesis" / "ycb_025_mug.npz"
+    path = tmp_path / "actvh" / "ideal_variance-target_normalized_d1_thesis" / "ycb_025_mug.npz"
     data = np.load(path)
     np.testing.assert_array_equal(data["jaccard"], [[0.2, 0.3, 0.5], [0.1, 0.4, 0.4]])
     np.testing.assert_array_equal(data["chamfer"], [[9, 7, 5], [8, 6, 6]])

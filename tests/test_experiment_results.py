@@ -84,11 +84,13 @@ def test_claim_folder_rules(tmp_path):
 
 
 def test_results_from_before_an_option_stay_valid_and_keep_their_key(tmp_path):
-    from core.experiments.results import COMPATIBLE_DEFAULTS
+    from core.experiments.results import COMPATIBLE_DEFAULTS, LEGACY_VALUES
     from core.experiments.sweep import run_key
 
-    cfg = RunConfig(object="mug").to_dict()
-    old = {k: v for k, v in cfg.items() if k not in COMPATIBLE_DEFAULTS}  # as written before
+    # before --score every run used the thesis's target rule: a config without the key means it
+    cfg = RunConfig(object="mug", score="target").to_dict()
+    gone = COMPATIBLE_DEFAULTS | set(LEGACY_VALUES) | {"bounds"}
+    old = {k: v for k, v in cfg.items() if k not in gone}  # as written before
     out = tmp_path / "run"
     out.mkdir()
     (out / "summary.json").write_text(json.dumps({"config": old, "jaccard": [0.1]}))
@@ -96,17 +98,20 @@ def test_results_from_before_an_option_stay_valid_and_keep_their_key(tmp_path):
     with pytest.raises(ResultsError, match="observation"):
         claim_folder(out, dict(cfg, observation="patch"))
     # at their defaults the new options leave a run's key as it was; changed, they enter it
-    key = run_key(RunConfig(object="mug"))
-    assert key == run_key(RunConfig(object="mug", seed=0))
-    assert run_key(RunConfig(object="mug").replace(latency_steps=5)) != key
+    with pytest.raises(ResultsError, match="score"):
+        claim_folder(out, dict(cfg, score="line"))  # the new default is another run
+    key = run_key(RunConfig(object="mug", score="target"))
+    assert key == run_key(RunConfig(object="mug", seed=0, score="target"))
+    assert run_key(RunConfig(object="mug", score="target").replace(latency_steps=5)) != key
+    assert run_key(RunConfig(object="mug")) != key  # line scoring enters the key
     # ... namely the hash of the options without them (what the key was before they existed)
     from core.experiments.sweep import _key_dict
     from core.io import content_key
 
     before = {
         k: v
-        for k, v in _key_dict(RunConfig(object="mug")).items()
-        if k not in COMPATIBLE_DEFAULTS and k not in ("snapshots", "plots", "video")
+        for k, v in _key_dict(RunConfig(object="mug", score="target")).items()
+        if k not in gone and k not in ("snapshots", "plots", "video")
     }
     assert content_key(before)[:12] == key
 

@@ -11,7 +11,7 @@ from core.choices import ProbeKind, UpdateMethod, WeightMode, values
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
 from core.io import atomic_write_bytes
-from core.strategies import STRATEGIES
+from core.strategies import SCORES, STRATEGIES
 
 HELP = "run a resumable grid of experiments (local process pool, or Ray with --ray)"
 
@@ -30,6 +30,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     lists = (
         ("--strategies", "NAME", f"strategies, from {', '.join(STRATEGIES)}", "strategy"),
+        (
+            "--scores",
+            "SCORE",
+            f"candidate scoring rules: {', '.join(SCORES)} (strategies without one run once)",
+            "score",
+        ),
         ("--step-sizes", "D", "step sizes", "step_size"),
         ("--weights", "MODE", f"weight modes: {', '.join(values(WeightMode))}", "weights"),
         ("--update", "METHOD", f"weight updates: {', '.join(values(UpdateMethod))}", "update"),
@@ -106,6 +112,7 @@ def main(args: argparse.Namespace) -> int:
         objects=expand_objects(parse_list(args.objects)),
         meshes=expand_meshes(parse_list(args.meshes)),
         strategies=parse_list(args.strategies),
+        scores=parse_list(args.scores),
         step_sizes=parse_list(args.step_sizes, float),
         weights=parse_list(args.weights),
         updates=parse_list(args.update),

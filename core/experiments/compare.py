@@ -66,7 +66,11 @@ def _compare(
     phys_res = dict(resolved, command="run", probe="physical")
     inputs = resolver.inputs()
     t0 = time.perf_counter()
-    upper = cached_upper_bounds(Belief(inputs.hypotheses, mode=config.weights), inputs.ground_truth)
+    upper = (
+        cached_upper_bounds(Belief(inputs.hypotheses, mode=config.weights), inputs.ground_truth)
+        if config.bounds
+        else {}
+    )
     upper_s = time.perf_counter() - t0
 
     ideal_loop = run_loop(

@@ -37,6 +37,11 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
         base = by_key.get((probe, weights, step, STRATEGIES[0], update))
         if strategy != STRATEGIES[0] and base is not None:
             comparisons.append((f"{strategy} - {STRATEGIES[0]} | {probe}, {setting}", r, base))
+        if strategy.endswith(" [line]"):
+            target = strategy[: -len(" [line]")] + " [target]"
+            if (probe, weights, step, target, update) in by_key:
+                other = by_key[(probe, weights, step, target, update)]
+                comparisons.append((f"{strategy} - {target} | {probe}, {setting}", r, other))
         if update != "thesis" and (probe, weights, step, strategy, "thesis") in by_key:
             other = by_key[(probe, weights, step, strategy, "thesis")]
             comparisons.append(

@@ -33,7 +33,7 @@ from core.choices import (
 from core.errors import ConfigError
 from core.experiments.options import CoacdOptions, PhysicalOptions, SensingOptions, option
 from core.sensing_model import SensingModel
-from core.strategies import DEFAULT_STRATEGY, STRATEGIES
+from core.strategies import DEFAULT_SCORE, DEFAULT_STRATEGY, SCORES, STRATEGIES, takes_option
 
 __all__ = [
     "DEFAULTS",
@@ -55,7 +55,7 @@ _PREFIX = {"": "", "physical": "", "coacd": "coacd_", "sensing": ""}
 #: order of the flat keys in results files (the order they have always had); keys
 #: not listed follow in declaration order
 _FILE_ORDER = (
-    "object", "mesh", "hypotheses", "probe", "strategy", "touches", "step_size", "weights",
+    "object", "mesh", "hypotheses", "probe", "strategy", "score", "touches", "step_size", "weights",
     "object_mode", "fingertip", "tip_radius", "track_object", "n", "resolution", "seed",
     "hypotheses_seed", "max_retries", "force_threshold", "coacd_threshold", "coacd_max_hulls",
     "coacd_timeout", "base_distance", "base_yaw", "snapshots", "plots",
@@ -102,6 +102,14 @@ class RunConfig:
         choices=STRATEGIES,
         sweepable=True,
     )
+    score: str = option(
+        DEFAULT_SCORE,
+        "how variance / entropy / the look-ahead strategies score a candidate: by what its "
+        "touch line is expected to observe (line), or the thesis's rule at the target voxel "
+        "(target)",
+        choices=SCORES,
+        sweepable=True,
+    )
     touches: int = option(10, "touches per run", metavar="K")
     bins: int = option(3, "entropy strategy: number of equal bins (the thesis's 3)", metavar="B")
     exhausted: str = option(
@@ -138,6 +146,12 @@ class RunConfig:
         None,
         "--observation patch: disc radius in metres (default: the fingertip radius)",
         metavar="M",
+    )
+    bounds: bool = option(
+        True,
+        "skip the upper bounds (best single hypothesis, oracle weights): the run's numbers "
+        "are the same, summary.json's upper_bounds is empty",
+        flag="--no-bounds",
     )
     snapshots: bool = option(
         False, "physical probe: save an offscreen picture at each contact", cli=False
@@ -255,8 +269,14 @@ class RunConfig:
     @property
     def label(self) -> str:
         """Short human-readable name of the run."""
+        # the thesis's target rule was the only one before --score: its folders keep their names
+        score = (
+            f"_{self.score}"
+            if self.score != "target" and takes_option(self.strategy, "score")
+            else ""
+        )
         return (
-            f"{self.object_name}_{self.strategy}_d{self.step_size:g}_{self.weights}"
+            f"{self.object_name}_{self.strategy}{score}_d{self.step_size:g}_{self.weights}"
             f"_{self.update}_{self.probe}_s{self.seed}"
         )
 
@@ -285,8 +305,8 @@ DEFAULTS: dict[str, Any] = RunConfig().to_dict()
 
 #: flat keys a sweep varies or that name a run's inputs (left out of :func:`options_note`)
 _AXES = frozenset({
-    "object", "mesh", "hypotheses", "probe", "strategy", "step_size", "weights", "update",
-    "seed", "hypotheses_seed", "snapshots", "plots", "video",
+    "object", "mesh", "hypotheses", "probe", "strategy", "score", "step_size", "weights",
+    "update", "seed", "hypotheses_seed", "snapshots", "plots", "video", "bounds",
 })  # fmt: skip
 
 

@@ -23,9 +23,11 @@ EXPORTS = ("actvh",)
 
 
 def group_name(run: RunSummary) -> str:
-    """``<probe>_<strategy>_<weights>_d<step>_<update>`` (spaces and brackets dropped)."""
+    """``<probe>_<strategy>_<weights>_d<step>_<update>`` (spaces and brackets dropped; a
+    strategy's scoring rule follows it: ``variance-line``)."""
     probe = run.probe.replace(" (", "-").replace(", ", "-").replace(")", "")
-    return f"{probe}_{run.strategy}_{run.weights}_d{run.step_size:g}_{run.update}"
+    strategy = run.strategy.replace(" [", "-").replace("]", "")
+    return f"{probe}_{strategy}_{run.weights}_d{run.step_size:g}_{run.update}"
 
 
 def export_actvh(root: str | Path) -> list[Path]:

@@ -39,10 +39,10 @@ from core.errors import ResultsError
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
 from core.experiments.plots import jaccard_plot
-from core.experiments.results import write_csv
+from core.experiments.results import compatible_value, write_csv
 from core.experiments.stats import Interval, t_interval
 from core.io import atomic_write_text
-from core.strategies import STRATEGIES
+from core.strategies import STRATEGIES, takes_option
 
 REPORT_COLUMNS: tuple[str, ...] = (
     "probe",
@@ -68,6 +68,7 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "half_gap_reached",
     "chamfer_mm_0",
     "chamfer_mm_final",
+    "repeat_fraction",
 )
 
 
@@ -87,6 +88,7 @@ class RunSummary:
     update: str = "thesis"  # results from before the option existed used the thesis update
     chamfer: list[float] = field(default_factory=list)  # mm per touch (empty before it existed)
     config: dict[str, Any] = field(default_factory=dict)  # the run's flat config
+    repeats: float = float("nan")  # touches that repeated an earlier one (NaN before the audit)
 
     @property
     def unit(self) -> tuple[str, int]:
@@ -130,6 +132,8 @@ class GroupRow:
     chamfer_first: float = float("nan")
     chamfer_last: float = float("nan")
     outcomes: dict[str, int] = field(default_factory=dict)  # summed over runs
+    #: share of touches that repeated an earlier one (runs with the audit; NaN without)
+    repeat_fraction: float = float("nan")
     both_contact: int = 0  # touches where the probe and the ideal re-cast both made contact
     equal_voxel: int = 0
     within_26: int = 0
@@ -164,8 +168,9 @@ def find_runs(root: str | Path) -> list[RunSummary]:
                 probe=probe_label(cfg),
                 weights=str(cfg.get("weights")),
                 step_size=float(cfg.get("step_size", 1.0)),
-                strategy=str(cfg.get("strategy")),
+                strategy=strategy_label(cfg),
                 seed=int(data.get("seed", cfg.get("seed", 0))),
+                repeats=_repeats(data),
                 jaccard=[float(j) for j in jac],
                 update=str(cfg.get("update", "thesis")),
                 chamfer=[
@@ -180,6 +185,29 @@ def find_runs(root: str | Path) -> list[RunSummary]:
     if not runs:
         raise ResultsError(f"{root}: no finished runs (summary.json) found below it")
     return runs
+
+
+def strategy_label(cfg: dict[str, Any]) -> str:
+    """The strategy's name, with its scoring rule for the strategies that take one
+    (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
+    target rule), so runs scored differently are never averaged together."""
+    strategy = str(cfg.get("strategy"))
+    if not takes_option(strategy, "score"):
+        return strategy
+    return f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
+
+
+def base_strategy(label: str) -> str:
+    """The registry name in a :func:`strategy_label`."""
+    return label.split(" [", 1)[0]
+
+
+def _repeats(data: dict[str, Any]) -> float:
+    """Touches that repeated an earlier one (NaN for runs from before the audit)."""
+    reps = data.get("repeats")
+    if not isinstance(reps, list):
+        return float("nan")
+    return float(sum(int(bool(x)) for x in reps))
 
 
 def probe_label(cfg: dict[str, Any]) -> str:
@@ -232,6 +260,8 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
             for name, count in r.outcomes.items():
                 outcomes[name] += count
         disc = [r.discrepancy for r in members if r.discrepancy.get("both_contact")]
+        audited = [r for r in members if np.isfinite(r.repeats)]
+        n_audited = sum(len(r.jaccard) - 1 for r in audited)
         rows.append(
             GroupRow(
                 probe=probe,
@@ -255,6 +285,9 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                 chamfer_first=float(np.nanmean([c[0] for c in chamfers])) if chamfers else np.nan,
                 chamfer_last=float(np.nanmean([c[-1] for c in chamfers])) if chamfers else np.nan,
                 outcomes=dict(outcomes),
+                repeat_fraction=sum(r.repeats for r in audited) / n_audited
+                if n_audited
+                else float("nan"),
                 both_contact=sum(int(d["both_contact"]) for d in disc),
                 equal_voxel=sum(int(d.get("equal_voxel", 0)) for d in disc),
                 within_26=sum(int(d.get("within_26_neighbourhood", 0)) for d in disc),
@@ -269,7 +302,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
             g.weights,
             g.update,
             -g.step_size,
-            order.get(g.strategy, 99),
+            order.get(base_strategy(g.strategy), 99),
             g.strategy,
             0 if g.probe == "ideal" else 1,
             g.probe,
@@ -311,7 +344,11 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
         "Half gap: the mean first touch at which a run closed half the gap from J_0 to the "
         "oracle bound (runs that did; the share of runs in brackets). Chamfer in mm (mesh "
         "surface vs the projected shape's surface voxels), before and after. "
-        "Upper bounds: best single hypothesis, and weights optimised on the full ground truth.",
+        "Upper bounds: best single hypothesis, and weights optimised on the full ground truth. "
+        "Repeats: the share of touches whose contact voxel lay within 2 voxels of an earlier "
+        "touch's with approaches less than 25 degrees apart. Strategies that score candidates "
+        "name their rule: [line] (what the touch line is expected to observe) or [target] "
+        "(the thesis's target voxel).",
         "",
     ]
     note = options_note([r.config for r in runs]) if runs else ""
@@ -327,7 +364,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
         head = ["strategy", "objects"]
         for p in probes:
             head += [f"{p} J_0", f"{p} J_K", f"{p} Δ ± std", f"{p} Δ runs [95% CI]"]
-            head += [f"{p} half gap", f"{p} Chamfer"]
+            head += [f"{p} half gap", f"{p} Chamfer", f"{p} repeats"]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         by_strategy: dict[str, dict[str, GroupRow]] = defaultdict(dict)
         for m in members:
@@ -338,7 +375,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
             for p in probes:
                 g = per.get(p)
                 if g is None:
-                    cells += [""] * 6
+                    cells += [""] * 7
                 else:
                     cells += [
                         _f(g.mean_jaccard[0]),
@@ -351,6 +388,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
                         ""
                         if not np.isfinite(g.chamfer_first)
                         else f"{g.chamfer_first:.1f} -> {g.chamfer_last:.1f}",
+                        "" if not np.isfinite(g.repeat_fraction) else f"{g.repeat_fraction:.0%}",
                     ]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
@@ -425,6 +463,7 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "half_gap_reached": r.half_gap_reached,
             "chamfer_mm_0": r.chamfer_first,
             "chamfer_mm_final": r.chamfer_last,
+            "repeat_fraction": r.repeat_fraction,
             "best_single_mean": r.best_single_mean,
             "oracle_weights_mean": r.oracle_weights_mean,
         }

@@ -8,7 +8,9 @@ A run's folder holds (a stable contract; outside scripts read these):
     voxels the view did not observe; NaN without view masks), ``chamfer_mm``
     and ``fscore`` (lists like ``jaccard``) with ``fscore_threshold_mm``, ``upper_bounds`` (``best_single``,
     ``oracle_weights``), ``outcomes`` (counts per outcome), ``global_entropy``
-    (list like ``jaccard``), ``timings`` (seconds), ``grid``, ``object`` and,
+    (list like ``jaccard``), ``repeats`` (per touch, 1 where it repeated an earlier one,
+    index 0 = touch 1) and ``effective_hypotheses`` (list like ``jaccard``: ``1 / sum(w_hat^2)``),
+    ``timings`` (seconds), ``grid``, ``object`` and,
     for the physical probe, ``decomposition``. Written last: a folder with a
     ``summary.json`` holds a finished run.
 ``touches.csv``
@@ -34,7 +36,14 @@ A run's folder holds (a stable contract; outside scripts read these):
     ``true`` where the (imperfect, ``--sensing`` / ``--force-noise``) detector fired
     with no fingertip-object contact; ``patch_occupied`` / ``patch_free`` the voxels
     a contact patch added (``--observation patch``); ``reset`` why a free object was
-    put back after the touch. Floats are written with ``repr`` so they round-trip
+    put back after the touch; ``weights_moved`` the touch's largest weight change
+    ``max |w_new - w_old|``, ``update_status`` how its update ended (``unchanged``,
+    ``explained``, ``relaxed``, ``kept``: :class:`core.optimise.WeightUpdate`), ``repeat``
+    ``true`` where its contact voxel is within 2 voxels (Chebyshev) of an earlier touch's
+    with approaches less than 25 degrees apart (:mod:`core.audit`), ``target_observed``
+    ``true`` where the target voxel is in the partial truth after the touch,
+    ``effective_hypotheses`` ``1 / sum(w_hat^2)`` after the update and ``criterion`` the
+    strategy's score of the chosen line (variance, bits, ...; NaN for random). Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -132,12 +141,18 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "patch_occupied",
     "patch_free",
     "reset",
+    "weights_moved",
+    "update_status",
+    "repeat",
+    "target_observed",
+    "effective_hypotheses",
+    "criterion",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
 
 #: Config keys that do not change a run's numbers (ignored when comparing configs).
-NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video"})
+NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video", "bounds"})
 
 #: Options added after results files existed whose defaults reproduce the runs made before
 #: them: a config without one of them means it at its default (so older run folders and
@@ -148,11 +163,24 @@ COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
 })  # fmt: skip
 
 
+#: Options added after results files existed whose default is *not* what the runs before them
+#: did: a config without the key means the value here (the runs before ``score`` existed all
+#: used the thesis's target rule). At that value the option does not enter a run's key, so
+#: sweeps from before it stay resumable.
+LEGACY_VALUES: dict[str, Any] = {"score": "target"}
+
+
+def compatible_value(key: str) -> Any:
+    """What a config lacking ``key`` meant: its legacy value, else its default."""
+    return LEGACY_VALUES.get(key, DEFAULTS.get(key))
+
+
 def with_compatible_defaults(config: Mapping[str, Any]) -> dict[str, Any]:
-    """``config`` with every :data:`COMPATIBLE_DEFAULTS` key it lacks set to its default."""
+    """``config`` with every :data:`COMPATIBLE_DEFAULTS` / :data:`LEGACY_VALUES` key it
+    lacks set to what its absence meant."""
     out = dict(config)
-    for key in COMPATIBLE_DEFAULTS:
-        out.setdefault(key, DEFAULTS[key])
+    for key in COMPATIBLE_DEFAULTS | set(LEGACY_VALUES):
+        out.setdefault(key, compatible_value(key))
     return out
 
 
@@ -223,6 +251,12 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "patch_occupied": extras.get("patch_occupied"),
         "patch_free": extras.get("patch_free"),
         "reset": extras.get("reset"),
+        "weights_moved": record.weights_moved,
+        "update_status": record.update_status,
+        "repeat": record.repeat,
+        "target_observed": record.target_observed,
+        "effective_hypotheses": record.effective_hypotheses,
+        "criterion": record.score,
     }
     return {k: format_cell(v) for k, v in values.items()}
 

@@ -23,6 +23,7 @@ import scipy.optimize  # noqa: F401
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
+from core.audit import effective_hypotheses
 from core.belief import Belief
 from core.choices import ProbeKind
 from core.experiments import plots
@@ -166,6 +167,7 @@ def run_loop(
     belief0 = Belief(inputs.hypotheses, mode=config.weights)
     options = {
         "bins": config.bins,
+        "score": config.score,
         "step_size": config.step_size,
         "update": config.update,
         "floor": table_floor(inputs),
@@ -221,7 +223,7 @@ def run_loop(
     explore_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     if upper is None:
-        upper = cached_upper_bounds(belief0, inputs.ground_truth)
+        upper = cached_upper_bounds(belief0, inputs.ground_truth) if config.bounds else {}
     upper_s = time.perf_counter() - t1
 
     records = list(exploration.records)
@@ -247,6 +249,9 @@ def run_loop(
         "upper_bounds": upper,
         "outcomes": {str(k): int(v) for k, v in exploration.outcomes.items()},
         "n_touches": len(records),
+        "repeats": [int(r.repeat) for r in records],
+        "effective_hypotheses": [effective_hypotheses(w) for w in exploration.weights_history],
+        "weights_moved": [int(r.weights_moved > 0) for r in records],
         "nothing_to_learn": exploration.nothing_to_learn,
         "stopped_before": exploration.stopped_before,
         "conflicts": int(exploration.truth.conflicts),

@@ -49,6 +49,7 @@ from core.experiments.inputs import Resolver
 from core.experiments.probes import prebuild
 from core.experiments.results import (
     COMPATIBLE_DEFAULTS,
+    LEGACY_VALUES,
     NON_RESULT_KEYS,
     config_diff,
     read_csv,
@@ -89,7 +90,7 @@ RUNS_COLUMNS: tuple[str, ...] = (
 )
 
 #: Options of a grid point that vary across the sweep.
-GRID_KEYS = ("object", "strategy", "step_size", "weights", "update", "probe", "seed")
+GRID_KEYS = ("object", "strategy", "score", "step_size", "weights", "update", "probe", "seed")
 
 
 def run_key(config: RunConfig) -> str:
@@ -97,7 +98,9 @@ def run_key(config: RunConfig) -> str:
     d = {
         k: v
         for k, v in _key_dict(config).items()
-        if k not in NON_RESULT_KEYS and not (k in COMPATIBLE_DEFAULTS and v == DEFAULTS[k])
+        if k not in NON_RESULT_KEYS
+        and not (k in COMPATIBLE_DEFAULTS and v == DEFAULTS[k])
+        and not (k in LEGACY_VALUES and v == LEGACY_VALUES[k])
     }
     return content_key(d)[:12]
 
@@ -125,9 +128,12 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
     if not path.is_file():
         return False
     try:
-        existing = json.loads(path.read_text()).get("config", {})
-    except (OSError, ValueError):
+        summary = json.loads(path.read_text())
+        existing = summary.get("config", {})
+    except (OSError, ValueError, AttributeError):
         return False
+    if config.bounds and not summary.get("upper_bounds"):
+        return False  # run with --no-bounds: done again to fill them in
     want = _key_dict(config)
     if config.mesh is not None:
         want.pop("object")  # resolved to the mesh's name

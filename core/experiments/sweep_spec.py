@@ -1,6 +1,6 @@
 """What a sweep runs: the grid of run configs, and the command line's lists of objects.
 
-:class:`SweepSpec` is the grid (objects x strategies x step sizes x weight modes
+:class:`SweepSpec` is the grid (objects x strategies x scores x step sizes x weight modes
 x updates x probes x seeds) plus the options every run shares;
 :func:`parse_list`, :func:`expand_objects` and :func:`expand_meshes` turn the
 command line's lists into it; :func:`prebuild_keys` picks one config per
@@ -19,7 +19,7 @@ from typing import Any
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, RunConfig
 from core.objects import MESH_SUFFIXES, YCB_PREFIX, list_objects, ycb_names
-from core.strategies import DEFAULT_STRATEGY
+from core.strategies import DEFAULT_SCORE, DEFAULT_STRATEGY, takes_option
 
 
 @dataclass
@@ -28,6 +28,7 @@ class SweepSpec:
 
     objects: list[str]
     strategies: list[str] = field(default_factory=lambda: [DEFAULT_STRATEGY])
+    scores: list[str] = field(default_factory=lambda: [DEFAULT_SCORE])
     step_sizes: list[float] = field(default_factory=lambda: [1.0])
     weights: list[str] = field(default_factory=lambda: [DEFAULTS["weights"]])
     updates: list[str] = field(default_factory=lambda: [DEFAULTS["update"]])
@@ -42,17 +43,21 @@ class SweepSpec:
             raise ConfigError("a sweep needs at least one --objects NAME or --meshes PATH")
         sources = [("object", o) for o in self.objects] + [("mesh", m) for m in self.meshes]
         out = []
-        for (kind, src), strat, step, wmode, update, probe, seed in itertools.product(
+        for (kind, src), strat, score, step, wmode, update, probe, seed in itertools.product(
             sources,
             self.strategies,
+            self.scores or [DEFAULT_SCORE],
             self.step_sizes,
             self.weights,
             self.updates,
             self.probes,
             self.seeds,
         ):
+            if score != (self.scores or [DEFAULT_SCORE])[0] and not takes_option(strat, "score"):
+                continue  # a strategy without a scoring rule runs once, under the first
             c = RunConfig.from_dict(self.base).replace(
                 strategy=strat,
+                score=score,
                 step_size=float(step),
                 weights=wmode,
                 update=update,

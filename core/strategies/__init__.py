@@ -20,6 +20,8 @@ from __future__ import annotations
 # isort: off
 # the import order is the registration order, and so the order of STRATEGIES
 from core.strategies.base import (
+    DEFAULT_SCORE,
+    SCORES,
     Selection,
     Strategy,
     candidate_targets,
@@ -30,6 +32,7 @@ from core.strategies.base import (
     register,
     registered_names,
     similar_lines,
+    takes_option,
 )
 from core.strategies.random import RandomStrategy
 from core.strategies.local import EntropyStrategy, VarianceStrategy
@@ -39,6 +42,7 @@ from core.strategies.global_entropy import (
     lookahead_global_entropy,
 )
 from core.strategies.expected_global_entropy import ExpectedGlobalEntropyStrategy
+from core.strategies.information_gain import InformationGainStrategy
 
 # isort: on
 from core.errors import NoCandidateError
@@ -49,7 +53,10 @@ STRATEGIES: tuple[str, ...] = registered_names()
 DEFAULT_STRATEGY: str = VarianceStrategy.name
 
 __all__ = [
+    "DEFAULT_SCORE",
     "DEFAULT_STRATEGY",
+    "SCORES",
+    "InformationGainStrategy",
     "STRATEGIES",
     "EntropyStrategy",
     "ExpectedGlobalEntropyStrategy",
@@ -69,4 +76,5 @@ __all__ = [
     "register",
     "registered_names",
     "similar_lines",
+    "takes_option",
 ]

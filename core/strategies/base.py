@@ -83,6 +83,19 @@ class Strategy(abc.ABC):
         indices not to choose; ``ground_truth``: only for strategies that need it."""
 
 
+#: how a candidate is scored: the touch line's expected observation, or the thesis's target voxel
+SCORES: tuple[str, ...] = ("line", "target")
+#: the default scoring rule (README: measured on the YCB scans)
+DEFAULT_SCORE = "line"
+
+
+def check_score(score: str) -> str:
+    """``score`` if it is one of :data:`SCORES`, else a :class:`ConfigError`."""
+    if score not in SCORES:
+        raise ConfigError(f"--score {score!r} is unknown, expected one of {', '.join(SCORES)}")
+    return str(score)
+
+
 # ---------------------------------------------------------------------- registry
 _REGISTRY: dict[str, type[Strategy]] = {}
 
@@ -118,6 +131,13 @@ def make_strategy(name: str, **opts: Any) -> Strategy:
         raise ConfigError(
             f"strategy {name!r} does not take options {sorted(opts)}: {exc}"
         ) from None
+
+
+def takes_option(name: str, option: str) -> bool:
+    """Whether the registered strategy ``name`` takes the run option ``option`` (False for
+    an unknown name)."""
+    cls = _REGISTRY.get(name)
+    return cls is not None and option in cls.run_options
 
 
 def make_run_strategy(name: str, **run_options: Any) -> Strategy:
