@@ -329,6 +329,42 @@ def grouped_masses(mass: NDArray[np.float64]) -> NDArray[np.float64]:
     return groups
 
 
+def outcome_groups(
+    mass: NDArray[np.float64], *, merge: bool = True
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """The distinct predicted outcomes of each line: ``(row (G,), start (G,), mass (G,))``.
+
+    ``start`` is the outcome's contact position along the line (the group's first
+    position, with ``merge`` grouping contacts within one voxel as
+    :func:`grouped_masses` does) or K for the miss; outcomes of zero mass are left out.
+    Rows in order, and within a row by position.
+    """
+    c, k1 = mass.shape
+    k = k1 - 1
+    rows, starts, masses = [], [], []
+    start = np.full(c, -10, dtype=np.int64)
+    acc = np.zeros(c)
+    for j in range(k + 1):
+        m = mass[:, j]
+        has = m > 0
+        new = has & ((j > start + 1) | (not merge) | (j == k))
+        done = new & (start >= 0)  # the group that was open ends here
+        rows.append(np.flatnonzero(done))
+        starts.append(start[done])
+        masses.append(acc[done])
+        acc = np.where(new, m, np.where(has, acc + m, acc))
+        start = np.where(new, j, start)
+    done = start >= 0
+    rows.append(np.flatnonzero(done))
+    starts.append(start[done])
+    masses.append(acc[done])
+    row = np.concatenate(rows)
+    st = np.concatenate(starts)
+    ms = np.concatenate(masses)
+    order = np.lexsort((st, row))
+    return row[order].astype(np.int64), st[order].astype(np.int64), ms[order]
+
+
 def outcome_entropy(mass: NDArray[np.float64]) -> NDArray[np.float64]:
     """(C,) entropy in bits of each line's grouped outcome masses (:func:`grouped_masses`),
     masses normalised per line; 0 when every hypothesis predicts the same outcome."""

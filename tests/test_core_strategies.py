@@ -87,12 +87,14 @@ def test_local_strategies_pick_argmax_and_respect_exclude(name, best, score, sec
     b = hand_built_belief()
     p = b.projected()
     assert p.sum() == 64 and not surface_voxels(p)[2, 2, 2]
-    sel = make_strategy(name).select(b, PartialTruth(b.shape), np.random.default_rng(0))
+    sel = make_strategy(name, score="target").select(
+        b, PartialTruth(b.shape), np.random.default_rng(0)
+    )
     assert tuple(sel.target) == best  # not the interior D, though it ties and comes first
     assert sel.score == pytest.approx(score, rel=1e-6)
     assert np.allclose(sel.approach, approach_vector(p, sel.target))
     flat = int(np.ravel_multi_index(best, b.shape))
-    sel2 = make_strategy(name).select(
+    sel2 = make_strategy(name, score="target").select(
         b, PartialTruth(b.shape), np.random.default_rng(0), exclude=frozenset({flat})
     )
     assert tuple(sel2.target) == second
@@ -101,7 +103,7 @@ def test_local_strategies_pick_argmax_and_respect_exclude(name, best, score, sec
     # goes to the larger variance (C again, not the lowest flat index (1, 1, 1)) and the
     # strategy says it has nothing left to learn
     two = frozenset({flat, int(np.ravel_multi_index(second, b.shape))})
-    sel3 = make_strategy(name).select(
+    sel3 = make_strategy(name, score="target").select(
         b, PartialTruth(b.shape), np.random.default_rng(0), exclude=two
     )
     assert tuple(sel3.target) == (1, 3, 3)
@@ -170,7 +172,7 @@ def test_global_entropy_fast_path_equals_brute_force(mode):
     b, gt = small_belief(mode)
     truth = observed_truth(b, gt)
     opts = dict(iters=3, first_iters=10, anneal=Anneal(stages=12))
-    fast = GlobalEntropyStrategy(refine=0, **opts)  # the batched semantics alone
+    fast = GlobalEntropyStrategy(score="target", refine=0, **opts)  # the batched semantics alone
     p, cand = candidate_targets(b)
     h_fast = fast.scores(b, truth, p, cand)
     cand_ref, h_ref = brute_force_global_entropy(b, truth, **opts)
@@ -181,7 +183,9 @@ def test_global_entropy_fast_path_equals_brute_force(mode):
     best = np.flatnonzero(h_ref <= h_ref.min() + 1e-3)  # ties up to float32 entropy round-off
     assert np.ravel_multi_index(tuple(sel.target), b.shape) in cand[best]
     # the plain per-candidate loop of the strategy itself agrees too
-    loop = GlobalEntropyStrategy(lookahead="loop", **opts).scores(b, truth, p, cand[:15])
+    loop = GlobalEntropyStrategy(score="target", lookahead="loop", **opts).scores(
+        b, truth, p, cand[:15]
+    )
     assert np.allclose(loop, h_fast[:15], rtol=1e-5, atol=1e-3)
 
 
@@ -191,15 +195,19 @@ def test_expected_global_entropy_fast_equals_loop_and_probabilities():
     opts = dict(iters=2, first_iters=5, anneal=Anneal(stages=6))
     p, cand = candidate_targets(b)
     sub = cand[::9]
-    s = ExpectedGlobalEntropyStrategy(min_probability=0.0, **opts)
+    s = ExpectedGlobalEntropyStrategy(score="target", min_probability=0.0, **opts)
     owner, prob, scenarios = s.outcomes(b, p, sub)
     assert len(scenarios) == owner.size
     # first-contact probabilities c_k prod_{j<k}(1 - c_j) and the miss sum to 1 per line
     assert np.allclose(np.bincount(owner, weights=prob, minlength=sub.size), 1.0)
-    fast = ExpectedGlobalEntropyStrategy(**opts).scores(b, truth, p, sub)
-    loop = ExpectedGlobalEntropyStrategy(lookahead="loop", **opts).scores(b, truth, p, sub)
+    fast = ExpectedGlobalEntropyStrategy(score="target", **opts).scores(b, truth, p, sub)
+    loop = ExpectedGlobalEntropyStrategy(score="target", lookahead="loop", **opts).scores(
+        b, truth, p, sub
+    )
     assert np.allclose(fast, loop, rtol=1e-5, atol=1e-3)
-    sel = ExpectedGlobalEntropyStrategy(**opts).select(b, truth, np.random.default_rng(0))
+    sel = ExpectedGlobalEntropyStrategy(score="target", **opts).select(
+        b, truth, np.random.default_rng(0)
+    )
     assert surface_voxels(p)[tuple(sel.target)]
 
 
@@ -223,7 +231,7 @@ def test_global_entropy_thesis_loop_knows_the_answer():
     truth = PartialTruth(b.shape)
     p, cand = candidate_targets(b)
     assert np.array_equal(p, b.flat_hypotheses[1].reshape(b.shape) > 0)
-    thesis = GlobalEntropyStrategy(lookahead="slsqp", anneal=Anneal(stages=20))
+    thesis = GlobalEntropyStrategy(score="target", lookahead="slsqp", anneal=Anneal(stages=20))
     h = thesis.scores(b, truth, p, cand)
     _, _, scenarios = thesis.simulate(p, cand)
     contact_z = []
@@ -238,7 +246,7 @@ def test_global_entropy_thesis_loop_knows_the_answer():
     # the thesis loop and the batched look-ahead choose the same target: the
     # first candidate (lowest flat index) whose touch lands in the top layer
     first_top = int(cand[np.flatnonzero(top)[0]])
-    for strategy in (thesis, GlobalEntropyStrategy()):
+    for strategy in (thesis, GlobalEntropyStrategy(score="target")):
         sel = strategy.select(b, truth, np.random.default_rng(0))
         assert np.ravel_multi_index(tuple(sel.target), b.shape) == first_top
         assert sel.score == pytest.approx(0.0, abs=1e-3)
@@ -263,7 +271,7 @@ def test_least_change_lookahead_is_the_real_update_per_outcome(mode, step):
 
     b, gt = small_belief(mode=mode, r=10, n=8)
     truth = observed_truth(b, gt)
-    strategy = ExpectedGlobalEntropyStrategy(step_size=step, update="least-change")
+    strategy = ExpectedGlobalEntropyStrategy(score="target", step_size=step, update="least-change")
     p, cand = candidate_targets(b, frozenset(), truth)
     owner, prob, scenarios = strategy.outcomes(b, p, cand)
     fast = least_change_global_entropy(b, truth, scenarios, step_size=step)
@@ -289,7 +297,9 @@ def test_global_entropy_under_least_change_says_nothing_is_left_to_learn():
     # P as the stand-in truth: every simulated touch is already explained, nothing moves
     b, gt = small_belief(r=10, n=8)
     truth = PartialTruth(b.shape)
-    sel = GlobalEntropyStrategy(update="least-change").select(b, truth, np.random.default_rng(0))
+    sel = GlobalEntropyStrategy(score="target", update="least-change").select(
+        b, truth, np.random.default_rng(0)
+    )
     assert not sel.informative
     assert sel.score == pytest.approx(b.global_entropy())
 
@@ -313,19 +323,84 @@ def test_refined_global_entropy_choice_is_the_exact_loops():
     b, gt = small_belief("normalized")
     truth = observed_truth(b, gt)
     p, cand = candidate_targets(b)
-    exact = GlobalEntropyStrategy(lookahead="slsqp").scores(b, truth, p, cand)
+    exact = GlobalEntropyStrategy(score="target", lookahead="slsqp").scores(b, truth, p, cand)
     # refining every candidate is the thesis's exact loop: the same choice
-    everything = GlobalEntropyStrategy(refine=cand.size).select(b, truth, np.random.default_rng(0))
+    everything = GlobalEntropyStrategy(score="target", refine=cand.size).select(
+        b, truth, np.random.default_rng(0)
+    )
     best = np.flatnonzero(exact <= exact.min() + 1e-9)
     assert np.ravel_multi_index(tuple(everything.target), b.shape) in cand[best]
     # the default refines the batched look-ahead's best few with exactly those scores
-    s = GlobalEntropyStrategy()
+    s = GlobalEntropyStrategy(score="target")
     h = s.scores(b, truth, p, cand)
     refined = s.refined_scores(b, truth, p, cand, h)
     top = np.argsort(h, kind="stable")[: s.refine]
     assert np.isfinite(refined).sum() == s.refine
     np.testing.assert_allclose(refined[top], exact[top], rtol=1e-9)
     # off, least-change, or another look-ahead: nothing is rescored
-    assert GlobalEntropyStrategy(refine=0).refined_scores(b, truth, p, cand, h) is h
-    lc = GlobalEntropyStrategy(update="least-change")
+    assert GlobalEntropyStrategy(score="target", refine=0).refined_scores(b, truth, p, cand, h) is h
+    lc = GlobalEntropyStrategy(score="target", update="least-change")
     assert lc.refined_scores(b, truth, p, cand, h) is h
+
+
+@pytest.mark.parametrize("name", ["global-entropy", "expected-global-entropy"])
+def test_line_lookahead_is_the_real_update_per_predicted_outcome(name):
+    # score="line": each outcome the hypotheses predict on a shortlisted line is a real touch
+    # (path free, contact occupied) followed by the run's least-change update; the score is
+    # the expected H_all over them, weighted by the weight mass predicting each
+    from core.geometry import approach_line, traverse
+    from core.lines import near_truth
+    from core.optimise import update_weights
+
+    b, gt = small_belief()
+    truth = observed_truth(b, gt)
+    strategy = make_strategy(name, update="least-change", shortlist=4)
+    sel = strategy.select(b, truth, np.random.default_rng(0))
+    assert sel.informative
+    known = near_truth(truth).reshape(b.shape)
+    entry, d = approach_line(b.shape, sel.target, sel.approach)
+    vox = traverse(entry, d, b.shape)
+    outcomes: dict[int, float] = {}
+    for i in range(b.n):
+        first = len(vox)
+        for k, v in enumerate(vox):
+            kv = known[tuple(v)]
+            if (kv == 1) if kv >= 0 else b.hypotheses[i][tuple(v)] >= 0.5:
+                first = k
+                break
+        outcomes[first] = outcomes.get(first, 0.0) + b.p[i]
+    if name == "global-entropy":  # contacts within one voxel are one outcome
+        merged: dict[int, float] = {}
+        start = None
+        for k in sorted(outcomes):
+            if k < len(vox) and start is not None and k <= start + 1:
+                merged[start] += outcomes[k]
+            else:
+                merged[k] = outcomes[k]
+                start = k if k < len(vox) else None
+        outcomes = merged
+    expected = 0.0
+    for k, mass in outcomes.items():
+        t2 = truth.copy()
+        contact = None if k >= len(vox) else vox[k]
+        t2.add(Observation(vox[:k], contact, "contact" if contact is not None else "miss"))
+        expected += mass * update_weights(b, t2, method="least-change").global_entropy()
+    assert sel.score == pytest.approx(expected / sum(outcomes.values()), rel=1e-5)
+
+
+def test_line_lookahead_has_something_to_learn_where_the_thesis_rule_has_not():
+    # under least-change, a touch simulated on P never moves the weights, so the thesis's
+    # global entropy always finds nothing to learn; the hypotheses' own outcomes do move them
+    b, gt = small_belief()
+    truth = PartialTruth(b.shape)
+    rng = np.random.default_rng(0)
+    thesis = make_strategy("global-entropy", update="least-change", score="target")
+    assert not thesis.select(b, truth, rng).informative
+    assert make_strategy("global-entropy", update="least-change").select(b, truth, rng).informative
+    # one hypothesis: every line is predicted the same way by every weight: nothing to learn
+    one = Belief(b.hypotheses[:1])
+    assert (
+        not make_strategy("global-entropy", update="least-change")
+        .select(one, truth, rng)
+        .informative
+    )

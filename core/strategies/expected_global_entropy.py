@@ -1,11 +1,17 @@
 """``expected-global-entropy``: the thesis's unimplemented variant of global entropy.
 
-Every voxel on a candidate's line is a possible first contact, weighted by
-its probability under the combined shape ``C`` (``pi_k = c_k prod_{j<k}
-(1 - c_j)``), plus the miss (``prod (1 - c_j)``); the score is the expected
-``H_all`` over those outcomes (outcomes below ``min_probability`` are left
-out), each outcome's look-ahead update as in
+With ``score="target"`` (the thesis's description): every voxel on a
+candidate's line is a possible first contact, weighted by its probability
+under the combined shape ``C`` (``pi_k = c_k prod_{j<k} (1 - c_j)``), plus the
+miss (``prod (1 - c_j)``); the score is the expected ``H_all`` over those
+outcomes (outcomes below ``min_probability`` are left out), each outcome's
+look-ahead update as in
 :class:`core.strategies.global_entropy.GlobalEntropyStrategy`.
+
+With ``score="line"``: the outcomes are the ones the weighted hypotheses
+predict, each distinct contact position its own outcome (``global-entropy``
+merges those within one voxel), on the shortlist of lines of largest
+information gain.
 """
 
 from __future__ import annotations
@@ -16,11 +22,13 @@ from numpy.typing import NDArray
 from core.belief import Belief
 from core.choices import UpdateMethod
 from core.errors import ConfigError
+from core.lines import NEAR_RADIUS
 from core.optimise import DEFAULT_ANNEAL, Anneal
-from core.strategies.base import register
+from core.strategies.base import DEFAULT_SCORE, register
 from core.strategies.global_entropy import (
     FIRST_ITERS,
     ITERS,
+    SHORTLIST,
     GlobalEntropyStrategy,
     Scenarios,
     candidate_lines,
@@ -34,6 +42,8 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
 
     name = "expected-global-entropy"
     LOOKAHEADS = ("batched", "loop")
+    #: with ``score="line"``: every distinct predicted contact is its own outcome
+    MERGE_OUTCOMES = False
 
     def __init__(
         self,
@@ -45,6 +55,9 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
         iters: int = ITERS,
         first_iters: int = FIRST_ITERS,
         lookahead: str = "batched",
+        score: str = DEFAULT_SCORE,
+        shortlist: int = SHORTLIST,
+        radius: float = NEAR_RADIUS,
     ) -> None:
         super().__init__(
             step_size=step_size,
@@ -54,6 +67,9 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
             first_iters=first_iters,
             lookahead=lookahead,
             refine=0,  # its exact reference is an expectation over outcomes: not refined
+            score=score,
+            shortlist=shortlist,
+            radius=radius,
         )
         if not (0.0 <= float(min_probability) < 1.0):
             raise ConfigError(f"min_probability must be in [0, 1), got {min_probability!r}")

@@ -23,6 +23,16 @@ loop (per candidate: cast, full :func:`core.optimise.update_weights` with
 SLSQP, ``H_all``), very slow. With ``update="least-change"`` the look-ahead is
 exact instead (:func:`least_change_global_entropy`).
 
+With ``score="line"`` both strategies simulate the outcomes the weighted
+hypotheses predict instead (:mod:`core.lines`: each hypothesis's first voxel
+``>= 0.5`` on the line, or a miss, with observed voxels and their neighbours
+overriding every hypothesis), weighted by the weight mass predicting each, on
+the ``shortlist`` (default 24) lines of largest information gain, and take the
+lowest expected ``H_all``: a line only a minority of hypotheses predicts
+differently still moves the least-change weights in that outcome, so nothing
+is left to learn only when no two hypotheses predict different outcomes on a
+line.
+
 Ties (the same predicted ``H_all``) break by the larger weighted variance, then
 the larger binned entropy. When no candidate's predicted ``H_all`` is below
 today's, nothing is left to learn by the criterion (``Selection.informative``
@@ -43,14 +53,26 @@ from core.choices import UpdateMethod
 from core.errors import ConfigError
 from core.geometry import approach_lines, approach_vectors, traverse_many
 from core.least_change import least_change_weights
+from core.lines import (
+    NEAR_RADIUS,
+    LineCache,
+    LinePrediction,
+    check_radius,
+    expected_observation,
+    outcome_entropy,
+    outcome_groups,
+    predict_lines,
+)
 from core.lookahead import LookaheadProblem, lookahead_weights
 from core.optimise import DEFAULT_ANNEAL, Anneal, check_step_size, update_weights
 from core.probe import IdealProbe, first_hits
 from core.strategies.base import (
+    DEFAULT_SCORE,
     Selection,
     Strategy,
     best_candidate,
     candidate_targets,
+    check_score,
     flat_to_voxels,
     make_selection,
     register,
@@ -62,6 +84,8 @@ from core.truth import PartialTruth
 #: 12 of 14) at about 1.3x the time (bench/bench_lookahead.py)
 ITERS = 8
 FIRST_ITERS = 100
+#: with ``score="line"``: the lines of largest information gain whose outcomes are simulated
+SHORTLIST = 24
 #: candidates the batched thesis look-ahead ranks best that are rescored exactly (the choice
 #: is then made among them by the exact score; bench/bench_lookahead.py measures it)
 REFINE = 6
@@ -298,7 +322,9 @@ class GlobalEntropyStrategy(Strategy):
 
     name = "global-entropy"
     LOOKAHEADS: tuple[str, ...] = ("batched", "loop", "slsqp")
-    run_options = frozenset({"step_size", "update"})
+    run_options = frozenset({"step_size", "update", "score"})
+    #: with ``score="line"``: merge predicted contacts within one voxel into one outcome
+    MERGE_OUTCOMES = True
 
     def __init__(
         self,
@@ -310,7 +336,16 @@ class GlobalEntropyStrategy(Strategy):
         first_iters: int = FIRST_ITERS,
         lookahead: str = "batched",
         refine: int = REFINE,
+        score: str = DEFAULT_SCORE,
+        shortlist: int = SHORTLIST,
+        radius: float = NEAR_RADIUS,
     ) -> None:
+        self.score = check_score(score)
+        if int(shortlist) < 1:
+            raise ConfigError(f"shortlist must be a positive integer, got {shortlist!r}")
+        self.shortlist = int(shortlist)
+        self.radius = check_radius(radius)
+        self._lines = LineCache()
         if lookahead not in self.LOOKAHEADS:
             raise ConfigError(
                 f"lookahead {lookahead!r} is unknown, expected one of {self.LOOKAHEADS}"
@@ -438,9 +473,63 @@ class GlobalEntropyStrategy(Strategy):
         ground_truth: NDArray[np.bool_] | None = None,
     ) -> Selection:
         p, cand = candidate_targets(belief, exclude, truth)
+        if self.score == "line":
+            return self.select_line(belief, truth, p, cand)
         h = self.refined_scores(belief, truth, p, cand, self.scores(belief, truth, p, cand))
         variance = belief.variance().reshape(-1)[cand]
         i = best_candidate(-h, variance, belief.entropy().reshape(-1)[cand])
         h_now = belief.global_entropy()
         informative = bool(h[i] < h_now - 1e-9 * max(1.0, h_now))
         return make_selection(p, int(cand[i]), score=float(h[i]), informative=informative)
+
+    # ------------------------------------------------------------------ score="line"
+    def line_scenarios(
+        self, pred: LinePrediction, rows: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], Scenarios]:
+        """Every outcome the hypotheses predict on lines ``rows``: ``(owner (S,) index into
+        rows, probability (S,), scenarios)``; a contact at position ``k`` observes the
+        line's voxels before ``k`` free and ``k`` occupied, a miss every voxel free."""
+        lines = pred.lines
+        row, start, mass = outcome_groups(pred.mass[rows], merge=self.MERGE_OUTCOMES)
+        k = lines.width
+        pos = np.arange(k)[None, :]
+        line = rows[row]
+        counts = lines.counts[line]
+        miss = start >= k
+        valid = np.where(miss[:, None], pos < counts[:, None], pos <= start[:, None])
+        vals = (pos == start[:, None]).astype(float)
+        return row, mass, Scenarios.of(lines.flats[line], vals, valid)
+
+    def select_line(
+        self, belief: Belief, truth: PartialTruth, p: NDArray[np.bool_], cand: NDArray[np.int64]
+    ) -> Selection:
+        """The line with the lowest expected ``H_all`` over the outcomes the weighted
+        hypotheses predict, among the ``shortlist`` lines of largest information gain."""
+        lines = self._lines.lines(p, cand)
+        pred = predict_lines(belief, truth, lines, radius=self.radius)
+        gain = outcome_entropy(pred.mass)
+        var = belief.variance().reshape(-1)
+        seen = expected_observation(pred.reach, lines, var, pred.known)
+        order = np.lexsort((-seen, -gain))[: self.shortlist]
+        order = order[gain[order] > 1e-12]
+        h_now = belief.global_entropy()
+        if order.size == 0:  # no line on which two hypotheses disagree
+            i = best_candidate(gain, seen, var[cand])
+            return make_selection(
+                p, int(cand[i]), score=h_now, approach=lines.approaches[i], informative=False
+            )
+        owner, prob, scenarios = self.line_scenarios(pred, order.astype(np.int64))
+        h = self._global_entropy(belief, truth, scenarios)
+        num = np.bincount(owner, weights=prob * h, minlength=order.size)
+        den = np.bincount(owner, weights=prob, minlength=order.size)
+        expected = num / np.where(den > 0, den, 1.0)
+        j = best_candidate(-expected, gain[order], seen[order])
+        i = int(order[j])
+        informative = bool(expected[j] < h_now - 1e-9 * max(1.0, h_now))
+        return make_selection(
+            p,
+            int(cand[i]),
+            score=float(expected[j]),
+            approach=lines.approaches[i],
+            informative=informative,
+        )
