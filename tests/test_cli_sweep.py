@@ -144,8 +144,9 @@ def test_report_matches_numbers_recomputed_from_run_files(uninterrupted):
     for row in report:
         curves = []
         for r in read_csv(uninterrupted / "runs.csv"):
-            if (r["strategy"], r["weights"], r["probe"]) != (
+            if (r["strategy"], r["score"], r["weights"], r["probe"]) != (
                 row["strategy"],
+                row["score"] or r["score"],  # strategies without a scoring rule: any
                 row["weights"],
                 row["probe"],
             ):
@@ -254,4 +255,4 @@ def test_random_lines_are_common_to_both_probes_and_the_report_has_intervals(tmp
     md = (out / "report.md").read_text()
     assert "Δ runs [95% CI]" in md and "(n = 6)" in md
     assert "| physical (floating) - ideal | random, normalized, step 1, least-change | 6 |" in md
-    assert "| variance - random | ideal, normalized, step 1, least-change | 6 |" in md
+    assert "| variance [line] - random | ideal, normalized, step 1, least-change | 6 |" in md

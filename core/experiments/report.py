@@ -38,11 +38,12 @@ import numpy as np
 from core.errors import ResultsError
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
+from core.experiments.labels import _repeats, base_strategy, score_of, strategy_label
 from core.experiments.plots import jaccard_plot
-from core.experiments.results import compatible_value, write_csv
+from core.experiments.results import write_csv
 from core.experiments.stats import Interval, t_interval
 from core.io import atomic_write_text
-from core.strategies import STRATEGIES, takes_option
+from core.strategies import STRATEGIES
 
 REPORT_COLUMNS: tuple[str, ...] = (
     "probe",
@@ -69,6 +70,7 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "chamfer_mm_0",
     "chamfer_mm_final",
     "repeat_fraction",
+    "score",
 )
 
 
@@ -185,29 +187,6 @@ def find_runs(root: str | Path) -> list[RunSummary]:
     if not runs:
         raise ResultsError(f"{root}: no finished runs (summary.json) found below it")
     return runs
-
-
-def strategy_label(cfg: dict[str, Any]) -> str:
-    """The strategy's name, with its scoring rule for the strategies that take one
-    (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
-    target rule), so runs scored differently are never averaged together."""
-    strategy = str(cfg.get("strategy"))
-    if not takes_option(strategy, "score"):
-        return strategy
-    return f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
-
-
-def base_strategy(label: str) -> str:
-    """The registry name in a :func:`strategy_label`."""
-    return label.split(" [", 1)[0]
-
-
-def _repeats(data: dict[str, Any]) -> float:
-    """Touches that repeated an earlier one (NaN for runs from before the audit)."""
-    reps = data.get("repeats")
-    if not isinstance(reps, list):
-        return float("nan")
-    return float(sum(int(bool(x)) for x in reps))
 
 
 def probe_label(cfg: dict[str, Any]) -> str:
@@ -451,7 +430,8 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "probe": r.probe,
             "weights": r.weights,
             "step_size": r.step_size,
-            "strategy": r.strategy,
+            "strategy": base_strategy(r.strategy),
+            "score": score_of(r.strategy),
             "n_objects": r.n_objects,
             "n_runs": r.n_runs,
             "touches": r.touches,

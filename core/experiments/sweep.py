@@ -87,6 +87,8 @@ RUNS_COLUMNS: tuple[str, ...] = (
     "seconds",
     "error",
     "update",
+    "score",
+    "repeats",
 )
 
 #: Options of a grid point that vary across the sweep.
@@ -188,6 +190,7 @@ def _row_from_summary(
         "best_single": ub.get("best_single"),
         "oracle_weights": ub.get("oracle_weights"),
         "contacts": summary.get("outcomes", {}).get("contact", 0),
+        "repeats": sum(summary["repeats"]) if isinstance(summary.get("repeats"), list) else None,
         "seconds": seconds,
     }
 
@@ -215,6 +218,7 @@ def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str,
             "step_size": c.step_size,
             "weights": c.weights,
             "update": c.update,
+            "score": c.score,
             "probe": c.probe,
             "seed": c.seed,
             "touches": c.touches,

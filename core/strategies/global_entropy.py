@@ -43,8 +43,6 @@ under the least-change update is always in that state: a touch simulated on
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -53,16 +51,7 @@ from core.choices import UpdateMethod
 from core.errors import ConfigError
 from core.geometry import approach_lines, approach_vectors, traverse_many
 from core.least_change import least_change_weights
-from core.lines import (
-    NEAR_RADIUS,
-    LineCache,
-    LinePrediction,
-    check_radius,
-    expected_observation,
-    outcome_entropy,
-    outcome_groups,
-    predict_lines,
-)
+from core.lines import NEAR_RADIUS, LineCache, check_radius
 from core.lookahead import LookaheadProblem, lookahead_weights
 from core.optimise import DEFAULT_ANNEAL, Anneal, check_step_size, update_weights
 from core.probe import IdealProbe, first_hits
@@ -77,6 +66,8 @@ from core.strategies.base import (
     make_selection,
     register,
 )
+from core.strategies.line_lookahead import select_line
+from core.strategies.scenarios import Scenarios
 from core.truth import PartialTruth
 
 #: gradient steps per annealing stage / in the first stage of the batched look-ahead: with
@@ -89,34 +80,6 @@ SHORTLIST = 24
 #: candidates the batched thesis look-ahead ranks best that are rescored exactly (the choice
 #: is then made among them by the exact score; bench/bench_lookahead.py measures it)
 REFINE = 6
-
-
-@dataclass(frozen=True)
-class Scenarios:
-    """C simulated observations: scenario ``c`` observes the flat voxel indices
-    ``flats[c, valid[c]]`` with values ``vals[c, valid[c]]`` (all arrays (C, K))."""
-
-    flats: NDArray[np.int64]
-    vals: NDArray[np.float64]
-    valid: NDArray[np.bool_]
-
-    @classmethod
-    def of(
-        cls, flats: NDArray[np.int64], vals: NDArray[np.float64], valid: NDArray[np.bool_]
-    ) -> Scenarios:
-        """The rows as arrays of the right dtypes (int64, float, bool)."""
-        return cls(
-            np.asarray(flats, dtype=np.int64),
-            np.asarray(vals, dtype=float),
-            np.asarray(valid, dtype=bool),
-        )
-
-    def __len__(self) -> int:
-        return int(self.flats.shape[0])
-
-    def take(self, rows: NDArray[np.int64] | slice) -> Scenarios:
-        """The scenarios ``rows`` only."""
-        return Scenarios(self.flats[rows], self.vals[rows], self.valid[rows])
 
 
 def candidate_lines(
@@ -474,62 +437,10 @@ class GlobalEntropyStrategy(Strategy):
     ) -> Selection:
         p, cand = candidate_targets(belief, exclude, truth)
         if self.score == "line":
-            return self.select_line(belief, truth, p, cand)
+            return select_line(self, belief, truth, p, cand)
         h = self.refined_scores(belief, truth, p, cand, self.scores(belief, truth, p, cand))
         variance = belief.variance().reshape(-1)[cand]
         i = best_candidate(-h, variance, belief.entropy().reshape(-1)[cand])
         h_now = belief.global_entropy()
         informative = bool(h[i] < h_now - 1e-9 * max(1.0, h_now))
         return make_selection(p, int(cand[i]), score=float(h[i]), informative=informative)
-
-    # ------------------------------------------------------------------ score="line"
-    def line_scenarios(
-        self, pred: LinePrediction, rows: NDArray[np.int64]
-    ) -> tuple[NDArray[np.int64], NDArray[np.float64], Scenarios]:
-        """Every outcome the hypotheses predict on lines ``rows``: ``(owner (S,) index into
-        rows, probability (S,), scenarios)``; a contact at position ``k`` observes the
-        line's voxels before ``k`` free and ``k`` occupied, a miss every voxel free."""
-        lines = pred.lines
-        row, start, mass = outcome_groups(pred.mass[rows], merge=self.MERGE_OUTCOMES)
-        k = lines.width
-        pos = np.arange(k)[None, :]
-        line = rows[row]
-        counts = lines.counts[line]
-        miss = start >= k
-        valid = np.where(miss[:, None], pos < counts[:, None], pos <= start[:, None])
-        vals = (pos == start[:, None]).astype(float)
-        return row, mass, Scenarios.of(lines.flats[line], vals, valid)
-
-    def select_line(
-        self, belief: Belief, truth: PartialTruth, p: NDArray[np.bool_], cand: NDArray[np.int64]
-    ) -> Selection:
-        """The line with the lowest expected ``H_all`` over the outcomes the weighted
-        hypotheses predict, among the ``shortlist`` lines of largest information gain."""
-        lines = self._lines.lines(p, cand)
-        pred = predict_lines(belief, truth, lines, radius=self.radius)
-        gain = outcome_entropy(pred.mass)
-        var = belief.variance().reshape(-1)
-        seen = expected_observation(pred.reach, lines, var, pred.known)
-        order = np.lexsort((-seen, -gain))[: self.shortlist]
-        order = order[gain[order] > 1e-12]
-        h_now = belief.global_entropy()
-        if order.size == 0:  # no line on which two hypotheses disagree
-            i = best_candidate(gain, seen, var[cand])
-            return make_selection(
-                p, int(cand[i]), score=h_now, approach=lines.approaches[i], informative=False
-            )
-        owner, prob, scenarios = self.line_scenarios(pred, order.astype(np.int64))
-        h = self._global_entropy(belief, truth, scenarios)
-        num = np.bincount(owner, weights=prob * h, minlength=order.size)
-        den = np.bincount(owner, weights=prob, minlength=order.size)
-        expected = num / np.where(den > 0, den, 1.0)
-        j = best_candidate(-expected, gain[order], seen[order])
-        i = int(order[j])
-        informative = bool(expected[j] < h_now - 1e-9 * max(1.0, h_now))
-        return make_selection(
-            p,
-            int(cand[i]),
-            score=float(expected[j]),
-            approach=lines.approaches[i],
-            informative=informative,
-        )

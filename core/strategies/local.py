@@ -54,9 +54,17 @@ class MetricStrategy(Strategy):
     run_options = frozenset({"score"})
 
     def __init__(
-        self, *, score: str = "line", aggregate: str = "sum", radius: float = NEAR_RADIUS
+        self,
+        *,
+        score: str = "line",
+        aggregate: str = "sum",
+        radius: float = NEAR_RADIUS,
+        floor: float = 0.0,
     ) -> None:
         self.score = check_score(score)
+        if not (np.isfinite(floor) and floor >= 0):
+            raise ConfigError(f"floor must be a finite number >= 0, got {floor!r}")
+        self.floor = float(floor)
         if aggregate not in AGGREGATES:
             raise ConfigError(f"aggregate {aggregate!r} is unknown, expected one of {AGGREGATES}")
         self.aggregate = aggregate
@@ -89,7 +97,8 @@ class MetricStrategy(Strategy):
             return make_selection(p, int(cand[i]), score=float(m[i]), informative=bool(m[i] > 0))
         lines = self._lines.lines(p, cand)
         pred = predict_lines(belief, truth, lines, radius=self.radius)
-        s = expected_observation(pred.reach, lines, metric, pred.known, self.aggregate)
+        u = metric if self.floor == 0 else metric + self.floor * ~belief.null_voxels()
+        s = expected_observation(pred.reach, lines, u, pred.known, self.aggregate)
         i = best_candidate(s, m, tie)
         return make_selection(
             p,
@@ -127,8 +136,9 @@ class EntropyStrategy(MetricStrategy):
         score: str = "line",
         aggregate: str = "sum",
         radius: float = NEAR_RADIUS,
+        floor: float = 0.0,
     ) -> None:
-        super().__init__(score=score, aggregate=aggregate, radius=radius)
+        super().__init__(score=score, aggregate=aggregate, radius=radius, floor=floor)
         if int(bins) < 2:
             raise ConfigError(f"--bins must be an integer >= 2, got {bins!r}")
         self.bins = int(bins)
