@@ -245,10 +245,18 @@ def line_masses(
     if k == 0:
         out[:, 0] = 1.0
         return out
+    # every hypothesis is in contact from the first voxel all of them fill (or known
+    # occupied): nothing is left to gather beyond it
+    full = packed_full(belief)
+    if known is not None:
+        full = np.where(known >= 0, known == 1, full)
+    stop = np.where(lines.valid, full[lines.flats], False)
+    last = np.where(stop.any(axis=1), np.argmax(stop, axis=1), k - 1)
     for lo in range(0, c, CHUNK):
-        f = lines.flats[lo : lo + CHUNK]
-        ok = lines.valid[lo : lo + CHUNK]
-        g = packed[f]  # (c', K, B)
+        width = int(last[lo : lo + CHUNK].max()) + 1
+        f = lines.flats[lo : lo + CHUNK, :width]
+        ok = lines.valid[lo : lo + CHUNK, :width]
+        g = packed[f]  # (c', K', B)
         g[~ok] = 0
         if known is not None:
             kv = known[f]
@@ -260,9 +268,18 @@ def line_masses(
         rest = ~seen[:, -1]  # never in contact: the miss
         block = out[lo : lo + CHUNK]
         for j in range(nbytes):
-            block[:, :k] += table[j][new[..., j]]
+            block[:, :width] += table[j][new[..., j]]
             block[:, k] += table[j][rest[:, j]]
     return out
+
+
+def packed_full(belief: Belief) -> NDArray[np.bool_]:
+    """Flat (V,) bool: every hypothesis has ``S_i(v) >= 0.5`` (cached, shared)."""
+    full = belief._cache.get("occupancy_full")
+    if full is None:
+        full = occupancy_table(belief).all(axis=1)
+        belief._cache["occupancy_full"] = full
+    return full
 
 
 def outcome_masses(
