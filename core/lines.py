@@ -277,7 +277,7 @@ def packed_full(belief: Belief) -> NDArray[np.bool_]:
     """Flat (V,) bool: every hypothesis has ``S_i(v) >= 0.5`` (cached, shared)."""
     full = belief._cache.get("occupancy_full")
     if full is None:
-        full = occupancy_table(belief).all(axis=1)
+        full = np.asarray(occupancy_table(belief).all(axis=1), dtype=bool)
         belief._cache["occupancy_full"] = full
     return full
 

@@ -207,10 +207,41 @@ class SweepResult:
     failed: int = 0
 
 
-def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str, Any]]) -> None:
+class _Index:
+    """``runs.csv`` of a sweep: each config's folder and key computed once, the file
+    rewritten at most every :data:`INDEX_INTERVAL_S` seconds while runs finish (and
+    always at the end), so the driver's cost per finished run does not grow with the
+    size of the sweep."""
+
+    def __init__(self, root: Path, configs: list[RunConfig]) -> None:
+        self.root = root
+        self.configs = configs
+        self.folders = [run_folder(root, c) for c in configs]
+        self.keys = [f.name.rsplit("_", 1)[-1] for f in self.folders]
+        self.written = 0.0
+
+    def write(self, done: dict[int, dict[str, Any]], *, force: bool = True) -> None:
+        now = time.monotonic()
+        if not force and now - self.written < INDEX_INTERVAL_S:
+            return
+        _write_index(self.root, self.configs, done, self.folders, self.keys)
+        self.written = now
+
+
+#: seconds between rewrites of runs.csv while a sweep runs
+INDEX_INTERVAL_S = 5.0
+
+
+def _write_index(
+    root: Path,
+    configs: list[RunConfig],
+    done: dict[int, dict[str, Any]],
+    folders: list[Path] | None = None,
+    keys: list[str] | None = None,
+) -> None:
     rows = []
     for i, c in enumerate(configs):
-        folder = run_folder(root, c)
+        folder = run_folder(root, c) if folders is None else folders[i]
         row: dict[str, Any] = {
             "index": i,
             "object": c.object_name,
@@ -224,7 +255,7 @@ def _write_index(root: Path, configs: list[RunConfig], done: dict[int, dict[str,
             "touches": c.touches,
             "status": "pending",
             "folder": str(folder.relative_to(root)),
-            "key": run_key(c),
+            "key": run_key(c) if keys is None else keys[i],
         }
         if i in done:
             row.update(done[i])
@@ -289,8 +320,9 @@ def run_sweep(
 
     done: dict[int, dict[str, Any]] = {}
     pending: list[int] = []
+    index = _Index(root, configs)
     for i, c in enumerate(configs):
-        folder = run_folder(root, c)
+        folder = index.folders[i]
         # a run of a since-changed mesh is not finished: the worker then refuses
         # to overwrite its folder (ResultsError naming it and object_sha256)
         if is_finished(folder, c, sha[(c.object, c.mesh)]):
@@ -299,7 +331,7 @@ def run_sweep(
         else:
             pending.append(i)
     skipped = len(done)
-    _write_index(root, configs, done)
+    index.write(done)
     if pending and ray is None:  # inputs and decompositions first, once per object
         builds = prebuild_keys([configs[i] for i in pending])
         n_workers = workers or default_workers()
@@ -322,19 +354,25 @@ def run_sweep(
     try:
         if pending:
             if ray is not None:
-                _run_ray(root, configs, pending, done, ray, workers, bar)
+                _run_ray(root, configs, pending, done, ray, workers, bar, index)
             else:
-                _run_pool(root, configs, pending, done, workers or default_workers(), bar)
+                _run_pool(root, configs, pending, done, workers or default_workers(), bar, index)
     finally:
         bar.close()
-        _write_index(root, configs, done)
+        index.write(done)
     failed = sum(1 for r in done.values() if r.get("status") == "failed")
     return SweepResult(root, read_csv(root / RUNS_CSV), len(pending) - failed, skipped, failed)
 
 
-def _finish(root: Path, configs: list[RunConfig], done: dict, i: int, row: dict, bar: Any) -> None:
+def _finish(
+    root: Path, configs: list[RunConfig], done: dict, i: int, row: dict, bar: Any,
+    index: _Index | None = None,
+) -> None:  # fmt: skip
     done[i] = row
-    _write_index(root, configs, done)
+    if index is None:
+        _write_index(root, configs, done)
+    else:
+        index.write(done, force=False)
     if row.get("status") == "failed":
         bar.write(f"run failed: {configs[i].label}: {row['error']}", file=sys.stderr)
     else:
@@ -351,19 +389,21 @@ def _run_pool(
     done: dict[int, dict[str, Any]],
     workers: int,
     bar: Any,
+    index: _Index | None = None,
 ) -> None:
+    folders = index.folders if index is not None else [run_folder(root, c) for c in configs]
     if workers <= 1:
         for i in pending:
-            row = _run_one(configs[i].to_dict(), str(run_folder(root, configs[i])))
-            _finish(root, configs, done, i, row, bar)
+            row = _run_one(configs[i].to_dict(), str(folders[i]))
+            _finish(root, configs, done, i, row, bar, index)
         return
-    tasks = [(i, configs[i].to_dict(), str(run_folder(root, configs[i]))) for i in pending]
+    tasks = [(i, configs[i].to_dict(), str(folders[i])) for i in pending]
     # A failed run is a row, not an exception; on Ctrl-C the ``with`` block
     # terminates the workers at once (finished run folders are complete,
     # unfinished ones are redone on restart).
     with mp.get_context("spawn").Pool(processes=workers) as pool:
         for i, row in pool.imap_unordered(_run_indexed, tasks):
-            _finish(root, configs, done, i, row, bar)
+            _finish(root, configs, done, i, row, bar, index)
 
 
 def _run_indexed(task: tuple[int, dict[str, Any], str]) -> tuple[int, dict[str, Any]]:
@@ -380,6 +420,7 @@ def _run_ray(
     address: str,
     workers: int | None,
     bar: Any,
+    index: _Index | None = None,
 ) -> None:
     try:
         import ray
@@ -413,7 +454,7 @@ def _run_ray(
         while remaining:
             ready, remaining = ray.wait(remaining, num_returns=1)
             for ref in ready:
-                _finish(root, configs, done, refs[ref], ray.get(ref), bar)
+                _finish(root, configs, done, refs[ref], ray.get(ref), bar, index)
     finally:
         if started:
             ray.shutdown()
