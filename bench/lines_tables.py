@@ -53,8 +53,8 @@ def main() -> None:
     args = ap.parse_args()
     groups = load(args.folders)
     print("| weights | strategy | runs | repeats | weights moved | gain J_1 - J_0 "
-          "| gain J_K - J_1 | gain J_K - J_0 | nothing to learn |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| gain J_K - J_1 | gain J_K - J_0 | nothing to learn | effective hypotheses J_K |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for (weights, strategy), runs in sorted(groups.items()):
         rs = list(runs.values())
         j = np.array([r["jaccard"] for r in rs])
@@ -62,10 +62,12 @@ def main() -> None:
         reps = sum(sum(r.get("repeats", [])) for r in rs)
         moved = sum(sum(r.get("weights_moved", [])) for r in rs)
         nothing = sum(int(r.get("nothing_to_learn", 0)) for r in rs)
+        eff = [r["effective_hypotheses"][-1] for r in rs if r.get("effective_hypotheses")]
         print(
             f"| {weights} | {strategy} | {len(rs)} | {reps / touches:.1%} | {moved / touches:.0%} "
             f"| {interval(j[:, 1] - j[:, 0])} | {interval(j[:, -1] - j[:, 1])} "
-            f"| {interval(j[:, -1] - j[:, 0])} | {nothing / touches:.1%} |"
+            f"| {interval(j[:, -1] - j[:, 0])} | {nothing / touches:.1%} "
+            f"| {np.median(eff) if eff else float('nan'):.0f} |"
         )
     print()
     print("| weights | comparison | pairs | gain difference [95% CI] | Wilcoxon p "

@@ -59,12 +59,8 @@ class MetricStrategy(Strategy):
         score: str = "line",
         aggregate: str = "sum",
         radius: float = NEAR_RADIUS,
-        floor: float = 0.0,
     ) -> None:
         self.score = check_score(score)
-        if not (np.isfinite(floor) and floor >= 0):
-            raise ConfigError(f"floor must be a finite number >= 0, got {floor!r}")
-        self.floor = float(floor)
         if aggregate not in AGGREGATES:
             raise ConfigError(f"aggregate {aggregate!r} is unknown, expected one of {AGGREGATES}")
         self.aggregate = aggregate
@@ -97,8 +93,7 @@ class MetricStrategy(Strategy):
             return make_selection(p, int(cand[i]), score=float(m[i]), informative=bool(m[i] > 0))
         lines = self._lines.lines(p, cand)
         pred = predict_lines(belief, truth, lines, radius=self.radius)
-        u = metric if self.floor == 0 else metric + self.floor * ~belief.null_voxels()
-        s = expected_observation(pred.reach, lines, u, pred.known, self.aggregate)
+        s = expected_observation(pred.reach, lines, metric, pred.known, self.aggregate)
         i = best_candidate(s, m, tie)
         return make_selection(
             p,
@@ -136,9 +131,8 @@ class EntropyStrategy(MetricStrategy):
         score: str = "line",
         aggregate: str = "sum",
         radius: float = NEAR_RADIUS,
-        floor: float = 0.0,
     ) -> None:
-        super().__init__(score=score, aggregate=aggregate, radius=radius, floor=floor)
+        super().__init__(score=score, aggregate=aggregate, radius=radius)
         if int(bins) < 2:
             raise ConfigError(f"--bins must be an integer >= 2, got {bins!r}")
         self.bins = int(bins)
