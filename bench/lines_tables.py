@@ -23,6 +23,7 @@ import numpy as np
 from scipy import stats
 
 from core.experiments.labels import strategy_label
+from core.experiments.results import write_csv
 
 
 def interval(x: np.ndarray) -> str:
@@ -46,12 +47,40 @@ def load(folders: list[Path]) -> dict[tuple[str, str], dict[tuple[str, int], dic
     return groups
 
 
+def write_runs(
+    path: Path, groups: dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]]
+) -> None:
+    """One row per run: weights, strategy label, object, seed, the Jaccard curve, and the
+    per-touch repeats and weight moves (space-separated), for paired re-analysis."""
+    rows = []
+    for (weights, strategy), runs in sorted(groups.items()):
+        for (obj, seed), r in sorted(runs.items()):
+            rows.append({
+                "weights": weights,
+                "strategy": strategy,
+                "object": obj,
+                "seed": seed,
+                "jaccard": r["jaccard"],
+                "repeats": r.get("repeats", []),
+                "weights_moved": r.get("weights_moved", []),
+                "nothing_to_learn": r.get("nothing_to_learn", 0),
+                "select_s": r.get("timings", {}).get("select_s"),
+                "commit": r.get("versions", {}).get("git_commit"),
+            })  # fmt: skip
+    write_csv(path, rows, list(rows[0]) if rows else [])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--baseline", default="variance [target]")
+    ap.add_argument(
+        "--csv", type=Path, default=None, help="also write one row per run (curves, audit) here"
+    )
     args = ap.parse_args()
     groups = load(args.folders)
+    if args.csv is not None:
+        write_runs(args.csv, groups)
     print("| weights | strategy | runs | repeats | weights moved | gain J_1 - J_0 "
           "| gain J_K - J_1 | gain J_K - J_0 | nothing to learn | effective hypotheses J_K |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
