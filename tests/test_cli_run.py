@@ -107,6 +107,47 @@ def test_run_numbers_recomputed_from_the_inputs(ideal_run):
     assert s["jaccard"][-1] == pytest.approx(jaccard(final.projected(), prep.ground_truth))
 
 
+def test_audit_columns_are_recomputed_from_the_files(ideal_run):
+    """weights_moved, repeat, target_observed and effective_hypotheses follow from
+    weights.npz and the touches themselves; the summary's lists agree."""
+    from core.audit import effective_hypotheses, repeat_flags
+
+    s = json.loads((ideal_run / "summary.json").read_text())
+    assert s["config"]["score"] == "line"
+    rows = read_csv(ideal_run / "touches.csv")
+    w = np.load(ideal_run / "weights.npz")["weights"]
+    contacts = [parse_vector(r["contact_voxel"], int) if r["contact_voxel"] else None for r in rows]
+    approaches = np.array([parse_vector(r["approach"]) for r in rows])
+    reps = repeat_flags(contacts, approaches)
+    obs = np.load(ideal_run / "observations.npz")
+    for t, r in enumerate(rows):
+        moved = float(np.max(np.abs(w[t + 1] - w[t])))
+        assert float(r["weights_moved"]) == pytest.approx(moved, abs=1e-15)
+        assert r["update_status"] in ("unchanged", "explained", "relaxed", "kept")
+        if r["update_status"] in ("unchanged", "kept"):
+            assert moved == 0.0
+        assert (r["repeat"] == "true") == bool(reps[t])
+        assert float(r["effective_hypotheses"]) == pytest.approx(effective_hypotheses(w[t + 1]))
+        seen = {tuple(v) for k in range(t + 1)
+                for v in obs["path_voxels"][obs["path_offsets"][k]:obs["path_offsets"][k + 1]]}  # fmt: skip
+        seen |= {tuple(c) for c in obs["contact_voxel"][: t + 1] if c[0] >= 0}
+        assert (r["target_observed"] == "true") == (tuple(parse_vector(r["target"], int)) in seen)
+    assert s["repeats"] == [int(x) for x in reps]
+    np.testing.assert_allclose(s["effective_hypotheses"], [effective_hypotheses(x) for x in w])
+
+
+def test_score_target_is_recorded_and_names_the_folder(tmp_path):
+    from core.experiments.config import RunConfig
+
+    out = tmp_path / "t"
+    assert main(["run", "--object", "box", *SMALL, "--score", "target", "--no-bounds",
+                 "--no-plots", "--quiet", "--out", str(out)]) == 0  # fmt: skip
+    s = json.loads((out / "summary.json").read_text())
+    assert s["config"]["score"] == "target" and s["upper_bounds"] == {}
+    assert "variance_line" in RunConfig(object="box").label
+    assert "_target" not in RunConfig(object="box", score="target").label
+
+
 def test_same_config_is_already_done_and_different_config_is_refused(ideal_run, capsys):
     before = {p.name: p.read_bytes() for p in ideal_run.iterdir() if p.is_file()}
     code, out, _ = _run(
