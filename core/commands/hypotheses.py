@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from core.commands.common import add_object_options
-from core.experiments.config import DEFAULTS
+from core.experiments.config import DEFAULTS, RunConfig
 
 HELP = "render one depth view of an object, sample N shape hypotheses from it, save them (.npz)"
 
@@ -27,15 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from core.errors import ConfigError
     from core.hypotheses import prepare, save_hypotheses
     from core.metrics import jaccard
     from core.objects import resolve_object
 
-    if args.n < 1:
-        raise ConfigError(f"--n must be at least 1, got {args.n}")
-    if args.resolution < 8:
-        raise ConfigError(f"--resolution must be at least 8 voxels, got {args.resolution}")
+    # the same ranges and memory check as a run's options
+    RunConfig(object="x", n=args.n, resolution=args.resolution, seed=args.seed).validate()
     obj = resolve_object(object=args.object, mesh=args.mesh)
     prep = prepare(
         obj, resolution=args.resolution, n=args.n, seed=args.seed, use_cache=not args.no_cache

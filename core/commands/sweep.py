@@ -90,10 +90,21 @@ def apply_config(args: argparse.Namespace) -> bytes | None:
     parser = argparse.ArgumentParser()
     add_arguments(parser)
     defaults = vars(parser.parse_args([]))
+    negated = {
+        a.option_strings[0][2:].replace("-", "_"): a.dest
+        for a in parser._actions
+        if isinstance(a, argparse._StoreFalseAction) and a.option_strings
+    }  # "no_plots" -> "plots": a switch spelled as its flag
     for key, value in table.items():
         dest = key.replace("-", "_")
+        if dest in negated:
+            if not isinstance(value, bool):
+                raise ConfigError(f"--config {path}: {key} = {value!r}, expected true or false")
+            dest, value = negated[dest], not value
         if dest not in defaults or dest == "config":
             raise ConfigError(f"--config {path}: unknown option {key!r}")
+        if isinstance(defaults[dest], list) and not isinstance(value, list | str | int | float):
+            raise ConfigError(f"--config {path}: {key} = {value!r}, expected a list of values")
         if getattr(args, dest) == defaults[dest]:  # not given on the command line
             lists = isinstance(defaults[dest], list)
             setattr(args, dest, [str(v) for v in value] if lists and isinstance(value, list)

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import numbers
+import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -31,7 +33,13 @@ from core.choices import (
     values,
 )
 from core.errors import ConfigError
-from core.experiments.options import CoacdOptions, PhysicalOptions, SensingOptions, option
+from core.experiments.options import (
+    Bounds,
+    CoacdOptions,
+    PhysicalOptions,
+    SensingOptions,
+    option,
+)
 from core.sensing_model import SensingModel
 from core.strategies import DEFAULT_SCORE, DEFAULT_STRATEGY, SCORES, STRATEGIES, takes_option
 
@@ -110,15 +118,26 @@ class RunConfig:
         choices=SCORES,
         sweepable=True,
     )
-    touches: int = option(10, "touches per run", metavar="K")
-    bins: int = option(3, "entropy strategy: number of equal bins (the thesis's 3)", metavar="B")
+    touches: int = option(10, "touches per run", metavar="K", bounds=Bounds(0, 1_000, "touches"))
+    bins: int = option(
+        3,
+        "entropy strategy: number of equal bins (the thesis's 3)",
+        metavar="B",
+        bounds=Bounds(2, 16, "bins"),
+    )
     exhausted: str = option(
         "fallback",
         "when no candidate has anything to teach by the strategy's criterion: fall back to "
         "random lines for that touch, or stop the run",
         choices=("fallback", "stop"),
     )
-    step_size: float = option(1.0, "weight step size delta in (0, 1]", metavar="D", sweepable=True)
+    step_size: float = option(
+        1.0,
+        "weight step size delta in (0, 1]",
+        metavar="D",
+        sweepable=True,
+        bounds=Bounds(0.0, 1.0, lo_open=True),
+    )
     weights: WeightMode = option(
         WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
     )
@@ -129,13 +148,22 @@ class RunConfig:
         choices=UpdateMethod,
         sweepable=True,
     )
-    n: int = option(100, "number of generated hypotheses")
-    resolution: int = option(40, "grid resolution R", metavar="R")
-    seed: int = option(0, "seed of hypotheses and exploration", sweepable=True)
-    hypotheses_seed: int | None = option(
-        None, "seed of the hypothesis generator (default: --seed)", metavar="S"
+    n: int = option(100, "number of generated hypotheses", bounds=Bounds(1, 10_000, "hypotheses"))
+    resolution: int = option(
+        40, "grid resolution R", metavar="R", bounds=Bounds(8, 160, "voxels per axis")
     )
-    max_retries: int = option(3, "next-best targets tried after an unreachable one")
+    seed: int = option(
+        0, "seed of hypotheses and exploration", sweepable=True, bounds=Bounds(0, 2**32 - 1)
+    )
+    hypotheses_seed: int | None = option(
+        None,
+        "seed of the hypothesis generator (default: --seed)",
+        metavar="S",
+        bounds=Bounds(0, 2**32 - 1),
+    )
+    max_retries: int = option(
+        3, "next-best targets tried after an unreachable one", bounds=Bounds(0, 100, "retries")
+    )
     observation: ObservationKind = option(
         ObservationKind.POINT,
         "what a contact observes: the contact voxel (point), or also a disc of the tangent "
@@ -146,6 +174,7 @@ class RunConfig:
         None,
         "--observation patch: disc radius in metres (default: the fingertip radius)",
         metavar="M",
+        bounds=Bounds(0.0, 0.1, "m", lo_open=True, hi_open=True),
     )
     bounds: bool = option(
         True,
@@ -207,46 +236,16 @@ class RunConfig:
                         f"--{_flag(f, key)[2:]}: unknown value {value!r}; "
                         f"choose from {', '.join(allowed)}"
                     )
+        for f, value, key, _ in _walk(self):
+            check_value(f, value, _flag(f, key))
+        if int(self.n) * int(self.resolution) ** 3 * HYPOTHESIS_BYTES > memory_bytes():
+            fits = max(1, memory_bytes() // (int(self.resolution) ** 3 * HYPOTHESIS_BYTES))
+            raise ConfigError(
+                f"--n {self.n} at --resolution {self.resolution}: the hypotheses would need "
+                f"about {_gib(int(self.n) * int(self.resolution) ** 3 * HYPOTHESIS_BYTES)}, "
+                f"this machine has {_gib(memory_bytes())}; at most --n {fits} fits"
+            )
         p = self.physical
-        checks: tuple[tuple[bool, str], ...] = (
-            (int(self.touches) >= 0, f"--touches must be >= 0, got {self.touches}"),
-            (int(self.bins) >= 2, f"--bins must be >= 2, got {self.bins}"),
-            (
-                0.0 < float(self.step_size) <= 1.0,
-                f"--step-size must be in (0, 1], got {self.step_size}",
-            ),
-            (
-                0.0 < float(p.tip_radius) < 0.1,
-                f"--tip-radius must be in (0, 0.1) metres, got {p.tip_radius}",
-            ),
-            (int(self.n) >= 1, f"--n must be >= 1 hypotheses, got {self.n}"),
-            (int(self.resolution) >= 8, f"--resolution must be >= 8 voxels, got {self.resolution}"),
-            (int(self.max_retries) >= 0, f"--max-retries must be >= 0, got {self.max_retries}"),
-            (
-                self.patch_radius is None or 0.0 < float(self.patch_radius) < 0.1,
-                f"--patch-radius must be in (0, 0.1) metres, got {self.patch_radius}",
-            ),
-            (
-                float(p.force_threshold) > 0,
-                f"--force-threshold must be > 0 N, got {p.force_threshold}",
-            ),
-            (
-                0.0 < float(p.coacd.threshold) <= 1.0,
-                f"--coacd-threshold must be in (0, 1], got {p.coacd.threshold}",
-            ),
-            (
-                float(p.coacd.timeout) > 0,
-                f"--coacd-timeout must be > 0 s, got {p.coacd.timeout}",
-            ),
-            (
-                0.1 <= float(p.base_distance) <= 2.0,
-                f"--base-distance must be in [0.1, 2] metres, got {p.base_distance}",
-            ),
-            (int(self.seed) >= 0, f"--seed must be >= 0, got {self.seed}"),
-        )
-        for ok, message in checks:
-            if not ok:
-                raise ConfigError(message)
         # the sensing options are checked where the simulator checks them: one set of rules
         SensingModel(**p.sensing.model_kwargs()).check(p.fingertip)
         return self
@@ -279,6 +278,51 @@ class RunConfig:
             f"{self.object_name}_{self.strategy}{score}_d{self.step_size:g}_{self.weights}"
             f"_{self.update}_{self.probe}_s{self.seed}"
         )
+
+
+#: bytes per hypothesis voxel a run holds at once (float32 hypotheses, their float64 and
+#: occupancy working copies, the entropy tables), for the memory check of ``validate``
+HYPOTHESIS_BYTES = 24
+
+
+def memory_bytes() -> int:
+    """This machine's physical memory in bytes (16 GiB where it cannot be read)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 16 << 30
+
+
+def _gib(n: int) -> str:
+    return f"{n / (1 << 30):.3g} GiB"
+
+
+def check_value(f: dataclasses.Field[Any], value: Any, flag: str) -> None:
+    """Raise a one-line :class:`ConfigError` naming ``flag`` when ``value`` is not of the
+    option's type (an integer option given 2.7, true or a table; a switch given a number)
+    or outside its finite range (NaN and inf never are inside)."""
+    kind = str(f.type)
+    if value is None and "None" in kind:
+        return
+    bounds: Bounds | None = f.metadata.get("bounds")
+    if kind.startswith("bool"):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{flag}: got {value!r}, expected true or false")
+        return
+    if kind.startswith("int") or kind.startswith("float"):
+        integer = kind.startswith("int")
+        ok = isinstance(value, numbers.Integral if integer else numbers.Real) and not isinstance(
+            value, bool
+        )
+        what = "an integer" if integer else "a number"
+        rng = f" {bounds.text()}" if bounds is not None else ""
+        if not ok:
+            raise ConfigError(f"{flag}: got {value!r}, expected {what}{rng}")
+        if bounds is not None and not bounds.contains(float(value)):
+            raise ConfigError(f"{flag}: got {value!r}, expected {what}{rng}")
+        return
+    if kind.startswith("str") and not isinstance(value, str):
+        raise ConfigError(f"{flag}: got {value!r}, expected a string")
 
 
 def _walk(obj: Any, section: str = "") -> Iterator[tuple[dataclasses.Field[Any], Any, str, str]]:

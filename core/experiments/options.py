@@ -9,11 +9,42 @@ choices; :class:`PhysicalOptions` (with :class:`CoacdOptions` and
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
 from core.choices import ContactSensing, Detector, Fingertip, ObjectMode
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The finite range of a numeric option, in its unit: ``[lo, hi]``, either end open."""
+
+    lo: float
+    hi: float
+    unit: str = ""
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def contains(self, x: float) -> bool:
+        """Whether ``x`` is finite and inside the range."""
+        if not math.isfinite(x):
+            return False
+        above = x > self.lo if self.lo_open else x >= self.lo
+        below = x < self.hi if self.hi_open else x <= self.hi
+        return above and below
+
+    def text(self) -> str:
+        """``"in (0, 0.1) m"``."""
+        lo, hi = "(" if self.lo_open else "[", ")" if self.hi_open else "]"
+        unit = f" {self.unit}" if self.unit else ""
+        return f"in {lo}{_number(self.lo)}, {_number(self.hi)}{hi}{unit}"
+
+
+def _number(x: float) -> str:
+    """``x`` as an integer where it is one, else in ``g`` format."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
 def option(
@@ -25,8 +56,10 @@ def option(
     choices: type[StrEnum] | tuple[str, ...] | None = None,
     sweepable: bool = False,
     cli: bool = True,
+    bounds: Bounds | None = None,
 ) -> Any:
-    """A dataclass field with its command-line flag, help and choices in its metadata.
+    """A dataclass field with its command-line flag, help, choices and (numeric options)
+    finite range and unit in its metadata.
 
     ``sweepable`` options are not among ``sweep``'s shared options: it takes them
     as lists under plural names (``--strategies``, ...) or not at all;
@@ -41,6 +74,7 @@ def option(
             "choices": choices,
             "sweepable": sweepable,
             "cli": cli,
+            "bounds": bounds,
         },
     )
 
@@ -50,18 +84,23 @@ class CoacdOptions:
     """coacd convex decomposition of the ground-truth mesh (physical probe)."""
 
     threshold: float = option(
-        0.05, "physical probe: coacd concavity threshold", flag="--coacd-threshold"
+        0.05,
+        "physical probe: coacd concavity threshold",
+        flag="--coacd-threshold",
+        bounds=Bounds(0.0, 1.0, lo_open=True),
     )
     max_hulls: int = option(
         -1,
         "physical probe: coacd maximum number of convex parts (-1: no limit)",
         flag="--coacd-max-hulls",
+        bounds=Bounds(-1, 10_000, "parts"),
     )
     timeout: float = option(
         120.0,
         "physical probe: seconds before coacd falls back to the convex hull",
         flag="--coacd-timeout",
         metavar="S",
+        bounds=Bounds(0.0, 86_400.0, "s", lo_open=True),
     )
 
 
@@ -76,7 +115,10 @@ class SensingOptions:
         choices=ContactSensing,
     )
     force_noise: float = option(
-        0.0, "physical probe: Gaussian noise on the force reading, N (std)", metavar="N"
+        0.0,
+        "physical probe: Gaussian noise on the force reading, N (std)",
+        metavar="N",
+        bounds=Bounds(0.0, 100.0, "N"),
     )
     detector: Detector = option(
         Detector.THRESHOLD,
@@ -84,24 +126,35 @@ class SensingOptions:
         choices=Detector,
     )
     cusum_drift: float | None = option(
-        None, "physical probe: CUSUM drift, N (default: half the force threshold)", metavar="N"
+        None,
+        "physical probe: CUSUM drift, N (default: half the force threshold)",
+        metavar="N",
+        bounds=Bounds(0.0, 100.0, "N"),
     )
     latency_steps: int = option(
-        0, "physical probe: physics steps before the detector sees a reading", metavar="K"
+        0,
+        "physical probe: physics steps before the detector sees a reading",
+        metavar="K",
+        bounds=Bounds(0, 5_000, "steps (2 ms each)"),
     )
     filter_steps: int = option(
         1,
         "physical probe: moving-average window over the force readings, physics steps (1: none)",
         metavar="K",
+        bounds=Bounds(1, 5_000, "steps"),
     )
     fk_offset_mm: float = option(
         0.0,
         "physical probe: fixed fingertip position error (calibration), mm along a direction "
         "drawn from the seed",
         metavar="MM",
+        bounds=Bounds(0.0, 50.0, "mm"),
     )
     encoder_noise_deg: float = option(
-        0.0, "physical probe, arm: Gaussian joint-angle reading noise, degrees (std)", metavar="DEG"
+        0.0,
+        "physical probe, arm: Gaussian joint-angle reading noise, degrees (std)",
+        metavar="DEG",
+        bounds=Bounds(0.0, 30.0, "deg"),
     )
 
     def model_kwargs(self) -> dict[str, Any]:
@@ -133,7 +186,10 @@ class PhysicalOptions:
         choices=Fingertip,
     )
     tip_radius: float = option(
-        0.005, "physical probe: fingertip sphere radius in metres", metavar="M"
+        0.005,
+        "physical probe: fingertip sphere radius in metres",
+        metavar="M",
+        bounds=Bounds(0.0, 0.1, "m", lo_open=True, hi_open=True),
     )
     track_object: bool = option(
         False, "physical probe: re-attach the grid to the object's pose before each touch"
@@ -142,16 +198,19 @@ class PhysicalOptions:
         0.5,
         "physical probe: contact force that stops the fingertip, newtons",
         metavar="N",
+        bounds=Bounds(0.0, 1_000.0, "N", lo_open=True),
     )
     base_distance: float = option(
         0.5,
         "physical probe, arm: distance of the arm's base from the object, metres",
         metavar="M",
+        bounds=Bounds(0.1, 2.0, "m"),
     )
     base_yaw: float = option(
         0.0,
         "physical probe, arm: where the base stands around the object, radians (0 = -x side)",
         metavar="RAD",
+        bounds=Bounds(-2 * math.pi, 2 * math.pi, "rad"),
     )
     coacd: CoacdOptions = field(default_factory=CoacdOptions)
     sensing: SensingOptions = field(default_factory=SensingOptions)

@@ -41,19 +41,36 @@ class SweepSpec:
         """Every grid point, in a fixed order (objects, then meshes, outermost)."""
         if not self.objects and not self.meshes:
             raise ConfigError("a sweep needs at least one --objects NAME or --meshes PATH")
+        for flag, values in (
+            ("--strategies", self.strategies),
+            ("--scores", self.scores),
+            ("--step-sizes", self.step_sizes),
+            ("--weights", self.weights),
+            ("--update", self.updates),
+            ("--probes", self.probes),
+            ("--seeds", self.seeds),
+        ):
+            if not values:
+                raise ConfigError(f"{flag}: an empty list, expected at least one value")
+            if len(set(map(str, values))) != len(values):
+                raise ConfigError(f"{flag}: {values} names a value twice, expected each once")
+        for flag, values in (("--objects", self.objects), ("--meshes", self.meshes)):
+            if len(set(values)) != len(values):
+                twice = sorted({v for v in values if values.count(v) > 1})
+                raise ConfigError(f"{flag}: {', '.join(twice)} given twice, expected each once")
         sources = [("object", o) for o in self.objects] + [("mesh", m) for m in self.meshes]
         out = []
         for (kind, src), strat, score, step, wmode, update, probe, seed in itertools.product(
             sources,
             self.strategies,
-            self.scores or [DEFAULT_SCORE],
+            self.scores,
             self.step_sizes,
             self.weights,
             self.updates,
             self.probes,
             self.seeds,
         ):
-            if score != (self.scores or [DEFAULT_SCORE])[0] and not takes_option(strat, "score"):
+            if score != self.scores[0] and not takes_option(strat, "score"):
                 continue  # a strategy without a scoring rule runs once, under the first
             c = RunConfig.from_dict(self.base).replace(
                 strategy=strat,

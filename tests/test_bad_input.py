@@ -1,0 +1,106 @@
+"""Bad input: every kind of mistake is a one-line error naming the value, exit code 2, and
+nothing already in the output folder changes (issue: bad input never crashes, lies or
+overwrites). Options are checked before any work, on the command line and in TOML alike."""
+
+from __future__ import annotations
+
+import pytest
+
+from core.cli import main
+
+SMALL = ["--resolution", "16", "--n", "8", "--touches", "1", "--no-plots", "--quiet"]
+
+RUN_CASES = [
+    # non-finite and out-of-range numbers (one per kind of option)
+    (["--probe", "physical", "--base-yaw", "nan"], "--base-yaw"),
+    (["--probe", "physical", "--base-yaw", "inf"], "--base-yaw"),
+    (["--probe", "physical", "--fk-offset-mm", "inf"], "--fk-offset-mm"),
+    (["--probe", "physical", "--fk-offset-mm", "1e6"], "--fk-offset-mm"),
+    (["--probe", "physical", "--encoder-noise-deg", "inf"], "--encoder-noise-deg"),
+    (["--probe", "physical", "--force-noise", "inf"], "--force-noise"),
+    (["--probe", "physical", "--force-threshold", "inf"], "--force-threshold"),
+    (["--probe", "physical", "--cusum-drift", "inf"], "--cusum-drift"),
+    (["--probe", "physical", "--latency-steps", "100000000"], "--latency-steps"),
+    (["--hypotheses-seed", "-1"], "--hypotheses-seed"),
+    (["--seed", "-3"], "--seed"),
+    (["--step-size", "nan"], "--step-size"),
+    (["--tip-radius", "-0.01"], "--tip-radius"),
+    (["--patch-radius", "inf"], "--patch-radius"),
+    (["--coacd-timeout", "nan"], "--coacd-timeout"),
+    # sizes that cannot fit
+    (["--n", "100000000"], "--n"),
+    (["--resolution", "100000"], "--resolution"),
+    (["--strategy", "entropy", "--bins", "1000000"], "--bins"),
+]
+
+
+@pytest.mark.parametrize("args, named", RUN_CASES)
+def test_run_options_out_of_range_are_one_line_errors(args, named, tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("the user's own file")
+    argv = ["run", "--object", "box", *SMALL, *args, "--out", str(out)]
+    # later flags win in argparse: the bad value is the one given last
+    code = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and named in err[0], err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert (out / "notes.txt").read_text() == "the user's own file"
+
+
+def test_memory_check_says_what_fits():
+    from core.errors import ConfigError
+    from core.experiments.config import HYPOTHESIS_BYTES, RunConfig, memory_bytes
+
+    n = 10_000
+    r = 160
+    config = RunConfig(object="box", n=n, resolution=r)
+    if n * r**3 * HYPOTHESIS_BYTES <= memory_bytes():
+        pytest.skip("this machine has room for the largest allowed run")
+    with pytest.raises(ConfigError, match=r"--n 10000 at --resolution 160.*at most --n \d+ fits"):
+        config.validate()
+
+
+def test_hypotheses_command_checks_its_numbers(tmp_path, capsys):
+    code = main(["hypotheses", "--object", "box", "--seed", "-1", "--out", str(tmp_path / "h.npz")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--seed" in err[0]
+    assert not (tmp_path / "h.npz").exists()
+
+
+TOML_CASES = [
+    ("touches = 2.7\n", "--touches"),
+    ('touches = "two"\n', "--touches"),
+    ("n = true\n", "--n"),
+    ("resolution = {value = 20}\n", "--resolution"),
+    ("strategies = []\n", "--strategies"),
+    ('objects = ["box", "box"]\n', "--objects"),
+    ("seeds = [0, 0]\n", "--seeds"),
+    ("no-plots = 3\n", "no-plots"),
+]
+
+
+@pytest.mark.parametrize("text, named", TOML_CASES)
+def test_sweep_toml_of_the_wrong_type_is_a_one_line_error(text, named, tmp_path, capsys):
+    cfg = tmp_path / "s.toml"
+    key = text.split("=")[0].strip()
+    defaults = {"objects": '["box"]', "resolution": "16", "n": "8", "touches": "1"}
+    body = text + "".join(f"{k} = {v}\n" for k, v in defaults.items() if k != key)
+    cfg.write_text(body)
+    out = tmp_path / "sweep"
+    code = main(["sweep", "--config", str(cfg), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and named in err[0], err
+    assert not (out / "runs").exists()
+
+
+def test_toml_switches_work_by_their_flag_name(tmp_path, capsys):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('objects = ["box"]\nresolution = 16\nn = 8\ntouches = 1\nno-plots = true\n'
+                   'progress = false\nbounds = false\n')  # fmt: skip
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--config", str(cfg), "--out", str(out)]) == 0
+    runs = list((out / "runs").iterdir())
+    assert len(runs) == 1 and not list(runs[0].glob("*.png"))  # no-plots = true took effect
