@@ -40,6 +40,8 @@ class TouchWatch:
         self.motion_began: int | None = None
         # a miss with max_force > 0 pushed something lighter than the threshold out of the way
         self.max_force = 0.0
+        #: index into ``samples`` of the first step with a fingertip-object force (or None)
+        self.first_met: int | None = None
         self.result: tuple[Outcome, dict[str, Any]] | None = None
         self.contact: ContactReading | None = None
 
@@ -50,6 +52,8 @@ class TouchWatch:
                 self.motion_began = len(self.samples) - 1
         c = read_contacts(self.scene)
         self.max_force = max(self.max_force, c.tip_force)
+        if self.first_met is None and c.tip_force > 0:
+            self.first_met = len(self.samples) - 1
         if c.obstruction_force > self.force_threshold:
             self.result = (
                 Outcome.OBSTRUCTED,

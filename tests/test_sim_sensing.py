@@ -131,3 +131,22 @@ def test_contact_normals_match_the_mesh(box, fingertip):
         angles.append(np.degrees(np.arccos(cos)))
     assert len(angles) >= 3
     assert np.median(angles) <= 15.0 and max(angles) < 5.0
+
+
+def test_a_detector_too_late_gives_no_false_free_space(box):
+    # with a latency of 4 s the fingertip is driven through the box before anything is
+    # detected: the touch must not report the swept voxels inside the box as free
+    from core.voxelize import ground_truth_voxels
+
+    obj, grid, _ = box
+    inside = ground_truth_voxels(obj.mesh, grid)
+    for line in (TOP, SIDE):
+        obs = _touch(_probe(box, latency_steps=2000), line)
+        assert obs.outcome in (Outcome.UNSTABLE, Outcome.CONTACT), obs.extras.get("reason")
+        path = obs.path_voxels
+        assert not inside[tuple(path.T)].any(), f"{int(inside[tuple(path.T)].sum())} inside"
+        if obs.outcome == Outcome.UNSTABLE:
+            assert obs.contact_voxel is None and "met the object" in obs.extras["reason"]
+    # exact sensing is unchanged: a contact, no voxel of its path inside
+    exact = _touch(_probe(box), TOP)
+    assert exact.outcome == Outcome.CONTACT and not inside[tuple(exact.path_voxels.T)].any()
