@@ -4,6 +4,9 @@ overwrites). Options are checked before any work, on the command line and in TOM
 
 from __future__ import annotations
 
+import json
+import platform
+
 import pytest
 
 from core.cli import main
@@ -104,3 +107,95 @@ def test_toml_switches_work_by_their_flag_name(tmp_path, capsys):
     assert main(["sweep", "--config", str(cfg), "--out", str(out)]) == 0
     runs = list((out / "runs").iterdir())
     assert len(runs) == 1 and not list(runs[0].glob("*.png"))  # no-plots = true took effect
+
+
+# ---------------------------------------------------------------------- output folders
+def _err_line(capsys):
+    return capsys.readouterr().err.strip().splitlines()
+
+
+def test_a_folder_of_the_users_own_files_is_refused_untouched(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "touches.csv").write_text("my own table\n")
+    (out / "weights.npz").write_bytes(b"my own weights")
+    code = main(["run", "--object", "box", *SMALL, "--out", str(out)])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "not this run's" in err[0]
+    assert (out / "touches.csv").read_text() == "my own table\n"
+    assert (out / "weights.npz").read_bytes() == b"my own weights"
+    assert sorted(p.name for p in out.iterdir()) == ["touches.csv", "weights.npz"]
+
+
+@pytest.mark.parametrize("kind", ["under a file", "name too long"])
+def test_unwritable_output_folders_are_one_line_errors(kind, tmp_path, capsys):
+    if kind == "under a file":
+        (tmp_path / "f").write_text("x")
+        out = tmp_path / "f" / "run"
+    else:
+        out = tmp_path / ("r" * 300)
+    code = main(["run", "--object", "box", *SMALL, "--out", str(out)])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "cannot write" in err[0] or "not a folder" in err[0]
+
+
+def test_run_and_sweep_folders_are_not_interchangeable(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    args = ["--resolution", "16", "--n", "8", "--touches", "1", "--no-plots", "--no-bounds"]
+    assert main(["sweep", "--objects", "box", *args, "--out", str(sweep), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["run", "--object", "box", *SMALL, "--out", str(sweep)]) == 2
+    assert "sweep folder" in _err_line(capsys)[0]
+    run = tmp_path / "run"
+    assert main(["run", "--object", "box", *SMALL, "--out", str(run)]) == 0
+    capsys.readouterr()
+    assert main(["sweep", "--objects", "box", *args, "--out", str(run), "--no-progress"]) == 2
+    err = _err_line(capsys)
+    assert len(err) == 1 and "run folder" in err[0]
+    assert not (run / "runs").exists() and not (run / "sweep.json").exists()
+
+
+def test_two_runs_into_one_folder_at_once(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "both"
+    cmd = [sys.executable, "-m", "core.cli", "run", "--object", "box", "--resolution", "16",
+           "--n", "8", "--touches", "4", "--no-plots", "--quiet", "--out", str(out)]  # fmt: skip
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (out / ".claim").exists() and first.poll() is None and time.time() < deadline:
+        time.sleep(0.01)
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    first_out, _ = first.communicate(timeout=300)
+    assert first.returncode == 0 and "run done" in first_out
+    if (out / "summary.json").is_file() and second.returncode == 0:
+        # the first had finished before the second looked: it found the run already done
+        assert "already done" in second.stdout
+    else:
+        lines = second.stderr.strip().splitlines()
+        assert second.returncode == 2 and len(lines) == 1 and "in use by another run" in lines[0]
+    assert json.loads((out / "summary.json").read_text())["config"]["touches"] == 4
+    assert not (out / ".claim").exists()
+
+
+def test_a_stale_claim_is_taken_over(tmp_path):
+    out = tmp_path / "stale"
+    out.mkdir()
+    (out / ".claim").write_text(json.dumps({"pid": 2**22 + 12345, "host": platform.node()}))
+    assert main(["run", "--object", "box", *SMALL, "--out", str(out)]) == 0
+    assert (out / "summary.json").is_file() and not (out / ".claim").exists()
+
+
+def test_results_files_follow_the_umask(tmp_path):
+    import os
+
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "modes"
+        assert main(["run", "--object", "box", *SMALL, "--out", str(out)]) == 0
+    finally:
+        os.umask(old)
+    for name in ("summary.json", "touches.csv", "weights.npz"):
+        assert (out / name).stat().st_mode & 0o777 == 0o644, name

@@ -113,7 +113,10 @@ def apply_config(args: argparse.Namespace) -> bytes | None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from core.experiments.sweep import run_sweep  # heavy (sim): loaded when the command runs
+    from core.experiments.sweep import (  # heavy (sim): loaded when the command runs
+        check_sweep_folder,
+        run_sweep,
+    )
     from core.experiments.sweep_spec import SweepSpec, expand_meshes, expand_objects, parse_list
 
     config_bytes = apply_config(args)
@@ -131,8 +134,11 @@ def main(args: argparse.Namespace) -> int:
         seeds=parse_list(args.seeds, int),
         base=shared_options(args),
     )
+    check_sweep_folder(args.out, spec)  # before anything is written into it
     if config_bytes is not None:
-        atomic_write_bytes(Path(args.out) / Path(args.config).name, config_bytes)
+        copy = Path(args.out) / Path(args.config).name
+        if not copy.is_file():  # an equivalent edit (same grid) keeps the copy it started with
+            atomic_write_bytes(copy, config_bytes)
     res = run_sweep(spec, args.out, workers=args.workers, ray=args.ray, progress=args.progress)
     print(
         f"sweep done: {res.root} ({res.computed} computed, {res.skipped} already finished, "

@@ -17,7 +17,7 @@ from core.experiments import plots
 from core.experiments.config import RunConfig
 from core.experiments.inputs import Resolver
 from core.experiments.probes import make_probe
-from core.experiments.results import claim_folder, read_summary, versions, write_csv
+from core.experiments.results import claim_folder, holding, read_summary, versions, write_csv
 from core.experiments.run import (
     VIDEO,
     RunResult,
@@ -53,7 +53,7 @@ def compare_experiment(
     # the sub-folders must not hold other runs either
     for kind in ProbeKind:
         claim_folder(out / kind, dict(resolved, command="run", probe=kind.value), force=True)
-    with single_threaded_blas():
+    with holding(out), single_threaded_blas():
         return _compare(config, out, resolved, resolver, quiet)
 
 

@@ -35,6 +35,7 @@ from core.experiments.results import (
     TOUCHES,
     claim_folder,
     clear_progress,
+    holding,
     read_summary,
     versions,
     write_observations,
@@ -356,7 +357,8 @@ def run_experiment(
     out_path = Path(out) if out is not None else None
     if out_path is not None and claim_folder(out_path, resolved, force=force):
         return RunResult("skipped", out_path, read_summary(out_path))
-    with single_threaded_blas():
+    held = holding(out_path) if out_path is not None else contextlib.nullcontext()
+    with held, single_threaded_blas():
         inputs = resolver.inputs()
         snap = out_path / "snapshots" if (out_path is not None and config.snapshots) else None
         film = out_path / VIDEO if (out_path is not None and config.video) else None

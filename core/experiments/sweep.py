@@ -52,6 +52,7 @@ from core.experiments.results import (
     LEGACY_VALUES,
     NON_RESULT_KEYS,
     config_diff,
+    holding,
     read_csv,
     read_summary,
     versions,
@@ -264,7 +265,25 @@ def _write_index(
     write_csv(root / RUNS_CSV, rows, RUNS_COLUMNS)
 
 
-def _check_sweep_json(root: Path, spec: SweepSpec) -> None:
+def check_sweep_folder(root: str | Path, spec: SweepSpec) -> None:
+    """Raise :class:`ResultsError` unless ``root`` may receive this sweep: not a file, not a
+    run or compare folder, and no sweep of another grid in it (nothing is written)."""
+    root = Path(root)
+    try:
+        exists, is_dir = root.exists(), root.is_dir()
+    except OSError as exc:
+        raise ResultsError(f"{root}: cannot write results there ({exc.strerror or exc})") from None
+    if exists and not is_dir:
+        raise ResultsError(f"{root}: exists and is not a folder")
+    for name in ("summary.json", "progress.json"):
+        if (root / name).is_file():
+            raise ResultsError(
+                f"{root} is a run folder ({name}); a sweep needs a folder of its own"
+            )
+    _check_sweep_json(root, spec, write=False)
+
+
+def _check_sweep_json(root: Path, spec: SweepSpec, *, write: bool = True) -> None:
     path = root / SWEEP_JSON
     grid = {"spec": _normalise_spec(spec)}
     if path.is_file():
@@ -284,7 +303,8 @@ def _check_sweep_json(root: Path, spec: SweepSpec) -> None:
                 "choose another --out or remove it"
             )
         return
-    atomic_write_json(path, {**grid, "versions": versions()})
+    if write:
+        atomic_write_json(path, {**grid, "versions": versions()})
 
 
 def _normalise_spec(spec: SweepSpec) -> dict[str, Any]:
@@ -315,7 +335,20 @@ def run_sweep(
     for c in configs:
         if (c.object, c.mesh) not in sha:
             sha[(c.object, c.mesh)] = resolve_object(object=c.object, mesh=c.mesh).sha256
-    root.mkdir(parents=True, exist_ok=True)
+    check_sweep_folder(root, spec)
+    with holding(root):
+        return _sweep(root, spec, configs, sha, workers, ray, progress)
+
+
+def _sweep(
+    root: Path,
+    spec: SweepSpec,
+    configs: list[RunConfig],
+    sha: dict[tuple[str | None, str | None], str],
+    workers: int | None,
+    ray: str | None,
+    progress: bool,
+) -> SweepResult:
     _check_sweep_json(root, spec)
 
     done: dict[int, dict[str, Any]] = {}
