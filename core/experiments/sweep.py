@@ -292,11 +292,9 @@ def _check_sweep_json(root: Path, spec: SweepSpec, *, write: bool = True) -> Non
         except (OSError, ValueError) as exc:
             raise ResultsError(f"{path}: unreadable ({exc}); not overwriting {root}") from exc
         diff = config_diff(existing.get("spec", {}).get("base", {}), grid["spec"]["base"])
-        diff += [
-            k
-            for k in grid["spec"]
-            if k != "base" and existing.get("spec", {}).get(k) != grid["spec"][k]
-        ]
+        old_spec = dict(existing.get("spec", {}))
+        old_spec.setdefault("scores", ["target"])  # sweeps from before --score used that rule
+        diff += [k for k in grid["spec"] if k != "base" and old_spec.get(k) != grid["spec"][k]]
         if diff:
             raise ResultsError(
                 f"{root} holds a sweep with a different grid ({', '.join(diff)}); "
