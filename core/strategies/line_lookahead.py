@@ -6,6 +6,8 @@ For the ``shortlist`` candidate lines of largest information gain
 for ``global-entropy``, or the miss) is simulated as a real touch (the voxels before the
 contact free, the contact occupied) followed by the strategy's own update; the score is
 the expected ``H_all`` over those outcomes, weighted by the weight mass predicting each.
+Nothing is left to learn only when no two hypotheses predict different outcomes on any line
+(an expected ``H_all`` above today's still teaches: it says which hypotheses hold).
 """
 
 from __future__ import annotations
@@ -80,11 +82,9 @@ def select_line(
     expected = num / np.where(den > 0, den, 1.0)
     j = best_candidate(-expected, gain[order], seen[order])
     i = int(order[j])
-    informative = bool(expected[j] < h_now - 1e-9 * max(1.0, h_now))
+    # something is left to learn while two hypotheses predict different outcomes on a line,
+    # even where no outcome is expected to lower H_all (a least-change move towards a
+    # minority of the hypotheses can raise it)
     return make_selection(
-        p,
-        int(cand[i]),
-        score=float(expected[j]),
-        approach=lines.approaches[i],
-        informative=informative,
+        p, int(cand[i]), score=float(expected[j]), approach=lines.approaches[i], informative=True
     )
