@@ -24,14 +24,12 @@ from scipy import stats
 
 from core.experiments.labels import strategy_label
 from core.experiments.results import write_csv
+from core.experiments.stats import t_interval
 
 
 def interval(x: np.ndarray) -> str:
-    m = float(np.mean(x))
-    if x.size < 2:
-        return f"{m:+.3f}"
-    h = float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / np.sqrt(x.size))
-    return f"{m:+.3f} [{m - h:+.3f}, {m + h:+.3f}]"
+    """Mean with its 95% Student-t interval (``core.experiments.stats``)."""
+    return t_interval(x).text()
 
 
 def load(folders: list[Path]) -> dict[tuple[str, str], dict[tuple[str, int], dict[str, Any]]]:

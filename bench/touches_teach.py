@@ -26,6 +26,7 @@ from scipy import stats
 from core.belief import Belief
 from core.experiments.config import RunConfig
 from core.experiments.inputs import Resolver
+from core.experiments.stats import t_interval
 from core.explore import explore
 from core.probe import IdealProbe
 from core.strategies import make_strategy
@@ -85,11 +86,8 @@ def one(job: tuple[str, int, str, str, int]) -> dict[str, Any]:
 
 
 def interval(x: np.ndarray) -> str:
-    m = float(np.mean(x))
-    if x.size < 2:
-        return f"{m:+.3f}"
-    h = float(stats.t.ppf(0.975, x.size - 1) * np.std(x, ddof=1) / np.sqrt(x.size))
-    return f"{m:+.3f} [{m - h:+.3f}, {m + h:+.3f}]"
+    """Mean with its 95% Student-t interval (``core.experiments.stats``)."""
+    return t_interval(x).text()
 
 
 def main() -> None:

@@ -68,3 +68,17 @@ def box_voxels(shape: tuple[int, int, int], lo, hi) -> np.ndarray:
 def box_mesh(extents=(0.05, 0.04, 0.03)) -> trimesh.Trimesh:
     """A watertight box mesh centred on the origin, extents in metres."""
     return trimesh.creation.box(extents)
+
+
+def soft_spheres(r: int = 12, n: int = 10, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` soft spheres of different radii and centres on an r^3 grid as hypotheses
+    (N, r, r, r) float32, and a sphere ground truth (r, r, r) bool."""
+    rng = np.random.default_rng(seed)
+    g = voxel_centres(r)
+    h = np.empty((n, r, r, r), np.float32)
+    for i in range(n):
+        c = r / 2 + rng.normal(0, 0.8, 3)
+        rad = rng.uniform(0.2, 0.38) * r
+        h[i] = 1 / (1 + np.exp((np.linalg.norm(g - c, axis=-1) - rad) * 2.5))
+    h[h < 0.02] = 0.0
+    return h, np.linalg.norm(g - r / 2, axis=-1) <= 0.3 * r

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import soft_spheres
 
 from core import Belief, IdealProbe, Observation, Outcome, PartialTruth, explore, make_strategy
 from core.audit import effective_hypotheses, repeat_flags
@@ -26,17 +27,10 @@ from core.lines import (
 from core.strategies import candidate_targets
 
 
-def soft_spheres(r=12, n=10, seed=0, mode="normalized"):
-    rng = np.random.default_rng(seed)
-    g = np.stack(np.meshgrid(*[np.arange(r) + 0.5] * 3, indexing="ij"), -1)
-    h = np.empty((n, r, r, r), np.float32)
-    for i in range(n):
-        c = r / 2 + rng.normal(0, 0.8, 3)
-        rad = rng.uniform(0.2, 0.38) * r
-        h[i] = 1 / (1 + np.exp((np.linalg.norm(g - c, axis=-1) - rad) * 2.5))
-    h[h < 0.02] = 0.0
-    gt = np.linalg.norm(g - r / 2, axis=-1) <= 0.3 * r
-    w = rng.dirichlet(np.ones(n))
+def weighted_spheres(mode="normalized"):
+    """Soft-sphere hypotheses with random weights (``conftest.soft_spheres``)."""
+    h, gt = soft_spheres()
+    w = np.random.default_rng(1).dirichlet(np.ones(h.shape[0]))
     return Belief(h, weights=w if mode == "normalized" else w * 3 / w.max() / 4, mode=mode), gt
 
 
@@ -157,7 +151,7 @@ def brute_force(belief, truth, p, cand, radius):
 @pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
 @pytest.mark.parametrize("radius", [0.0, 2.5])
 def test_information_gain_and_line_variance_match_a_brute_force_loop(mode, radius):
-    b, gt = soft_spheres(mode=mode)
+    b, gt = weighted_spheres(mode=mode)
     truth = PartialTruth(b.shape)
     probe = IdealProbe(gt)
     p = b.projected()
@@ -178,7 +172,7 @@ def test_information_gain_and_line_variance_match_a_brute_force_loop(mode, radiu
 
 
 def test_line_cache_returns_the_lines_it_would_traverse():
-    b, _ = soft_spheres()
+    b, _ = weighted_spheres()
     p = b.projected()
     _, cand = candidate_targets(b)
     cache = LineCache()

@@ -3,6 +3,7 @@ global-entropy fast paths against brute-force per-candidate references."""
 
 import numpy as np
 import pytest
+from conftest import soft_spheres
 
 from core import (
     STRATEGIES,
@@ -22,16 +23,7 @@ from core.strategies import ExpectedGlobalEntropyStrategy, GlobalEntropyStrategy
 
 def small_belief(mode="normalized", r=12, n=10, seed=0):
     """Soft spheres of different radii/centres on an r^3 grid, and a ground truth."""
-    rng = np.random.default_rng(seed)
-    g = np.stack(np.meshgrid(*[np.arange(r) + 0.5] * 3, indexing="ij"), -1)
-    h = np.empty((n, r, r, r), np.float32)
-    for i in range(n):
-        c = r / 2 + rng.normal(0, 0.8, 3)
-        rad = rng.uniform(0.2, 0.38) * r
-        d = np.linalg.norm(g - c, axis=-1)
-        h[i] = 1 / (1 + np.exp((d - rad) * 2.5))
-    h[h < 0.02] = 0.0
-    gt = np.linalg.norm(g - r / 2, axis=-1) <= 0.3 * r
+    h, gt = soft_spheres(r, n, seed)
     return Belief(h, mode=mode), gt
 
 
