@@ -2,7 +2,8 @@
 
 :func:`path_voxels` voxelises the fingertip centre's sampled path (forward
 kinematics) into the voxels its sphere certainly emptied; :func:`pose_change`
-measures an object's motion between two poses.
+measures an object's motion between two poses; :func:`implausible` says why a touch's
+evidence cannot be true.
 """
 
 from __future__ import annotations
@@ -11,7 +12,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from core.choices import ObjectMode
 from core.geometry import traverse_segments
+from core.observation import Outcome
+from sim.contacts import penetration
+from sim.watch import TouchWatch
 
 
 def path_voxels(
@@ -92,4 +97,35 @@ def reset_reason(
     drift_mm, drift_deg = pose_change(grid_pose, pose)
     if not track_object and (drift_mm > moved_mm or drift_deg > moved_deg):
         return f"moved {drift_mm:.1f} mm / {drift_deg:.1f} deg from the grid's pose"
+    return ""
+
+
+#: Evidence that cannot be true ends a touch ``unstable`` with free space only up to where the
+#: fingertip first met the object and no contact voxel: a fingertip-object force above
+#: max(FORCE_CEILING_N, FORCE_CEILING_FACTOR x the threshold), a robot geom more than
+#: PENETRATION_M inside anything at the end of the touch, or a miss on a fixed object that
+#: the fingertip met (a detector so late the fingertip went through)
+FORCE_CEILING_N = 20.0
+FORCE_CEILING_FACTOR = 10.0
+PENETRATION_M = 2e-3
+
+
+def implausible(outcome: Outcome, watch: TouchWatch, force_threshold: float) -> str:
+    """Why a touch's evidence cannot be true, or "": the fingertip-object force passed
+    the ceiling (:data:`FORCE_CEILING_FACTOR` times the threshold, at least
+    :data:`FORCE_CEILING_N`, newtons), a robot geom ended more than :data:`PENETRATION_M`
+    metres inside something, or the fingertip met the fixed object and the touch still ended
+    as a miss (a late detector)."""
+    ceiling = max(FORCE_CEILING_N, FORCE_CEILING_FACTOR * force_threshold)
+    if watch.max_force > ceiling:
+        return f"the fingertip pushed at {watch.max_force:.1f} N, over the {ceiling:g} N ceiling"
+    deep = penetration(watch.scene, depth=PENETRATION_M)
+    if deep and outcome != Outcome.OBSTRUCTED:
+        return f"{deep} by more than {1000 * PENETRATION_M:g} mm"
+    if (
+        outcome == Outcome.MISS
+        and watch.first_met is not None
+        and watch.scene.object_mode == ObjectMode.FIXED
+    ):
+        return f"the fingertip met the object ({watch.max_force:.2f} N) but detected no contact"
     return ""

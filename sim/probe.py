@@ -39,8 +39,7 @@ A touch (``touch(target, approach, start)``):
      failure while stepping -> ``unstable`` (the state is restored to before
      the touch); any other exception is a bug and propagates;
    * the fingertip centre passes the grid's far side -> ``miss``;
-   * evidence that cannot be true (a force over the ceiling, the fingertip deep inside
-     something, a miss although the fingertip met the fixed object) -> ``unstable``
+   * evidence that cannot be true (:func:`sim.evidence.implausible`) -> ``unstable``,
      with the free path only up to where the fingertip first met the object.
 4. Contact point: the force-weighted mean of the fingertip-object contact
    positions (the point on the object surface, not the sphere centre), in the
@@ -86,7 +85,7 @@ from sim.contacts import (
 )
 from sim.decompose import Decomposition, decompose
 from sim.drivers import ArmDriver, Driver, make_driver
-from sim.evidence import path_voxels, pose_change, reset_reason
+from sim.evidence import implausible, path_voxels, pose_change, reset_reason
 from sim.reach import feasible_lines
 from sim.render import Snapshots, TouchFilm
 from sim.scene import Scene, build_scene
@@ -100,14 +99,6 @@ MOVED_DEG = 2.0
 #: Simulated seconds the servos get to finish the line after the last waypoint.
 FINISH_S = 0.05
 
-#: Evidence that cannot be true ends a touch ``unstable`` with free space only up to where the
-#: fingertip first met the object and no contact voxel: a fingertip-object force above
-#: max(FORCE_CEILING_N, FORCE_CEILING_FACTOR x the threshold), a robot geom more than
-#: PENETRATION_M inside anything at the end of the touch, or a miss on a fixed object that
-#: the fingertip met (a detector so late the fingertip went through)
-FORCE_CEILING_N = 20.0
-FORCE_CEILING_FACTOR = 10.0
-PENETRATION_M = 2e-3
 
 _TouchResult = tuple[Outcome, NDArray[np.int64] | None, NDArray[np.int64] | None, dict[str, Any]]
 
@@ -440,30 +431,23 @@ class PhysicalProbe(Probe):
             if self._snapshots is not None:
                 touch_no, attempt = self._label
                 info["snapshot"] = self._snapshots.take(d, cp_world, touch_no, attempt)
-        doubt = self._implausible(outcome, watch)
-        if doubt:
-            # evidence that cannot be true: the fingertip went into the object. Free space
-            # only up to where it first met the object, no contact voxel
+        radius = self.tip_radius / self.grid.pitch
+        u = self.grid.to_voxel_coords(pts_obj)
+        doubt = implausible(outcome, watch, self.force_threshold)
+        if doubt:  # the fingertip went into the object: free space only up to where it met it
             outcome, contact_voxel = Outcome.UNSTABLE, None
             info["reason"] = f"{doubt}: free space kept only up to where it met the object"
-            radius = self.tip_radius / self.grid.pitch
-            u = self.grid.to_voxel_coords(pts_obj)
             met = watch.first_met if watch.first_met is not None else len(u)
             path = path_voxels(u[: max(met, 1)], self.grid.shape, max_distance=radius)
         elif outcome in (Outcome.CONTACT, Outcome.MISS, Outcome.OBSTRUCTED):
             # the fingertip's swept path is free of the object whatever stopped it
             # (the object, the table, or another link), so it is observed empty
-            radius = self.tip_radius / self.grid.pitch
-            u = self.grid.to_voxel_coords(pts_obj)
-            pv = path_voxels(u, self.grid.shape, max_distance=radius)
-            if contact_voxel is not None and len(pv):
-                pv = pv[np.any(pv != contact_voxel, axis=1)]
-            path = pv
+            path = path_voxels(u, self.grid.shape, max_distance=radius)
+            if contact_voxel is not None and len(path):
+                path = path[np.any(path != contact_voxel, axis=1)]
             if watch.motion_began is not None:  # only what was swept before the object moved
                 before = u[: max(watch.motion_began, 1)]
-                info["_path_before_motion"] = path_voxels(
-                    before, self.grid.shape, max_distance=radius
-                )
+                info["_path_before_motion"] = path_voxels(before, self.grid.shape, radius)
         if self._film is not None:
             touch_no, attempt = self._label
             target_world = (
@@ -481,25 +465,6 @@ class PhysicalProbe(Probe):
             )
         info["retract_ok"] = self._retract(waypoint_q, pre)
         return outcome, path, contact_voxel, info
-
-    def _implausible(self, outcome: Outcome, watch: TouchWatch) -> str:
-        """Why a touch's evidence cannot be true, or "": the fingertip-object force passed
-        :data:`FORCE_CEILING_FACTOR` times the threshold (at least :data:`FORCE_CEILING_N`),
-        a robot geom ended more than :data:`PENETRATION_M` inside something, or the fingertip
-        met the fixed object and the touch still ended as a miss (a late detector)."""
-        ceiling = max(FORCE_CEILING_N, FORCE_CEILING_FACTOR * self.force_threshold)
-        if watch.max_force > ceiling:
-            return f"the fingertip pushed at {watch.max_force:.1f} N, over the {ceiling:g} N ceiling"
-        deep = penetration(self.scene, depth=PENETRATION_M)
-        if deep and outcome != Outcome.OBSTRUCTED:
-            return f"{deep} by more than {1000 * PENETRATION_M:g} mm"
-        if (
-            outcome == Outcome.MISS
-            and watch.first_met is not None
-            and self.scene.object_mode == ObjectMode.FIXED
-        ):
-            return f"the fingertip met the object ({watch.max_force:.2f} N) but detected no contact"
-        return ""
 
     def _sensor(self, direction: NDArray[np.float64]) -> Sensor:
         """This touch's sensor: noise drawn from (seed, touch, attempt, probe call)."""

@@ -10,10 +10,10 @@ import pytest
 
 from core import Grid, Observation, Outcome, ResultsError
 from core.experiments.config import RunConfig
+from core.experiments.folders import claim_folder
 from core.experiments.results import (
     EXTRA_COLUMNS,
     TOUCH_COLUMNS,
-    claim_folder,
     config_diff,
     format_cell,
     parse_vector,

@@ -15,9 +15,10 @@ from core.belief import Belief
 from core.choices import ProbeKind
 from core.experiments import plots
 from core.experiments.config import RunConfig
+from core.experiments.folders import claim_folder, holding
 from core.experiments.inputs import Resolver
 from core.experiments.probes import make_probe
-from core.experiments.results import claim_folder, holding, read_summary, versions, write_csv
+from core.experiments.results import read_summary, versions, write_csv
 from core.experiments.run import (
     VIDEO,
     RunResult,

@@ -73,17 +73,14 @@ folder and the differing keys).
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import functools
 import io
 import json
 import math
-import os
 import platform
 import subprocess
-import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -392,155 +389,6 @@ def config_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
     a, b = _normalise(with_compatible_defaults(a)), _normalise(with_compatible_defaults(b))
     keys = sorted((set(a) | set(b)) - NON_RESULT_KEYS)
     return [k for k in keys if a.get(k) != b.get(k)]
-
-
-#: the marker a run or sweep holds in its folder while it works (pid, host, start time)
-CLAIM = ".claim"
-#: files and folders a run or compare writes; anything else in a folder is the user's
-RUN_ENTRIES = frozenset({
-    SUMMARY, TOUCHES, PROGRESS, CLAIM, "weights.npz", "observations.npz", "jaccard.png",
-    "shape_touch0.png", "shape_final.png", "touches.gif", "touches.mp4", "snapshots",
-    "comparison.csv", "discrepancy.png", "ideal", "physical",
-})  # fmt: skip
-
-
-def _foreign_entries(folder: Path) -> list[str]:
-    """Entries of ``folder`` a run does not write (hidden temporary files aside)."""
-    return sorted(
-        p.name
-        for p in folder.iterdir()
-        if p.name not in RUN_ENTRIES and not (p.name.startswith(".") and p.name.endswith(".tmp"))
-    )
-
-
-@contextlib.contextmanager
-def holding(folder: str | Path) -> Iterator[Path]:
-    """Hold ``folder`` for one run or sweep: create it and its :data:`CLAIM` marker
-    atomically (``O_EXCL``), so a second run started into it refuses while this one works;
-    a marker left by a process that no longer runs (on this host) is taken over. The marker
-    goes when the block ends.
-
-    Raises:
-        ResultsError: another live process holds it, or the folder cannot be written (a
-            read-only place, a path under a file, a name too long), in one line.
-    """
-    folder = Path(folder)
-    marker = folder / CLAIM
-    me = {"pid": os.getpid(), "host": platform.node(), "started": time.time()}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        for _ in range(2):
-            try:
-                fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
-            except FileExistsError:
-                other = _claim_holder(marker)
-                if other is not None:
-                    raise ResultsError(
-                        f"{folder} is in use by another run or sweep (pid {other['pid']} on "
-                        f"{other['host']}); wait for it or choose another --out"
-                    ) from None
-                marker.unlink(missing_ok=True)  # stale: its process is gone
-                continue
-            with os.fdopen(fd, "w") as f:
-                json.dump(me, f)
-            break
-    except OSError as exc:
-        raise ResultsError(
-            f"{folder}: cannot write results there ({exc.strerror or exc})"
-        ) from None
-    try:
-        yield folder
-    finally:
-        try:
-            if json.loads(marker.read_text()).get("pid") == me["pid"]:
-                marker.unlink()
-        except (OSError, ValueError, AttributeError):
-            pass
-
-
-def _claim_holder(marker: Path) -> dict[str, Any] | None:
-    """The live process holding ``marker`` (its contents), or None if it is stale."""
-    try:
-        other = json.loads(marker.read_text())
-        pid, host = int(other["pid"]), str(other["host"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        # half-written by a process starting this instant, or damaged: treat a fresh one as live
-        try:
-            fresh = time.time() - marker.stat().st_mtime < 5.0
-        except OSError:
-            return None
-        return {"pid": "?", "host": "?"} if fresh else None
-    if host != platform.node():
-        return other  # another machine's process: cannot tell, so it holds it
-    if pid == os.getpid():
-        return None
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return None
-    except PermissionError:
-        return other
-    return other
-
-
-def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = False) -> bool:
-    """Check that ``folder`` may receive the run ``config``.
-
-    Returns True when the folder already holds this run finished (nothing to
-    do, unless ``force``), False when the run should be (re)computed there.
-
-    Raises:
-        ResultsError: the folder holds a run (finished or in progress) with a
-            different config; the message names the folder and the keys.
-    """
-    folder = Path(folder)
-    try:
-        exists, is_dir = folder.exists(), folder.is_dir()
-    except OSError as exc:  # a name too long, a path through a file ...
-        raise ResultsError(
-            f"{folder}: cannot write results there ({exc.strerror or exc})"
-        ) from None
-    if exists and not is_dir:
-        raise ResultsError(f"{folder}: exists and is not a folder")
-    if is_dir:
-        if (folder / "sweep.json").exists():
-            raise ResultsError(
-                f"{folder} is a sweep folder; a run or compare needs a folder of its own"
-            )
-        ours = any((folder / n).is_file() for n in (SUMMARY, PROGRESS, CLAIM))
-        foreign = _foreign_entries(folder)
-        entries = [p.name for p in folder.iterdir()]
-        if foreign or (entries and not ours):
-            shown = ", ".join((foreign or sorted(entries))[:4])
-            raise ResultsError(
-                f"{folder} holds files that are not this run's ({shown}); not touching them: "
-                "choose another --out"
-            )
-    for name in (SUMMARY, PROGRESS):
-        path = folder / name
-        if not path.is_file():
-            continue
-        try:
-            existing = json.loads(path.read_text()).get("config")
-        except (OSError, ValueError, AttributeError) as exc:
-            raise ResultsError(
-                f"{path}: unreadable results file ({exc}); not overwriting {folder}"
-            ) from exc
-        if not isinstance(existing, dict):
-            raise ResultsError(f"{path}: has no 'config'; not overwriting {folder}")
-        diff = config_diff(existing, config)
-        if diff:
-            shown = ", ".join(
-                f"{k}: {existing.get(k)!r} -> {dict(config).get(k)!r}" for k in diff[:4]
-            )
-            more = f" (+{len(diff) - 4} more)" if len(diff) > 4 else ""
-            raise ResultsError(
-                f"{folder} holds a run with a different config ({shown}{more}); "
-                "choose another --out or remove it"
-            )
-        if name == SUMMARY and not force:
-            return True
-    return False
 
 
 # ---------------------------------------------------------------------- versions

@@ -28,14 +28,13 @@ from core.belief import Belief
 from core.choices import ProbeKind
 from core.experiments import plots
 from core.experiments.config import RunConfig
+from core.experiments.folders import claim_folder, holding
 from core.experiments.inputs import Inputs, Resolver
 from core.experiments.probes import decomposition_info, make_probe, physical_info
 from core.experiments.results import (
     OBSERVATIONS,
     TOUCHES,
-    claim_folder,
     clear_progress,
-    holding,
     read_summary,
     versions,
     write_observations,

@@ -45,6 +45,7 @@ from tqdm import tqdm
 
 from core.errors import ConfigError, ResultsError
 from core.experiments.config import DEFAULTS, RunConfig
+from core.experiments.folders import holding
 from core.experiments.inputs import Resolver
 from core.experiments.probes import prebuild
 from core.experiments.results import (
@@ -52,7 +53,6 @@ from core.experiments.results import (
     LEGACY_VALUES,
     NON_RESULT_KEYS,
     config_diff,
-    holding,
     read_csv,
     read_summary,
     versions,
