@@ -174,9 +174,26 @@ class Belief:
         return self.weights / self.weights.sum()
 
     # ------------------------------------------------------------------ shapes
+    def _flat64(self) -> NDArray[np.float64]:
+        """The (N, V) hypotheses as float64 (cached, shared): the products below would
+        otherwise convert them on every call; the same numbers either way."""
+        flat = self._cache.get("flat64")
+        if flat is None:
+            flat = self.flat_hypotheses.astype(np.float64)
+            self._cache["flat64"] = flat
+        return flat
+
+    def _flat64_squared(self) -> NDArray[np.float64]:
+        """``S_i(v)^2`` (N, V) float64 (cached, shared)."""
+        sq = self._cache.get("flat64_sq")
+        if sq is None:
+            sq = np.square(self.flat_hypotheses, dtype=np.float64)
+            self._cache["flat64_sq"] = sq
+        return sq
+
     def combined(self) -> NDArray[np.float64]:
         """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64."""
-        return (self.weights @ self.flat_hypotheses).reshape(self.shape)
+        return (self.weights @ self._flat64()).reshape(self.shape)
 
     def projected(self) -> NDArray[np.bool_]:
         """Projected shape ``P = c >= 0.5`` (R, R, R), bool."""
@@ -189,10 +206,9 @@ class Belief:
 
     def variance(self) -> NDArray[np.float64]:
         """Weighted variance ``sum_i p_i (S_i - m)^2`` (eq. 9), (R, R, R)."""
-        s = self.flat_hypotheses
         p = self.p
-        m = p @ s
-        var = p @ np.square(s, dtype=np.float64) - m * m
+        m = p @ self._flat64()
+        var = p @ self._flat64_squared() - m * m
         return np.maximum(var, 0.0).reshape(self.shape)
 
     def entropy_tables(self, bins: int = BINS) -> EntropyTables:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from core.errors import ConfigError, GridError
 
@@ -84,11 +85,14 @@ def approach_vectors(projected: ArrayLike, targets: ArrayLike) -> NDArray[np.flo
     p = _check_grid(projected)
     shape = np.asarray(p.shape)
     t = np.asarray(targets, dtype=np.int64).reshape(-1, 3)
-    q = t[:, None, :] + _OFFSETS[None, :, :]  # (M, 125, 3)
-    inside = np.all((q >= 0) & (q < shape), axis=-1)
-    qc = np.clip(q, 0, shape - 1)
-    occ = p[qc[..., 0], qc[..., 1], qc[..., 2]] & inside
-    a = occ.astype(float) @ _OFFSETS.astype(float)  # (M, 3), exact integers
+    if t.shape[0] > 64:  # many targets: the sums over every voxel at once (separable)
+        a = _approach_field(p)[t[:, 0], t[:, 1], t[:, 2]]
+    else:
+        q = t[:, None, :] + _OFFSETS[None, :, :]  # (M, 125, 3)
+        inside = np.all((q >= 0) & (q < shape), axis=-1)
+        qc = np.clip(q, 0, shape - 1)
+        occ = p[qc[..., 0], qc[..., 1], qc[..., 2]] & inside
+        a = occ.astype(float) @ _OFFSETS.astype(float)  # (M, 3), exact integers
     zero = ~np.any(a != 0.0, axis=1)
     if np.any(zero) and p.any():
         centroid = np.argwhere(p).mean(axis=0)
@@ -106,6 +110,23 @@ def approach_vectors(projected: ArrayLike, targets: ArrayLike) -> NDArray[np.flo
         zero[idx[ok]] = False
     a[zero] = DEFAULT_APPROACH
     return a / np.linalg.norm(a, axis=1, keepdims=True)
+
+
+def _approach_field(p: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """``sum over |v - u|_inf <= 2, P(v)`` of ``(v - u)`` at every voxel ``u``, (R, R, R, 3):
+    per axis a correlation with ``[-2 .. 2]`` along it and box sums along the others
+    (outside the grid counts as empty). Small integers in float64: exactly the sums of
+    :func:`approach_vectors`' gather."""
+    f = p.astype(np.float64)
+    ramp = np.arange(-APPROACH_RADIUS, APPROACH_RADIUS + 1, dtype=np.float64)
+    box = np.ones(2 * APPROACH_RADIUS + 1)
+    out = np.empty((*p.shape, 3))
+    for axis in range(3):
+        g = f
+        for b in range(3):
+            g = ndimage.correlate1d(g, ramp if b == axis else box, axis=b, mode="constant")
+        out[..., axis] = g
+    return out
 
 
 def approach_vector(projected: ArrayLike, target: ArrayLike) -> NDArray[np.float64]:
@@ -175,7 +196,10 @@ def _entry_voxels(
 
 
 def traverse_many(
-    starts: ArrayLike, directions: ArrayLike, shape: ArrayLike
+    starts: ArrayLike,
+    directions: ArrayLike,
+    shape: ArrayLike,
+    stop: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Amanatides-Woo traversal of many lines at once.
 
@@ -184,6 +208,9 @@ def traverse_many(
             on its surface, or outside: the line is clipped to ``[0, R]^3``).
         directions: (M, 3) directions (normalised here).
         shape: grid shape.
+        stop: optional bool grid (``shape``): a line ends at the first voxel it
+            enters that is True there (that voxel included); the voxels before are
+            exactly those of the full traversal.
 
     Returns:
         ``voxels`` (M, K, 3) int64 padded with -1 and ``counts`` (M,): line ``m``
@@ -212,24 +239,38 @@ def traverse_many(
     active = t_exit > t_enter + _TIE
     cur = _entry_voxels(p0 + np.where(np.isfinite(t_enter), t_enter, 0.0)[:, None] * d, d, s)
     step = np.sign(d).astype(np.int64)
-    out = [np.where(active[:, None], cur, -1)]
-    valid = [active.copy()]
     max_steps = int(s.sum()) + 3
-    for _ in range(max_steps):
-        if not active.any():
+    vox = np.full((m, max_steps + 1, 3), -1, dtype=np.int64)
+    counts = np.zeros(m, dtype=np.int64)
+    vox[active, 0] = cur[active]
+    counts[active] = 1
+    stop_flat = None if stop is None else np.asarray(stop, dtype=bool).reshape(-1)
+    strides = np.array([s[1] * s[2], s[2], 1], dtype=np.int64)
+    live = np.flatnonzero(active)  # the lines still moving: each step works on these only
+    if stop_flat is not None and live.size:
+        live = live[~stop_flat[cur[live] @ strides]]
+    cur, p0, d, zero, step, t_exit = (
+        cur[live], p0[live], d[live], zero[live], step[live], t_exit[live]
+    )  # fmt: skip
+    for k in range(1, max_steps + 1):
+        if live.size == 0:
             break
         nb = np.where(d > 0, cur + 1, cur).astype(float)
         with np.errstate(divide="ignore", invalid="ignore"):
             tn = np.where(zero, np.inf, (nb - p0) / d)
         tmin = tn.min(axis=1)
-        active &= tmin < t_exit - _TIE
-        axes = (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) & active[:, None]
+        go = tmin < t_exit - _TIE
+        axes = (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) & go[:, None]
         cur = cur + np.where(axes, step, 0)
-        active &= np.all((cur >= 0) & (cur < s), axis=1)
-        out.append(np.where(active[:, None], cur, -1))
-        valid.append(active.copy())
-    vox = np.stack(out, axis=1)  # (M, K, 3)
-    counts = np.stack(valid, axis=1).sum(axis=1).astype(np.int64)
+        go &= np.all((cur >= 0) & (cur < s), axis=1)
+        vox[live[go], k] = cur[go]
+        counts[live[go]] = k + 1
+        if stop_flat is not None:
+            flat = np.where(go, np.clip(cur, 0, s - 1) @ strides, 0)
+            go &= ~stop_flat[flat]
+        live, cur, p0, d, zero, step, t_exit = (
+            live[go], cur[go], p0[go], d[go], zero[go], step[go], t_exit[go]
+        )  # fmt: skip
     k = max(int(counts.max()) if m else 0, 0)
     return vox[:, :k], counts
 

@@ -105,36 +105,48 @@ class LineCache:
         self._lines: Lines | None = None
         self._index: NDArray[np.int64] | None = None
 
-    def lines(self, p: NDArray[np.bool_], cand: NDArray[np.int64]) -> Lines:
-        """:func:`candidate_lines` of ``cand`` on ``p`` (each a surface voxel of ``p``)."""
+    def lines(
+        self, p: NDArray[np.bool_], cand: NDArray[np.int64], stop: NDArray[np.bool_] | None = None
+    ) -> Lines:
+        """:func:`candidate_lines` of ``cand`` on ``p`` (each a surface voxel of ``p``),
+        each ending at its first ``stop`` voxel."""
         key = np.packbits(p).tobytes() + bytes(str(p.shape), "ascii")
+        if stop is not None:
+            key += np.packbits(stop).tobytes()
         if key != self._key:
             surface = np.flatnonzero(surface_voxels(p))
-            self._lines = candidate_lines(p, surface)
+            self._lines = candidate_lines(p, surface, stop=stop)
             self._index = np.full(p.size, -1, dtype=np.int64)
             self._index[surface] = np.arange(surface.size)
             self._key = key
         assert self._lines is not None and self._index is not None
         rows = self._index[np.asarray(cand, dtype=np.int64)]
         if np.any(rows < 0):  # not surface voxels of p: traverse them as asked
-            return candidate_lines(p, cand)
+            return candidate_lines(p, cand, stop=stop)
         return self._lines.take(rows)
 
 
 def candidate_lines(
-    p: NDArray[np.bool_], cand: NDArray[np.int64], approaches: NDArray[np.float64] | None = None
+    p: NDArray[np.bool_],
+    cand: NDArray[np.int64],
+    approaches: NDArray[np.float64] | None = None,
+    *,
+    stop: NDArray[np.bool_] | None = None,
 ) -> Lines:
     """The touch lines of candidate targets ``cand`` (flat indices) on shape ``p``.
 
     The approach of each is :func:`core.geometry.approach_vectors` on ``p`` unless
     given; the line is :func:`core.geometry.approach_lines` traversed by
-    :func:`core.geometry.traverse_many` (exactly the voxels the ideal probe enters).
+    :func:`core.geometry.traverse_many` (exactly the voxels the ideal probe enters),
+    ending at its first voxel of ``stop`` (flat or grid bool, e.g. the voxels every
+    hypothesis fills, beyond which no hypothesis reaches) when given.
     """
     targets = np.stack(np.unravel_index(np.asarray(cand, dtype=np.int64), p.shape), axis=-1)
     targets = targets.astype(np.int64).reshape(-1, 3)
     a = approach_vectors(p, targets) if approaches is None else np.asarray(approaches, float)
     entry, d = approach_lines(p.shape, targets, a)
-    vox, counts = traverse_many(entry, d, p.shape)
+    grid_stop = None if stop is None else np.asarray(stop, dtype=bool).reshape(p.shape)
+    vox, counts = traverse_many(entry, d, p.shape, stop=grid_stop)
     k = vox.shape[1]
     valid = np.arange(k)[None, :] < counts[:, None]
     flats = np.where(

@@ -23,6 +23,7 @@ from core.lines import (
     expected_observation,
     outcome_entropy,
     outcome_groups,
+    packed_full,
     predict_lines,
 )
 from core.strategies.base import Selection, best_candidate, make_selection
@@ -60,7 +61,7 @@ def select_line(
 ) -> Selection:
     """The line with the lowest expected ``H_all`` over the outcomes the weighted
     hypotheses predict, among ``strategy.shortlist`` lines of largest information gain."""
-    lines = strategy._lines.lines(p, cand)
+    lines = strategy._lines.lines(p, cand, stop=packed_full(belief))
     pred = predict_lines(belief, truth, lines, radius=strategy.radius)
     gain = outcome_entropy(pred.mass)
     var = belief.variance().reshape(-1)
