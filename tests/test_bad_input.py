@@ -121,7 +121,7 @@ def test_a_folder_of_the_users_own_files_is_refused_untouched(tmp_path, capsys):
     (out / "weights.npz").write_bytes(b"my own weights")
     code = main(["run", "--object", "box", *SMALL, "--out", str(out)])
     err = _err_line(capsys)
-    assert code == 2 and len(err) == 1 and "not this run's" in err[0]
+    assert code == 2 and len(err) == 1 and "not a run's" in err[0]
     assert (out / "touches.csv").read_text() == "my own table\n"
     assert (out / "weights.npz").read_bytes() == b"my own weights"
     assert sorted(p.name for p in out.iterdir()) == ["touches.csv", "weights.npz"]
@@ -178,6 +178,16 @@ def test_two_runs_into_one_folder_at_once(tmp_path):
         assert second.returncode == 2 and len(lines) == 1 and "in use by another run" in lines[0]
     assert json.loads((out / "summary.json").read_text())["config"]["touches"] == 4
     assert not (out / ".claim").exists()
+
+
+def test_a_finished_run_folder_with_a_report_in_it_is_still_a_run_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--object", "box", *SMALL, "--out", str(out)]) == 0
+    (out / "report.md").write_text("the user's notes")
+    assert main(["run", "--object", "box", *SMALL, "--out", str(out)]) == 0
+    assert "already done" in capsys.readouterr().out
+    assert main(["run", "--object", "box", *SMALL, "--force", "--out", str(out)]) == 0
+    assert (out / "report.md").read_text() == "the user's notes"
 
 
 def test_a_stale_claim_is_taken_over(tmp_path):

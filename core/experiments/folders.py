@@ -13,25 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ResultsError
-from core.experiments.results import PROGRESS, SUMMARY, TOUCHES, config_diff
+from core.experiments.results import PROGRESS, SUMMARY, config_diff
 
 #: the marker a run or sweep holds in its folder while it works (pid, host, start time)
 CLAIM = ".claim"
-#: files and folders a run or compare writes; anything else in a folder is the user's
-RUN_ENTRIES = frozenset({
-    SUMMARY, TOUCHES, PROGRESS, CLAIM, "weights.npz", "observations.npz", "jaccard.png",
-    "shape_touch0.png", "shape_final.png", "touches.gif", "touches.mp4", "snapshots",
-    "comparison.csv", "discrepancy.png", "ideal", "physical",
-})  # fmt: skip
-
-
-def _foreign_entries(folder: Path) -> list[str]:
-    """Entries of ``folder`` a run does not write (hidden temporary files aside)."""
-    return sorted(
-        p.name
-        for p in folder.iterdir()
-        if p.name not in RUN_ENTRIES and not (p.name.startswith(".") and p.name.endswith(".tmp"))
-    )
 
 
 @contextlib.contextmanager
@@ -128,14 +113,13 @@ def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = Fa
             raise ResultsError(
                 f"{folder} is a sweep folder; a run or compare needs a folder of its own"
             )
+        # a folder with anything in it is a run's only if a run left its marks there
         ours = any((folder / n).is_file() for n in (SUMMARY, PROGRESS, CLAIM))
-        foreign = _foreign_entries(folder)
-        entries = [p.name for p in folder.iterdir()]
-        if foreign or (entries and not ours):
-            shown = ", ".join((foreign or sorted(entries))[:4])
+        entries = sorted(p.name for p in folder.iterdir())
+        if entries and not ours:
             raise ResultsError(
-                f"{folder} holds files that are not this run's ({shown}); not touching them: "
-                "choose another --out"
+                f"{folder} holds files that are not a run's ({', '.join(entries[:4])}"
+                f"{', ...' if len(entries) > 4 else ''}); not touching them: choose another --out"
             )
     for name in (SUMMARY, PROGRESS):
         path = folder / name
