@@ -98,7 +98,8 @@ class Lines:
 
 class LineCache:
     """The touch lines of every surface voxel of the last shape seen, so that a touch that
-    left ``P`` unchanged (a confirming one) does not traverse the same lines again."""
+    left ``P`` unchanged (a confirming one) does not traverse the same lines again;
+    :meth:`predict` is what the line-scoring strategies start from."""
 
     def __init__(self) -> None:
         self._key: bytes | None = None
@@ -124,6 +125,20 @@ class LineCache:
         if np.any(rows < 0):  # not surface voxels of p: traverse them as asked
             return candidate_lines(p, cand, stop=stop)
         return self._lines.take(rows)
+
+    def predict(
+        self,
+        belief: Belief,
+        truth: PartialTruth,
+        p: NDArray[np.bool_],
+        cand: NDArray[np.int64],
+        radius: float = NEAR_RADIUS,
+    ) -> LinePrediction:
+        """:func:`predict_lines` on the lines of ``cand`` (each ending where every
+        hypothesis is in contact)."""
+        return predict_lines(
+            belief, truth, self.lines(p, cand, stop=packed_full(belief)), radius=radius
+        )
 
 
 def candidate_lines(

@@ -26,8 +26,6 @@ from core.lines import (
     check_radius,
     expected_observation,
     outcome_entropy,
-    packed_full,
-    predict_lines,
 )
 from core.strategies.base import (
     Selection,
@@ -60,8 +58,8 @@ class InformationGainStrategy(Strategy):
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Outcome entropy (C,) in bits, expected observed variance (C,) and the lines'
         approaches (C, 3) of candidates ``cand`` on ``p`` (``variance``: the belief's, flat)."""
-        lines = self._lines.lines(p, cand, stop=packed_full(belief))
-        pred = predict_lines(belief, truth, lines, radius=self.radius)
+        pred = self._lines.predict(belief, truth, p, cand, self.radius)
+        lines = pred.lines
         var = belief.variance().reshape(-1) if variance is None else variance
         return (
             outcome_entropy(pred.mass),

@@ -23,8 +23,6 @@ from core.lines import (
     expected_observation,
     outcome_entropy,
     outcome_groups,
-    packed_full,
-    predict_lines,
 )
 from core.strategies.base import Selection, best_candidate, make_selection
 from core.strategies.scenarios import Scenarios
@@ -61,8 +59,8 @@ def select_line(
 ) -> Selection:
     """The line with the lowest expected ``H_all`` over the outcomes the weighted
     hypotheses predict, among ``strategy.shortlist`` lines of largest information gain."""
-    lines = strategy._lines.lines(p, cand, stop=packed_full(belief))
-    pred = predict_lines(belief, truth, lines, radius=strategy.radius)
+    pred = strategy._lines.predict(belief, truth, p, cand, strategy.radius)
+    lines = pred.lines
     gain = outcome_entropy(pred.mass)
     var = belief.variance().reshape(-1)
     seen = expected_observation(pred.reach, lines, var, pred.known)

@@ -33,8 +33,6 @@ from core.lines import (
     LineCache,
     check_radius,
     expected_observation,
-    packed_full,
-    predict_lines,
 )
 from core.strategies.base import (
     Selection,
@@ -92,8 +90,8 @@ class MetricStrategy(Strategy):
         if self.score == "target":
             i = best_candidate(m, tie)
             return make_selection(p, int(cand[i]), score=float(m[i]), informative=bool(m[i] > 0))
-        lines = self._lines.lines(p, cand, stop=packed_full(belief))
-        pred = predict_lines(belief, truth, lines, radius=self.radius)
+        pred = self._lines.predict(belief, truth, p, cand, self.radius)
+        lines = pred.lines
         s = expected_observation(pred.reach, lines, metric, pred.known, self.aggregate)
         i = best_candidate(s, m, tie)
         return make_selection(
