@@ -137,8 +137,45 @@ def test_report_errors_name_the_folder(tmp_path):
         find_runs(tmp_path / "missing")
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "summary.json").write_text("{oops")
-    with pytest.raises(ResultsError, match=r"x/summary.json: not valid JSON"):
+    with pytest.raises(ResultsError, match=r"no finished runs.*x/summary.json: not valid JSON"):
         find_runs(tmp_path)
+
+
+def test_malformed_runs_are_skipped_with_a_reason_and_touch_counts_never_pooled(tmp_path, capsys):
+    _write(tmp_path, "good", "a", "ideal", "random", 0, [0.2, 0.4, 0.5])
+    _write(tmp_path, "short", "a", "ideal", "random", 1, [0.2, 0.3])  # 1 touch, not 2
+    _write(tmp_path, "text", "a", "ideal", "random", 2, [0.2, "high", 0.5])
+    _write(tmp_path, "listbounds", "a", "ideal", "random", 3, [0.2, 0.3, 0.4],
+           extra={"upper_bounds": [0.8]})  # fmt: skip
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "summary.json").write_text("{}")
+    skipped: list[str] = []
+    runs = find_runs(tmp_path, skipped)
+    assert sorted(r.folder.name for r in runs) == ["good", "short"]
+    assert len(skipped) == 3
+    assert any("text/summary.json" in x and "'jaccard'" in x for x in skipped)
+    assert any("listbounds/summary.json" in x and "'upper_bounds'" in x for x in skipped)
+    assert any("empty/summary.json" in x for x in skipped)
+    rows = group_rows(runs)
+    assert sorted((r.strategy, r.touches, r.n_runs) for r in rows) == [
+        ("random", 2, 1),
+        ("random (1 touches)", 1, 1),
+    ]
+    write_report(tmp_path, plots=False)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("skipped" in e for e in err)
+    assert "Skipped 3 malformed run folder(s)" in (tmp_path / "report.md").read_text()
+
+
+def test_two_meshes_of_one_name_are_two_objects(tmp_path):
+    _write(tmp_path, "a", "mug", "ideal", "random", 0, [0.2, 0.4])
+    _write(tmp_path, "b", "mug", "ideal", "random", 1, [0.2, 0.4])
+    for name, sha in (("a", "aaaa1111ffff"), ("b", "bbbb2222ffff")):
+        path = tmp_path / name / "summary.json"
+        data = json.loads(path.read_text())
+        data["config"]["object_sha256"] = sha
+        path.write_text(json.dumps(data))
+    assert sorted(r.object for r in find_runs(tmp_path)) == ["mug@aaaa1111", "mug@bbbb2222"]
 
 
 def test_export_actvh_writes_repetitions_by_touches_per_object(tmp_path):

@@ -27,21 +27,21 @@ with 95% interval bands over runs).
 
 from __future__ import annotations
 
-import json
-from collections import defaultdict
+import sys
+from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from core.errors import ResultsError
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
-from core.experiments.labels import _repeats, base_strategy, score_of, strategy_label
+from core.experiments.labels import base_strategy, score_of
 from core.experiments.plots import jaccard_plot
 from core.experiments.results import write_csv
 from core.experiments.stats import Interval, t_interval
+from core.experiments.summaries import RunSummary, find_runs
 from core.io import atomic_write_text
 from core.strategies import STRATEGIES
 
@@ -72,35 +72,6 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "repeat_fraction",
     "score",
 )
-
-
-@dataclass
-class RunSummary:
-    folder: Path
-    object: str
-    probe: str
-    weights: str
-    step_size: float
-    strategy: str
-    seed: int
-    jaccard: list[float]
-    upper_bounds: dict[str, float]
-    outcomes: dict[str, int] = field(default_factory=dict)
-    discrepancy: dict[str, Any] = field(default_factory=dict)
-    update: str = "thesis"  # results from before the option existed used the thesis update
-    chamfer: list[float] = field(default_factory=list)  # mm per touch (empty before it existed)
-    config: dict[str, Any] = field(default_factory=dict)  # the run's flat config
-    repeats: float = float("nan")  # touches that repeated an earlier one (NaN before the audit)
-
-    @property
-    def unit(self) -> tuple[str, int]:
-        """The pairing unit: (object, seed)."""
-        return (self.object, self.seed)
-
-    @property
-    def gain(self) -> float:
-        """J_K - J_0."""
-        return self.jaccard[-1] - self.jaccard[0]
 
 
 @dataclass
@@ -146,70 +117,15 @@ class GroupRow:
         return len(self.mean_jaccard) - 1
 
 
-def find_runs(root: str | Path) -> list[RunSummary]:
-    """Every finished single-probe run below ``root`` (sorted by folder)."""
-    root = Path(root)
-    if not root.is_dir():
-        raise ResultsError(f"{root}: no such results folder")
-    runs = []
-    for path in sorted(root.rglob("summary.json")):
-        try:
-            data = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise ResultsError(f"{path}: not valid JSON ({exc})") from exc
-        cfg = data.get("config") if isinstance(data, dict) else None
-        if not isinstance(cfg, dict) or cfg.get("command", "run") != "run":
-            continue
-        jac = data.get("jaccard")
-        if not isinstance(jac, list) or not jac:
-            raise ResultsError(f"{path}: 'jaccard' must be a non-empty list")
-        runs.append(
-            RunSummary(
-                folder=path.parent,
-                object=str(cfg.get("object")),
-                probe=probe_label(cfg),
-                weights=str(cfg.get("weights")),
-                step_size=float(cfg.get("step_size", 1.0)),
-                strategy=strategy_label(cfg),
-                seed=int(data.get("seed", cfg.get("seed", 0))),
-                repeats=_repeats(data),
-                jaccard=[float(j) for j in jac],
-                update=str(cfg.get("update", "thesis")),
-                chamfer=[
-                    float("nan") if c is None else float(c) for c in data.get("chamfer_mm") or []
-                ],
-                upper_bounds=dict(data.get("upper_bounds") or {}),
-                outcomes={str(k): int(v) for k, v in (data.get("outcomes") or {}).items()},
-                discrepancy=dict(data.get("discrepancy") or {}),
-                config=dict(cfg),
-            )
-        )
-    if not runs:
-        raise ResultsError(f"{root}: no finished runs (summary.json) found below it")
-    return runs
-
-
-def probe_label(cfg: dict[str, Any]) -> str:
-    """``ideal``, ``physical``, or ``physical (floating, free)`` for non-default set-ups,
-    so physical runs with different fingertips or object modes are not averaged together."""
-    probe = str(cfg.get("probe"))
-    if probe != "physical":
-        return probe
-    extra = []
-    if cfg.get("fingertip", "arm") != "arm":
-        extra.append(str(cfg.get("fingertip")))
-    if cfg.get("object_mode", "fixed") != "fixed":
-        extra.append(str(cfg.get("object_mode")))
-        if cfg.get("track_object"):
-            extra.append("tracked")
-    return f"{probe} ({', '.join(extra)})" if extra else probe
-
-
 def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
     """Aggregate runs into table rows (see the module docstring for the statistics)."""
     groups: dict[tuple, list[RunSummary]] = defaultdict(list)
-    for r in runs:
-        groups[(r.probe, r.weights, r.step_size, r.strategy, r.update)].append(r)
+    counts = Counter(len(r.jaccard) - 1 for r in runs)
+    usual = counts.most_common(1)[0][0] if counts else 0
+    for r in runs:  # runs with other touch counts are never pooled: their own group
+        t = len(r.jaccard) - 1
+        label = r.strategy if t == usual else f"{r.strategy} ({t} touches)"
+        groups[(r.probe, r.weights, r.step_size, label, r.update)].append(r)
     rows = []
     for (probe, weights, step, strategy, update), members in groups.items():
         k = min(len(r.jaccard) for r in members)
@@ -464,10 +380,16 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
 def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], list[Path]]:
     """Write ``report.md``, ``report.csv`` and plots into ``root``; return rows and files."""
     root = Path(root)
-    runs = find_runs(root)
+    skipped: list[str] = []
+    runs = find_runs(root, skipped)
+    for reason in skipped:
+        print(f"tactile-glances report: warning: skipped {reason}", file=sys.stderr)
     rows = group_rows(runs)
     files = [root / "report.md", root / "report.csv"]
-    atomic_write_text(files[0], markdown(rows, root, runs))
+    text = markdown(rows, root, runs)
+    if skipped:
+        text += f"\nSkipped {len(skipped)} malformed run folder(s): " + "; ".join(skipped) + "\n"
+    atomic_write_text(files[0], text)
     data, cols = csv_rows(rows)
     write_csv(files[1], data, cols)
     if plots:

@@ -1,0 +1,152 @@
+"""Reading run folders for reports: every finished run's ``summary.json``, defensively
+(:func:`find_runs`: a malformed one is left out with a reason naming the file and field)."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from core.errors import ResultsError
+from core.experiments.labels import _repeats, strategy_label
+
+
+@dataclass
+class RunSummary:
+    folder: Path
+    object: str
+    probe: str
+    weights: str
+    step_size: float
+    strategy: str
+    seed: int
+    jaccard: list[float]
+    upper_bounds: dict[str, float]
+    outcomes: dict[str, int] = field(default_factory=dict)
+    discrepancy: dict[str, Any] = field(default_factory=dict)
+    update: str = "thesis"  # results from before the option existed used the thesis update
+    chamfer: list[float] = field(default_factory=list)  # mm per touch (empty before it existed)
+    config: dict[str, Any] = field(default_factory=dict)  # the run's flat config
+    repeats: float = float("nan")  # touches that repeated an earlier one (NaN before the audit)
+
+    @property
+    def unit(self) -> tuple[str, int]:
+        """The pairing unit: (object, seed)."""
+        return (self.object, self.seed)
+
+    @property
+    def gain(self) -> float:
+        """J_K - J_0."""
+        return self.jaccard[-1] - self.jaccard[0]
+
+
+def find_runs(root: str | Path, skipped: list[str] | None = None) -> list[RunSummary]:
+    """Every finished single-probe run below ``root`` (sorted by folder).
+
+    A malformed ``summary.json`` (not JSON, a field of the wrong type) is left out with a
+    one-line reason naming the file and the field, appended to ``skipped`` when given.
+    Runs of the same object name from different meshes are told apart by their content
+    (``name@sha256[:8]``).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise ResultsError(f"{root}: no such results folder")
+    runs = []
+    reasons: list[str] = []
+    for path in sorted(root.rglob("summary.json")):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            reasons.append(f"{path}: not valid JSON ({exc})")
+            continue
+        if not isinstance(data, dict):
+            reasons.append(f"{path}: expected a JSON object, got {type(data).__name__}")
+            continue
+        cfg = data.get("config")
+        if cfg is None and not data:
+            reasons.append(f"{path}: empty summary (no 'config', no 'jaccard')")
+            continue
+        if not isinstance(cfg, dict):
+            reasons.append(f"{path}: 'config' must be a mapping")
+            continue
+        if cfg.get("command", "run") != "run":
+            continue
+        try:
+            runs.append(_run_summary(path, data, cfg))
+        except (TypeError, ValueError, AttributeError) as exc:
+            reasons.append(f"{path}: {exc}")
+    if skipped is not None:
+        skipped.extend(reasons)
+    if not runs:
+        more = f" ({len(reasons)} malformed: {reasons[0]})" if reasons else ""
+        raise ResultsError(f"{root}: no finished runs (summary.json) found below it{more}")
+    _tell_objects_apart(runs)
+    return runs
+
+
+def _field(data: dict[str, Any], key: str, kind: type, default: Any = None) -> Any:
+    """``data[key]`` checked to be ``kind`` (a ValueError naming the field otherwise)."""
+    value = data.get(key, default)
+    if value is None and default is None:
+        return None
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        raise ValueError(f"'{key}' must be a {kind.__name__}, got {value!r}"[:160])
+    return value
+
+
+def _run_summary(path: Path, data: dict[str, Any], cfg: dict[str, Any]) -> RunSummary:
+    """One run's :class:`RunSummary` (ValueError / TypeError naming a malformed field)."""
+    jac = _field(data, "jaccard", list)
+    if not jac:
+        raise ValueError("'jaccard' must be a non-empty list of numbers")
+    try:
+        jaccard = [float(j) for j in jac]
+    except (TypeError, ValueError):
+        raise ValueError(f"'jaccard' must be a list of numbers, got {jac!r}"[:160]) from None
+    chamfer = _field(data, "chamfer_mm", list, []) or []
+    outcomes = _field(data, "outcomes", dict, {}) or {}
+    return RunSummary(
+        folder=path.parent,
+        object=str(cfg.get("object")),
+        probe=probe_label(cfg),
+        weights=str(cfg.get("weights")),
+        step_size=float(cfg.get("step_size", 1.0)),
+        strategy=strategy_label(cfg),
+        seed=int(data.get("seed", cfg.get("seed", 0))),
+        repeats=_repeats(data),
+        jaccard=jaccard,
+        update=str(cfg.get("update", "thesis")),
+        chamfer=[float("nan") if c is None else float(c) for c in chamfer],
+        upper_bounds=dict(_field(data, "upper_bounds", dict, {}) or {}),
+        outcomes={str(k): int(v) for k, v in outcomes.items()},
+        discrepancy=dict(_field(data, "discrepancy", dict, {}) or {}),
+        config=dict(cfg),
+    )
+
+
+def _tell_objects_apart(runs: list[RunSummary]) -> None:
+    """Name runs ``name@sha256[:8]`` where one object name stands for several meshes."""
+    shas: dict[str, set[str]] = defaultdict(set)
+    for r in runs:
+        shas[r.object].add(str(r.config.get("object_sha256") or ""))
+    for r in runs:
+        if len(shas[r.object]) > 1:
+            r.object = f"{r.object}@{str(r.config.get('object_sha256') or '?')[:8]}"
+
+
+def probe_label(cfg: dict[str, Any]) -> str:
+    """``ideal``, ``physical``, or ``physical (floating, free)`` for non-default set-ups,
+    so physical runs with different fingertips or object modes are not averaged together."""
+    probe = str(cfg.get("probe"))
+    if probe != "physical":
+        return probe
+    extra = []
+    if cfg.get("fingertip", "arm") != "arm":
+        extra.append(str(cfg.get("fingertip")))
+    if cfg.get("object_mode", "fixed") != "fixed":
+        extra.append(str(cfg.get("object_mode")))
+        if cfg.get("track_object"):
+            extra.append("tracked")
+    return f"{probe} ({', '.join(extra)})" if extra else probe
