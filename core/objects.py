@@ -15,6 +15,7 @@ hull, deterministic), baked into the mesh, and cached (``core.io.DiskCache``).
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -200,6 +201,55 @@ def resolve_object(object: str | None = None, mesh: str | os.PathLike | None = N
     return load_mesh(mesh)
 
 
+def sniff_mesh_format(data: bytes) -> str | None:
+    """The mesh format the bytes look like (``stl``, ``ply``, ``off``, ``glb``, ``obj``), or
+    None when they do not say."""
+    head = data[:512].lstrip()
+    if head.startswith(b"glTF"):
+        return "glb"
+    if head[:3].lower() == b"ply":
+        return "ply"
+    if head[:3] == b"OFF" or head[:4] == b"COFF" or head[:4] == b"NOFF":
+        return "off"
+    if head[:5].lower() == b"solid" and b"facet" in data[:4096]:
+        return "stl"
+    if len(data) >= 84:
+        n = int.from_bytes(data[80:84], "little")
+        if n > 0 and len(data) == 84 + 50 * n:
+            return "stl"  # binary STL: 80-byte header, count, 50 bytes a triangle
+    if re.search(rb"(?m)^\s*v\s+[-+0-9.eEnaiNAIf]", data[:65536]) and re.search(
+        rb"(?m)^\s*f\s+\d", data
+    ):
+        return "obj"
+    return None
+
+
+_NON_FINITE = re.compile(r"(?i)(?<![a-z])[-+]?(nan|inf|infinity)(?![a-z])")
+
+
+def _non_finite_line(data: bytes, file_type: str) -> tuple[int, str] | None:
+    """``(line number, token)`` of the first NaN / inf number in a text mesh's vertex data."""
+    if file_type not in ("obj", "off", "ply", "stl") or b"\x00" in data[:4096]:
+        return None
+    if file_type == "ply" and b"format ascii" not in data[:4096]:
+        return None  # binary PLY: its numbers are not text
+    text = data.decode("utf-8", errors="replace")
+    body = file_type != "ply"  # PLY: the numbers come after its header
+    for i, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        if not body:
+            body = stripped == "end_header"
+            continue
+        if file_type == "obj" and not stripped.startswith("v "):
+            continue
+        if file_type == "stl" and not stripped.startswith("vertex"):
+            continue
+        m = _NON_FINITE.search(stripped)
+        if m:
+            return i, m.group(0)
+    return None
+
+
 def _mesh_from_bytes(data: bytes, file_type: str, label: str, resolver_dir: Path | None = None):
     """Parse, merge, repair and validate a mesh; errors name ``label``."""
     import io
@@ -209,6 +259,18 @@ def _mesh_from_bytes(data: bytes, file_type: str, label: str, resolver_dir: Path
 
     if not data.strip():
         raise MeshError(f"{label}: empty file")
+    looks = sniff_mesh_format(data)
+    if looks is not None and looks != file_type and {looks, file_type} != {"glb", "gltf"}:
+        raise MeshError(
+            f"{label}: the bytes look like {looks.upper()}, not {file_type.upper()} "
+            f"(rename it .{looks})"
+        )
+    bad = _non_finite_line(data, file_type)
+    if bad is not None:
+        raise MeshError(
+            f"{label}: line {bad[0]} has a non-finite number ({bad[1]!r}); expected finite "
+            "vertex coordinates"
+        )
     try:
         resolver = trimesh.resolvers.FilePathResolver(str(resolver_dir)) if resolver_dir else None
         loaded = trimesh.load(io.BytesIO(data), file_type=file_type, resolver=resolver)

@@ -209,3 +209,50 @@ def test_results_files_follow_the_umask(tmp_path):
         os.umask(old)
     for name in ("summary.json", "touches.csv", "weights.npz"):
         assert (out / name).stat().st_mode & 0o777 == 0o644, name
+
+
+# ---------------------------------------------------------------------- inputs
+def _box_obj() -> str:
+    import trimesh
+
+    return trimesh.creation.box((0.05, 0.05, 0.05)).export(file_type="obj")
+
+
+def test_a_mesh_with_a_nan_vertex_is_refused_naming_the_file_and_line(tmp_path, capsys):
+    lines = _box_obj().splitlines()
+    first_v = next(i for i, x in enumerate(lines) if x.startswith("v "))
+    lines[first_v] = "v nan 0.025 0.025"
+    path = tmp_path / "broken.obj"
+    path.write_text("\n".join(lines) + "\n")
+    code = main(["run", "--mesh", str(path), *SMALL, "--out", str(tmp_path / "out")])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1
+    assert "broken.obj" in err[0] and f"line {first_v + 1}" in err[0] and "nan" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_bytes_that_do_not_match_the_extension_say_what_they_look_like(tmp_path, capsys):
+    import trimesh
+
+    path = tmp_path / "box.obj"
+    path.write_bytes(trimesh.creation.box((0.05, 0.05, 0.05)).export(file_type="stl"))
+    code = main(["run", "--mesh", str(path), *SMALL, "--out", str(tmp_path / "out")])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "box.obj" in err[0] and "look like STL" in err[0]
+
+
+def test_a_hypotheses_grid_orders_of_magnitude_off_is_refused(tmp_path, capsys):
+    import numpy as np
+
+    h = tmp_path / "h.npz"
+    assert main(["hypotheses", "--object", "box", "--n", "4", "--resolution", "12",
+                 "--out", str(h)]) == 0  # fmt: skip
+    data = dict(np.load(h))
+    data["pitch"] = np.asarray(1000.0)  # 1 km voxels
+    km = tmp_path / "km.npz"
+    np.savez(km, **data)
+    capsys.readouterr()
+    code = main(["run", "--object", "box", "--hypotheses", str(km), "--touches", "1",
+                 "--no-plots", "--out", str(tmp_path / "out")])  # fmt: skip
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "km.npz" in err[0] and "1000 m" in err[0]

@@ -54,6 +54,31 @@ class Inputs:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+#: a hypotheses file's grid must hold at least this share of the object's volume ...
+MIN_COVERED = 0.1
+#: ... and its voxels must not be this many times larger than the object
+MAX_PITCH_RATIO = 1.0
+
+
+def check_file_grid(
+    path: str | None, name: str, grid: Grid, outside: float | None, extents: Any
+) -> None:
+    """Refuse a hypotheses file whose grid does not fit the object: less than
+    :data:`MIN_COVERED` of its volume inside, or voxels larger than the object itself
+    (a grid orders of magnitude off in size); one line naming the file."""
+    largest = float(np.max(np.asarray(extents, dtype=float)))
+    if grid.pitch > MAX_PITCH_RATIO * largest:
+        raise ConfigError(
+            f"--hypotheses {path}: its voxels are {grid.pitch:g} m, larger than {name} itself "
+            f"({largest:g} m); expected a grid fitted to this object (another object, other units?)"
+        )
+    if outside is not None and 1.0 - outside < MIN_COVERED:
+        raise ConfigError(
+            f"--hypotheses {path}: its grid holds {1.0 - outside:.0%} of {name}'s volume, "
+            f"expected at least {MIN_COVERED:.0%} (hypotheses of another object?)"
+        )
+
+
 def file_sha256(path: Path) -> str:
     """sha256 hex digest of a file's bytes."""
     h = hashlib.sha256()
@@ -125,9 +150,10 @@ class Resolver:
             hs = self.hypothesis_set
             grid = hs.grid
             hyps = np.asarray(hs.hypotheses, dtype=np.float32)
+            outside = volume_outside(self.obj.mesh, grid)
+            check_file_grid(c.hypotheses, self.obj.name, grid, outside, self.obj.mesh.extents)
             gt = ground_truth_voxels(self.obj.mesh, grid)
             hidden = hs.view_unknown
-            outside = volume_outside(self.obj.mesh, grid)
             source = "file"
         seconds = time.perf_counter() - t0
         if outside is not None and outside > OUTSIDE_WARNING:
