@@ -256,3 +256,31 @@ def test_a_hypotheses_grid_orders_of_magnitude_off_is_refused(tmp_path, capsys):
                  "--no-plots", "--out", str(tmp_path / "out")])  # fmt: skip
     err = _err_line(capsys)
     assert code == 2 and len(err) == 1 and "km.npz" in err[0] and "1000 m" in err[0]
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--sensing", "wrench", "--force-noise", "0.1"], "--force-noise"),
+        (["--video"], "--video"),
+        (["--fingertip", "floating"], "--fingertip"),
+        (["--probe", "physical", "--track-object"], "--track-object"),
+        (["--probe", "physical", "--cusum-drift", "0.2"], "--cusum-drift"),
+        (["--patch-radius", "0.01"], "--patch-radius"),
+    ],
+)
+def test_options_that_do_not_apply_are_refused(args, named, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["run", "--object", "box", *SMALL, *args, "--out", str(out)])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and named in err[0] and "ignore" in err[0]
+    assert not out.exists()
+
+
+def test_the_report_never_lists_an_option_for_runs_it_did_not_apply_to():
+    from core.experiments.config import DEFAULTS, options_note
+
+    ideal = dict(DEFAULTS, object="box", probe="ideal", sensing="wrench", fingertip="floating")
+    assert options_note([ideal]) == ""
+    physical = dict(ideal, probe="physical")
+    assert options_note([ideal, physical]) == "fingertip=floating, sensing=wrench"

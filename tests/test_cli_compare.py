@@ -82,7 +82,8 @@ def test_discrepancies_are_measured_on_the_physical_line(compared):
 def test_ideal_loop_equals_a_plain_ideal_run(compared, tmp_path):
     """The two loops are independent: compare's ideal half is the `run --probe ideal` result."""
     out = tmp_path / "ideal"
-    assert main(["run", "--object", "box", *SMALL, "--quiet", "--no-plots", "--out", str(out)]) == 0
+    ideal = [a for a in SMALL if a not in ("--fingertip", "floating")]  # not an ideal option
+    assert main(["run", "--object", "box", *ideal, "--quiet", "--no-plots", "--out", str(out)]) == 0
     a = json.loads((out / "summary.json").read_text())
     b = json.loads((compared / "ideal" / "summary.json").read_text())
     assert a["jaccard"] == b["jaccard"] and a["final_weights"] == b["final_weights"]

@@ -199,7 +199,10 @@ def test_options_note_names_what_differs_from_the_defaults():
 
     base = dict(DEFAULTS, object="mug")
     assert options_note([base, dict(base, seed=3, strategy="random")]) == ""  # axes are not named
-    note = options_note([dict(base, observation="patch", fingertip="floating"),
-                         dict(base, observation="patch", fingertip="arm")])  # fmt: skip
+    phys = dict(base, probe="physical")
+    note = options_note([dict(phys, observation="patch", fingertip="floating"),
+                         dict(phys, observation="patch", fingertip="arm")])  # fmt: skip
     assert note == "fingertip=arm|floating, observation=patch"
-    assert options_note([{"object": "mug", "latency_steps": 20}]) == "latency_steps=20"
+    assert options_note([{"object": "mug", "probe": "physical", "latency_steps": 20}]) == (
+        "latency_steps=20"
+    )

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from core.commands.common import add_object_options, add_output_options, report_done
-from core.experiments.config import add_run_options, config_from_args
+from core.errors import ConfigError
+from core.experiments.config import add_run_options, config_from_args, not_applicable
 
 HELP = (
     "run the ideal and the physical probe on the same object, hypotheses and seed; "
@@ -27,7 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from core.experiments.compare import compare_experiment  # heavy (sim): loaded when run
 
-    res = compare_experiment(config_from_args(args), args.out, force=args.force, quiet=args.quiet)
+    config = config_from_args(args)
+    ignored = not_applicable(config.to_dict(), probes=["ideal", "physical"])
+    if ignored:
+        raise ConfigError(f"options this comparison would ignore: {', '.join(ignored)}")
+    res = compare_experiment(config, args.out, force=args.force, quiet=args.quiet)
     report_done("compare", res)
     d = res.summary.get("discrepancy", {})
     if d.get("both_contact"):

@@ -354,15 +354,60 @@ _AXES = frozenset({
 })  # fmt: skip
 
 
+#: options of the physical probe only (the fingertip radius also sizes the ideal probe's
+#: contact patches, so it is not among them)
+_PHYSICAL_ONLY = frozenset(
+    key for f, _, key, section in _walk(RunConfig()) if section in ("physical", "coacd", "sensing")
+) - {"tip_radius"} | {"snapshots", "video"}
+
+
+def not_applicable(config: Mapping[str, Any], *, probes: Sequence[str] | None = None) -> list[str]:
+    """The options set away from their defaults that this run would ignore, as flags with
+    the reason: physical options on the ideal probe, ``--track-object`` with a fixed object,
+    ``--cusum-drift`` with the threshold detector, ``--patch-radius`` with point
+    observations, ``--n`` / ``--resolution`` / ``--hypotheses-seed`` with a hypotheses file.
+    ``probes`` are the probes the options serve (default: the config's own)."""
+    c = dict(config)
+    used = set(probes or [str(c.get("probe", DEFAULTS["probe"]))])
+    out = []
+
+    def changed(key: str) -> bool:
+        return key in c and c[key] != DEFAULTS[key]
+
+    def flag(key: str) -> str:
+        return "--" + key.replace("_", "-")
+
+    if "physical" not in used:
+        out += [f"{flag(k)} (physical probe only)" for k in sorted(_PHYSICAL_ONLY) if changed(k)]
+    else:
+        if changed("track_object") and c.get("object_mode", "fixed") == "fixed":
+            out.append("--track-object (needs --object-mode free)")
+        if changed("cusum_drift") and c.get("detector", "threshold") != "cusum":
+            out.append("--cusum-drift (needs --detector cusum)")
+    if changed("patch_radius") and c.get("observation", "point") != "patch":
+        out.append("--patch-radius (needs --observation patch)")
+    if c.get("hypotheses"):
+        out += [
+            f"{flag(k)} (taken from the hypotheses file)"
+            for k in ("n", "resolution", "hypotheses_seed")
+            if changed(k)
+        ]
+    return out
+
+
 def options_note(configs: Sequence[Mapping[str, Any]]) -> str:
     """One line naming the options (flat keys, not the sweep's axes) that differ from the
     defaults in these runs' configs: ``"observation=patch, fingertip=floating"``, with
     ``key=a|b`` where the runs disagree; ``""`` when every run used the defaults."""
     parts = []
+    ignored = [{f.split()[0][2:].replace("-", "_") for f in not_applicable(c)} for c in configs]
     for key, default in DEFAULTS.items():
         if key in _AXES:
             continue
-        seen = sorted({str(c.get(key, default)) for c in configs})
+        seen = sorted({
+            str(c.get(key, default)) for c, skip in zip(configs, ignored, strict=True)
+            if key not in skip
+        } or {str(default)})  # fmt: skip
         if seen != [str(default)]:
             parts.append(f"{key}={'|'.join(seen)}")
     return ", ".join(parts)
