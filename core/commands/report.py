@@ -20,13 +20,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from core.errors import ResultsError
+    from core.experiments.export import export_actvh
     from core.experiments.report import write_report
 
-    rows, files = write_report(args.dir, plots=args.plots)
-    if args.export == "actvh":
-        from core.experiments.export import export_actvh
-
-        exported = export_actvh(args.dir)
-        print(f"export actvh: {len(exported)} files under {args.dir}/actvh")
+    try:
+        rows, files = write_report(args.dir, plots=args.plots)
+        if args.export == "actvh":
+            exported = export_actvh(args.dir)
+            print(f"export actvh: {len(exported)} files under {args.dir}/actvh")
+    except OSError as exc:  # a read-only folder, a full disk: one line, nothing half-written
+        raise ResultsError(
+            f"{args.dir}: cannot write the report there ({exc.strerror or exc})"
+        ) from None
     print(f"report: {len(rows)} groups from {args.dir}; wrote {', '.join(str(f) for f in files)}")
     return 0
