@@ -13,6 +13,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from core import __version__
 from core.errors import TactileGlancesError
@@ -20,8 +21,15 @@ from core.errors import TactileGlancesError
 COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (the usage is one ``--help`` away)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="tactile-glances",
         description="Active shape completion with tactile glances: ideal voxel ray cast "
         "and a physical MuJoCo fingertip.",

@@ -284,3 +284,15 @@ def test_the_report_never_lists_an_option_for_runs_it_did_not_apply_to():
     assert options_note([ideal]) == ""
     physical = dict(ideal, probe="physical")
     assert options_note([ideal, physical]) == "fingertip=floating, sensing=wrench"
+
+
+def test_an_empty_out_and_a_bad_choice_are_one_line_errors(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for argv in (["run", "--object", "box", "--out", ""],
+                 ["sweep", "--objects", "box", "--out", " "],
+                 ["run", "--object", "box", "--strategy", "bogus", "--out", "x"]):  # fmt: skip
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        err = _err_line(capsys)
+        assert exc.value.code == 2 and len(err) == 1 and "error" in err[0], err
+    assert list(tmp_path.iterdir()) == []  # nothing written into the current folder

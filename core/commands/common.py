@@ -26,7 +26,7 @@ def add_output_options(p: argparse.ArgumentParser, *, out_help: str, snapshots_h
         help="physical probe: write touches.gif, one frame per touch attempt seen across the "
         "approach line (target, line, contact and contact forces drawn)",
     )
-    p.add_argument("--out", metavar="DIR", required=True, help=out_help)
+    p.add_argument("--out", metavar="DIR", required=True, type=out_folder, help=out_help)
     p.add_argument(
         "--force", action="store_true", help="recompute a finished run with the same config"
     )
@@ -42,3 +42,12 @@ def report_done(kind: str, res: Any) -> None:
         text = f"{j[0]:.3f} -> {j[-1]:.3f}"
     state = "already done" if res.status == "skipped" else "done"
     print(f"{kind} {state}: {res.out} (Jaccard {text})")
+
+
+def out_folder(text: str) -> str:
+    """``--out``: a folder name, not an empty one (which would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            "an empty path; expected a folder name (use . to mean here)"
+        )
+    return text

@@ -8,6 +8,7 @@ import tomllib
 from pathlib import Path
 
 from core.choices import ProbeKind, UpdateMethod, WeightMode, values
+from core.commands.common import out_folder
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
 from core.io import atomic_write_bytes
@@ -63,7 +64,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "or a cluster address (needs the ray extra)",
     )
     p.add_argument(
-        "--out", metavar="DIR", default=None, help="sweep folder (required, here or in --config)"
+        "--out",
+        metavar="DIR",
+        default=None,
+        type=out_folder,
+        help="sweep folder (required, here or in --config)",
     )
     p.add_argument(
         "--config",
