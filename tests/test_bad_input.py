@@ -54,15 +54,24 @@ def test_run_options_out_of_range_are_one_line_errors(args, named, tmp_path, cap
 
 def test_memory_check_says_what_fits():
     from core.errors import ConfigError
-    from core.experiments.config import HYPOTHESIS_BYTES, RunConfig, memory_bytes
+    from core.experiments.config import RunConfig, memory_bytes
 
     n = 10_000
     r = 160
     config = RunConfig(object="box", n=n, resolution=r)
-    if n * r**3 * HYPOTHESIS_BYTES <= memory_bytes():
+    if n * r**3 * config.bytes_per_hypothesis_voxel() <= memory_bytes():
         pytest.skip("this machine has room for the largest allowed run")
     with pytest.raises(ConfigError, match=r"--n 10000 at --resolution 160.*at most --n \d+ fits"):
         config.validate()
+    # the entropy strategy's tables grow with its bins: 16 bins need 60 more bytes a voxel
+    per3 = RunConfig(object="box", strategy="entropy").bytes_per_hypothesis_voxel()
+    per16 = RunConfig(object="box", strategy="entropy", bins=16).bytes_per_hypothesis_voxel()
+    assert per16 - per3 == 4 * (16 - 1) + 8 - 4 * (3 - 1)
+    fits = memory_bytes() // (40**3 * per16)
+    big = RunConfig(object="box", strategy="entropy", bins=16, n=min(10_000, fits + 1))
+    if fits + 1 <= 10_000:
+        with pytest.raises(ConfigError, match=r"with --bins 16.*at most --n"):
+            big.validate()
 
 
 def test_hypotheses_command_checks_its_numbers(tmp_path, capsys):
@@ -296,3 +305,22 @@ def test_an_empty_out_and_a_bad_choice_are_one_line_errors(tmp_path, capsys, mon
         err = _err_line(capsys)
         assert exc.value.code == 2 and len(err) == 1 and "error" in err[0], err
     assert list(tmp_path.iterdir()) == []  # nothing written into the current folder
+
+
+def test_a_folder_that_cannot_be_written_is_one_line_before_any_work(tmp_path, capsys, monkeypatch):
+    # as root a read-only folder is still writable, so the refusal of the OS is simulated
+    import os
+
+    real_open = os.open
+
+    def refuse(path, flags, *args, **kwargs):
+        if str(path).endswith(".claim"):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", refuse)
+    out = tmp_path / "ro"
+    code = main(["run", "--object", "box", *SMALL, "--out", str(out)])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "cannot write" in err[0] and "Permission" in err[0]
+    assert not any(out.iterdir())  # refused before the first touch: nothing written

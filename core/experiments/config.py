@@ -238,17 +238,27 @@ class RunConfig:
                     )
         for f, value, key, _ in _walk(self):
             check_value(f, value, _flag(f, key))
-        if int(self.n) * int(self.resolution) ** 3 * HYPOTHESIS_BYTES > memory_bytes():
-            fits = max(1, memory_bytes() // (int(self.resolution) ** 3 * HYPOTHESIS_BYTES))
+        per = self.bytes_per_hypothesis_voxel()
+        need = int(self.n) * int(self.resolution) ** 3 * per
+        if need > memory_bytes():
+            fits = max(1, memory_bytes() // (int(self.resolution) ** 3 * per))
             raise ConfigError(
-                f"--n {self.n} at --resolution {self.resolution}: the hypotheses would need "
-                f"about {_gib(int(self.n) * int(self.resolution) ** 3 * HYPOTHESIS_BYTES)}, "
-                f"this machine has {_gib(memory_bytes())}; at most --n {fits} fits"
+                f"--n {self.n} at --resolution {self.resolution}"
+                f"{f' with --bins {self.bins}' if self.bins > 3 else ''}: the hypotheses and "
+                f"their tables would need about {_gib(need)}, this machine has "
+                f"{_gib(memory_bytes())}; at most --n {fits} fits"
             )
         p = self.physical
         # the sensing options are checked where the simulator checks them: one set of rules
         SensingModel(**p.sensing.model_kwargs()).check(p.fingertip)
         return self
+
+    def bytes_per_hypothesis_voxel(self) -> int:
+        """Bytes a run holds per hypothesis and voxel at most: the hypotheses and their working
+        copies (:data:`HYPOTHESIS_BYTES`) and the entropy tables, float32 per bin but one
+        (the 3-bin ones every run keeps for the global entropy, ``--bins`` ones for entropy)."""
+        bins = max(int(self.bins), 3) if self.strategy == "entropy" else 3
+        return HYPOTHESIS_BYTES + 4 * (bins - 1) + (4 * 2 if bins != 3 else 0)
 
     @property
     def effective_patch_radius(self) -> float:
@@ -280,9 +290,9 @@ class RunConfig:
         )
 
 
-#: bytes per hypothesis voxel a run holds at once (float32 hypotheses, their float64 and
-#: occupancy working copies, the entropy tables), for the memory check of ``validate``
-HYPOTHESIS_BYTES = 24
+#: bytes per hypothesis voxel a run holds besides its entropy tables (float32 hypotheses,
+#: their float64 copy and its square, the occupancy bits), for the memory check of ``validate``
+HYPOTHESIS_BYTES = 22
 
 
 def memory_bytes() -> int:
