@@ -257,7 +257,7 @@ class RunConfig:
         """Bytes a run holds per hypothesis and voxel at most: the hypotheses and their working
         copies (:data:`HYPOTHESIS_BYTES`) and the entropy tables, float32 per bin but one
         (the 3-bin ones every run keeps for the global entropy, ``--bins`` ones for entropy)."""
-        bins = max(int(self.bins), 3) if self.strategy == "entropy" else 3
+        bins = max(int(self.bins), 3) if takes_option(self.strategy, "bins") else 3
         return HYPOTHESIS_BYTES + 4 * (bins - 1) + (4 * 2 if bins != 3 else 0)
 
     @property
