@@ -30,6 +30,7 @@ a metric is a couple of matrix-vector products, never a loop over voxels.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -174,22 +175,23 @@ class Belief:
         return self.weights / self.weights.sum()
 
     # ------------------------------------------------------------------ shapes
+    def cached(self, key: str, compute: Callable[[], Any]) -> Any:
+        """``compute()`` once per hypothesis array: a weight-independent table, kept in the
+        cache that every belief of these hypotheses shares (:meth:`with_weights`)."""
+        value = self._cache.get(key)
+        if value is None:
+            value = compute()
+            self._cache[key] = value
+        return value
+
     def _flat64(self) -> NDArray[np.float64]:
         """The (N, V) hypotheses as float64 (cached, shared): the products below would
         otherwise convert them on every call; the same numbers either way."""
-        flat = self._cache.get("flat64")
-        if flat is None:
-            flat = self.flat_hypotheses.astype(np.float64)
-            self._cache["flat64"] = flat
-        return flat
+        return self.cached("flat64", lambda: self.flat_hypotheses.astype(np.float64))
 
     def _flat64_squared(self) -> NDArray[np.float64]:
         """``S_i(v)^2`` (N, V) float64 (cached, shared)."""
-        sq = self._cache.get("flat64_sq")
-        if sq is None:
-            sq = np.square(self.flat_hypotheses, dtype=np.float64)
-            self._cache["flat64_sq"] = sq
-        return sq
+        return self.cached("flat64_sq", lambda: np.square(self.flat_hypotheses, dtype=np.float64))
 
     def combined(self) -> NDArray[np.float64]:
         """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64."""
@@ -213,20 +215,14 @@ class Belief:
 
     def entropy_tables(self, bins: int = BINS) -> EntropyTables:
         """Weight-independent bin tables for the ``bins``-bin entropy (computed once, shared)."""
-        key = f"entropy_tables_{int(bins)}"
-        tables = self._cache.get(key)
-        if tables is None:
-            tables = EntropyTables.build(self.flat_hypotheses, bins=bins)
-            self._cache[key] = tables
-        return tables
+        return self.cached(
+            f"entropy_tables_{int(bins)}",
+            lambda: EntropyTables.build(self.flat_hypotheses, bins=bins),
+        )
 
     def null_voxels(self) -> NDArray[np.bool_]:
         """Flat bool (V,): voxels where every hypothesis is exactly 0 (cached, shared)."""
-        null = self._cache.get("null")
-        if null is None:
-            null = self.flat_hypotheses.max(axis=0) == 0.0
-            self._cache["null"] = null
-        return null
+        return self.cached("null", lambda: self.flat_hypotheses.max(axis=0) == 0.0)
 
     def entropy(self, bins: int = BINS) -> NDArray[np.float64]:
         """Binned entropy H(v) in bits (eqs. 11-12) with ``bins`` equal bins, (R, R, R)."""

@@ -203,10 +203,9 @@ def near_truth(truth: PartialTruth, radius: float = NEAR_RADIUS) -> NDArray[np.i
 
 def occupancy_table(belief: Belief) -> NDArray[np.bool_]:
     """(V, N) bool ``S_i(v) >= 0.5`` (voxel-major for gathering along lines; cached, shared)."""
-    table = belief._cache.get("occupancy_vn")
-    if table is None:
-        table = np.ascontiguousarray((belief.flat_hypotheses >= 0.5).T)
-        belief._cache["occupancy_vn"] = table
+    table: NDArray[np.bool_] = belief.cached(
+        "occupancy_vn", lambda: np.ascontiguousarray((belief.flat_hypotheses >= 0.5).T)
+    )
     return table
 
 
@@ -242,10 +241,10 @@ def first_contacts(
 def packed_occupancy(belief: Belief) -> NDArray[np.uint8]:
     """(V, B) uint8, ``B = ceil(N / 8)``: bit ``b`` of byte ``j`` is ``S_{8j+b}(v) >= 0.5``
     (cached, shared)."""
-    table = belief._cache.get("occupancy_packed")
-    if table is None:
-        table = np.packbits(occupancy_table(belief), axis=1, bitorder="little")
-        belief._cache["occupancy_packed"] = table
+    table: NDArray[np.uint8] = belief.cached(
+        "occupancy_packed",
+        lambda: np.packbits(occupancy_table(belief), axis=1, bitorder="little"),
+    )
     return table
 
 
@@ -302,10 +301,9 @@ def line_masses(
 
 def packed_full(belief: Belief) -> NDArray[np.bool_]:
     """Flat (V,) bool: every hypothesis has ``S_i(v) >= 0.5`` (cached, shared)."""
-    full = belief._cache.get("occupancy_full")
-    if full is None:
-        full = np.asarray(occupancy_table(belief).all(axis=1), dtype=bool)
-        belief._cache["occupancy_full"] = full
+    full: NDArray[np.bool_] = belief.cached(
+        "occupancy_full", lambda: np.asarray(occupancy_table(belief).all(axis=1), dtype=bool)
+    )
     return full
 
 
@@ -347,30 +345,34 @@ def expected_observation(
     return terms.sum(axis=1) if aggregate == "sum" else terms.max(axis=1)
 
 
-def grouped_masses(mass: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(C, G) the outcome masses with contacts within one voxel along the line merged.
+def _group_ids(mass: NDArray[np.float64], merge: bool = True) -> NDArray[np.int64]:
+    """(C, K + 1) each outcome's group within its line, -1 where it has no mass.
 
-    Walking each line from its start, a contact position ``k`` joins the current group
-    if the group began at ``k - 1`` (so a group spans at most two adjacent voxels) and
-    starts a new group otherwise; the miss (last column) is its own group. Groups are
-    returned left-aligned, zero-padded (G <= K + 1).
-    """
+    Walking each line from its start, a contact position ``k`` joins the current group if
+    the group began at ``k - 1`` (``merge``: a group spans at most two adjacent voxels) and
+    starts a new group otherwise; the miss (last column) is its own group. One pass over
+    the K positions, vectorised over lines."""
     c, k1 = mass.shape
-    k = k1 - 1
-    groups = np.zeros((c, k1))
+    ids = np.full((c, k1), -1, dtype=np.int64)
     gi = np.full(c, -1, dtype=np.int64)  # index of the current group
     start = np.full(c, -10, dtype=np.int64)  # position where the current group began
-    rows = np.arange(c)
-    for j in range(k):
-        m = mass[:, j]
-        has = m > 0
-        new = has & (j > start + 1)
+    for j in range(k1):
+        has = mass[:, j] > 0
+        new = has & ((j > start + 1) | (not merge) | (j == k1 - 1))
         gi = np.where(new, gi + 1, gi)
         start = np.where(new, j, start)
-        sel = np.flatnonzero(has)
-        groups[rows[sel], gi[sel]] += m[sel]
-    groups[rows, gi + 1] += mass[:, k]
-    return groups
+        ids[has, j] = gi[has]
+    return ids
+
+
+def grouped_masses(mass: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(C, K + 1) the outcome masses with contacts within one voxel along the line merged
+    (:func:`_group_ids`), each line's groups left-aligned in order, zero-padded."""
+    c, k1 = mass.shape
+    ids = _group_ids(mass)
+    r, j = np.nonzero(ids >= 0)  # positions ascending in each row: the old summation order
+    out = np.bincount(r * k1 + ids[r, j], weights=mass[r, j], minlength=c * k1)
+    return np.asarray(out, dtype=np.float64).reshape(c, k1)
 
 
 def outcome_groups(
@@ -379,34 +381,21 @@ def outcome_groups(
     """The distinct predicted outcomes of each line: ``(row (G,), start (G,), mass (G,))``.
 
     ``start`` is the outcome's contact position along the line (the group's first
-    position, with ``merge`` grouping contacts within one voxel as
-    :func:`grouped_masses` does) or K for the miss; outcomes of zero mass are left out.
-    Rows in order, and within a row by position.
+    position, contacts within one voxel grouped with ``merge`` as :func:`grouped_masses`
+    does) or K for the miss; outcomes of zero mass are left out. Rows in order, and
+    within a row by position.
     """
-    c, k1 = mass.shape
-    k = k1 - 1
-    rows, starts, masses = [], [], []
-    start = np.full(c, -10, dtype=np.int64)
-    acc = np.zeros(c)
-    for j in range(k + 1):
-        m = mass[:, j]
-        has = m > 0
-        new = has & ((j > start + 1) | (not merge) | (j == k))
-        done = new & (start >= 0)  # the group that was open ends here
-        rows.append(np.flatnonzero(done))
-        starts.append(start[done])
-        masses.append(acc[done])
-        acc = np.where(new, m, np.where(has, acc + m, acc))
-        start = np.where(new, j, start)
-    done = start >= 0
-    rows.append(np.flatnonzero(done))
-    starts.append(start[done])
-    masses.append(acc[done])
-    row = np.concatenate(rows)
-    st = np.concatenate(starts)
-    ms = np.concatenate(masses)
-    order = np.lexsort((st, row))
-    return row[order].astype(np.int64), st[order].astype(np.int64), ms[order]
+    ids = _group_ids(mass, merge)
+    r, j = np.nonzero(ids >= 0)  # row-major: rows in order, positions ascending
+    g = ids[r, j]
+    first = np.ones(r.size, dtype=bool)
+    first[1:] = (r[1:] != r[:-1]) | (g[1:] != g[:-1])
+    starts = np.flatnonzero(first)
+    return (
+        r[starts].astype(np.int64),
+        j[starts].astype(np.int64),
+        np.add.reduceat(mass[r, j], starts) if starts.size else np.zeros(0),
+    )
 
 
 def outcome_entropy(mass: NDArray[np.float64]) -> NDArray[np.float64]:

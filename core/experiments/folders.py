@@ -89,6 +89,20 @@ def _claim_holder(marker: Path) -> dict[str, Any] | None:
     return other
 
 
+def usable_folder(folder: Path) -> bool:
+    """Whether ``folder`` exists (as a folder); a :class:`ResultsError` in one line when it
+    cannot be one (a file, a name too long, a path through a file)."""
+    try:
+        exists, is_dir = folder.exists(), folder.is_dir()
+    except OSError as exc:  # a name too long, a path through a file ...
+        raise ResultsError(
+            f"{folder}: cannot write results there ({exc.strerror or exc})"
+        ) from None
+    if exists and not is_dir:
+        raise ResultsError(f"{folder}: exists and is not a folder")
+    return is_dir
+
+
 def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = False) -> bool:
     """Check that ``folder`` may receive the run ``config``.
 
@@ -100,15 +114,7 @@ def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = Fa
             different config; the message names the folder and the keys.
     """
     folder = Path(folder)
-    try:
-        exists, is_dir = folder.exists(), folder.is_dir()
-    except OSError as exc:  # a name too long, a path through a file ...
-        raise ResultsError(
-            f"{folder}: cannot write results there ({exc.strerror or exc})"
-        ) from None
-    if exists and not is_dir:
-        raise ResultsError(f"{folder}: exists and is not a folder")
-    if is_dir:
+    if usable_folder(folder):
         if (folder / "sweep.json").exists():
             raise ResultsError(
                 f"{folder} is a sweep folder; a run or compare needs a folder of its own"

@@ -45,7 +45,7 @@ from tqdm import tqdm
 
 from core.errors import ConfigError, ResultsError
 from core.experiments.config import DEFAULTS, RunConfig
-from core.experiments.folders import holding
+from core.experiments.folders import holding, usable_folder
 from core.experiments.inputs import Resolver
 from core.experiments.probes import prebuild
 from core.experiments.results import (
@@ -269,12 +269,7 @@ def check_sweep_folder(root: str | Path, spec: SweepSpec) -> None:
     """Raise :class:`ResultsError` unless ``root`` may receive this sweep: not a file, not a
     run or compare folder, and no sweep of another grid in it (nothing is written)."""
     root = Path(root)
-    try:
-        exists, is_dir = root.exists(), root.is_dir()
-    except OSError as exc:
-        raise ResultsError(f"{root}: cannot write results there ({exc.strerror or exc})") from None
-    if exists and not is_dir:
-        raise ResultsError(f"{root}: exists and is not a folder")
+    usable_folder(root)
     for name in ("summary.json", "progress.json"):
         if (root / name).is_file():
             raise ResultsError(

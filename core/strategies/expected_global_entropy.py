@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from core.belief import Belief
 from core.choices import UpdateMethod
 from core.errors import ConfigError
-from core.lines import NEAR_RADIUS
+from core.lines import NEAR_RADIUS, candidate_lines
 from core.optimise import DEFAULT_ANNEAL, Anneal
 from core.strategies.base import DEFAULT_SCORE, register
 from core.strategies.global_entropy import (
@@ -31,7 +31,6 @@ from core.strategies.global_entropy import (
     SHORTLIST,
     GlobalEntropyStrategy,
     Scenarios,
-    candidate_lines,
 )
 from core.truth import PartialTruth
 
@@ -79,14 +78,10 @@ class ExpectedGlobalEntropyStrategy(GlobalEntropyStrategy):
         self, belief: Belief, p: NDArray[np.bool_], cand: NDArray[np.int64]
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], Scenarios]:
         """Outcome rows for every candidate: ``(owner (S,), prob (S,), scenarios (S))``."""
-        _, _, vox, counts = candidate_lines(p, cand)
+        lines = candidate_lines(p, cand)
         c_flat = belief.combined().reshape(-1)
-        k = vox.shape[1]
+        k, counts, on, flats = lines.width, lines.counts, lines.valid, lines.flats
         pos = np.arange(k)[None, :]
-        on = pos < counts[:, None]
-        flats = np.where(
-            on, np.ravel_multi_index(tuple(np.moveaxis(np.clip(vox, 0, None), -1, 0)), p.shape), 0
-        )
         cl = np.where(on, np.clip(c_flat[flats], 0.0, 1.0), 0.0)
         surv = np.cumprod(1.0 - cl, axis=1)
         before = np.concatenate([np.ones((cand.size, 1)), surv[:, :-1]], axis=1)

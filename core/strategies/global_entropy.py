@@ -49,12 +49,11 @@ from numpy.typing import NDArray
 from core.belief import Belief, frequency_weights
 from core.choices import UpdateMethod
 from core.errors import ConfigError
-from core.geometry import approach_lines, approach_vectors, traverse_many
 from core.least_change import least_change_weights
-from core.lines import NEAR_RADIUS, LineCache, check_radius
+from core.lines import NEAR_RADIUS, LineCache, candidate_lines, check_radius
 from core.lookahead import LookaheadProblem, lookahead_weights
 from core.optimise import DEFAULT_ANNEAL, Anneal, check_step_size, update_weights
-from core.probe import IdealProbe, first_hits
+from core.probe import IdealProbe
 from core.strategies.base import (
     DEFAULT_SCORE,
     Selection,
@@ -62,7 +61,6 @@ from core.strategies.base import (
     best_candidate,
     candidate_targets,
     check_score,
-    flat_to_voxels,
     make_selection,
     register,
 )
@@ -80,18 +78,6 @@ SHORTLIST = 24
 #: candidates the batched thesis look-ahead ranks best that are rescored exactly (the choice
 #: is then made among them by the exact score; bench/bench_lookahead.py measures it)
 REFINE = 6
-
-
-def candidate_lines(
-    p: NDArray[np.bool_], cand: NDArray[np.int64]
-) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
-    """Targets (C, 3), approach vectors (C, 3) and traversed touch lines ((C, K, 3),
-    counts (C,)) of candidates ``cand`` on ``p``."""
-    targets = flat_to_voxels(p.shape, cand)
-    a = approach_vectors(p, targets)
-    entry, d = approach_lines(p.shape, targets, a)
-    vox, counts = traverse_many(entry, d, p.shape)
-    return targets, a, vox, counts
 
 
 def _encode_rows(scenarios: Scenarios) -> NDArray[np.int64]:
@@ -348,19 +334,15 @@ class GlobalEntropyStrategy(Strategy):
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], Scenarios]:
         """Simulated observations of candidates on ``p``: targets (C, 3), approaches
         (C, 3) and one scenario per candidate."""
-        targets, a, vox, counts = candidate_lines(p, cand)
-        first = first_hits(p, vox, counts)
-        k = vox.shape[1]
-        pos = np.arange(k)[None, :]
-        last = np.where(first >= 0, first, counts - 1)
+        lines = candidate_lines(p, cand)
+        occ = p.reshape(-1)[lines.flats] & lines.valid
+        first = np.where(occ.any(axis=1), np.argmax(occ, axis=1), -1)  # first P voxel, or -1
+        pos = np.arange(lines.width)[None, :]
+        last = np.where(first >= 0, first, lines.counts - 1)
         valid = pos <= last[:, None]
         vals = (pos == first[:, None]).astype(float)
-        flats = np.where(
-            valid,
-            np.ravel_multi_index(tuple(np.moveaxis(np.clip(vox, 0, None), -1, 0)), p.shape),
-            0,
-        )
-        return targets, a, Scenarios(flats, vals, valid)
+        flats = np.where(valid, lines.flats, 0)
+        return lines.targets, lines.approaches, Scenarios(flats, vals, valid)
 
     def _lookahead_one(
         self, belief: Belief, truth: PartialTruth, scenarios: Scenarios, i: int
