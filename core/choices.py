@@ -72,3 +72,10 @@ class Detector(StrEnum):
 
     THRESHOLD = "threshold"  # the reading exceeds the force threshold
     CUSUM = "cusum"  # a one-sided CUSUM of the reading exceeds the threshold
+
+
+class PriorKind(StrEnum):
+    """Where the hypotheses come from: the hand-made generator, or the learned network."""
+
+    GENERATOR = "generator"  # core.hypotheses.generator: a mixture of shape priors
+    LEARNED = "learned"  # core.prior.learned: the shipped MC-dropout network (learned extra)

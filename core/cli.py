@@ -18,7 +18,7 @@ from typing import NoReturn
 from core import __version__
 from core.errors import TactileGlancesError
 
-COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report")
+COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report", "prior")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -16,10 +16,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from core.errors import ConfigError
 from core.grid import Grid
 from core.hypotheses.generator import GENERATOR_VERSION, PARAMS, generate_hypotheses
 from core.io import DiskCache, content_key
 from core.objects import ObjectMesh
+from core.prior.learned import LearnedPrior, load_learned
 from core.view import (
     VIEW_VERSION,
     Camera,
@@ -94,6 +96,35 @@ def _reader(key: str) -> Callable[[Path], Prepared]:
     return read
 
 
+def run_camera(obj: ObjectMesh) -> Camera:
+    """The camera of a run: aimed at what the fixed survey camera saw of ``obj`` in its rest pose."""
+    pose = np.asarray(obj.rest_pose, dtype=float)
+    return aimed_camera(capture(obj.mesh, survey_camera(pose)).points, pose)
+
+
+def view_and_truth(
+    obj: ObjectMesh, camera: Camera, resolution: int, span: int
+) -> tuple[Grid, DepthView, NDArray[np.bool_], float | None, dict[str, float]]:
+    """The grid fitted to what ``camera`` sees, the depth view, the ground truth on that grid,
+    the fraction of the volume outside it, and seconds per stage (view, ground_truth).
+
+    The grid and the view depend on the seen side only; the ground truth is the mesh
+    voxelised on that grid (:func:`core.voxelize.ground_truth_voxels`).
+    """
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    shot = capture(obj.mesh, camera)
+    pose = np.asarray(obj.rest_pose, dtype=float)
+    grid = Grid.fit(view_bounds(shot, pose), resolution=resolution, span=span)
+    view = voxelise_shot(shot, grid)
+    timings["view"] = time.perf_counter() - t
+    t = time.perf_counter()
+    gt = ground_truth_voxels(obj.mesh, grid)
+    outside = volume_outside(obj.mesh, grid)
+    timings["ground_truth"] = time.perf_counter() - t
+    return grid, view, gt, outside, timings
+
+
 def prepare(
     obj: ObjectMesh,
     resolution: int = 40,
@@ -103,6 +134,8 @@ def prepare(
     camera: Camera | None = None,
     span: int | None = None,
     use_cache: bool = True,
+    prior: str = "generator",
+    model: LearnedPrior | None = None,
 ) -> Prepared:
     """Grid, ground truth, depth view and hypotheses for an :class:`core.objects.ObjectMesh`.
 
@@ -117,19 +150,30 @@ def prepare(
     (``obj.sha256``), its rest pose, the camera, resolution and span, the view
     and generator versions and parameters, ``n`` and ``seed``. An unreadable
     cache entry is recomputed, never fatal.
+
+    ``prior="learned"`` samples the hypotheses from the learned network
+    (:mod:`core.prior.learned`; ``model``, default the shipped one) instead of the
+    generator; its cache key holds the model's sha256 in place of the generator's
+    version and parameters.
     """
     t0 = time.perf_counter()
     span = int(round(0.8 * resolution)) if span is None else int(span)
     pose = np.asarray(obj.rest_pose, dtype=float)
-    if camera is None:  # a fixed survey view finds the object; the camera is aimed from it
-        cam = aimed_camera(capture(obj.mesh, survey_camera(pose)).points, pose)
-    else:
-        cam = camera
+    # a fixed survey view finds the object; the camera is aimed from it
+    cam = run_camera(obj) if camera is None else camera
+    if prior not in ("generator", "learned"):
+        raise ConfigError(f"unknown prior {prior!r}; expected generator or learned")
+    if prior == "learned" and model is None:
+        model = load_learned()
+    # generator keys as they always were; the learned prior's name its model
+    source = (
+        (GENERATOR_VERSION, VIEW_VERSION, PARAMS)
+        if model is None
+        else ("learned", model.sha256, VIEW_VERSION)
+    )
     key = content_key(
         "prepare",
-        GENERATOR_VERSION,
-        VIEW_VERSION,
-        PARAMS,
+        *source,
         obj.sha256,
         pose,
         cam.to_dict(),
@@ -143,18 +187,12 @@ def prepare(
         if out is not None:
             out.seconds = time.perf_counter() - t0
             return out
-    timings: dict[str, float] = {}
+    grid, view, gt, outside, timings = view_and_truth(obj, cam, resolution, span)
     t = time.perf_counter()
-    shot = capture(obj.mesh, cam)
-    grid = Grid.fit(view_bounds(shot, pose), resolution=resolution, span=span)
-    view = voxelise_shot(shot, grid)
-    timings["view"] = time.perf_counter() - t
-    t = time.perf_counter()
-    gt = ground_truth_voxels(obj.mesh, grid)
-    outside = volume_outside(obj.mesh, grid)
-    timings["ground_truth"] = time.perf_counter() - t
-    t = time.perf_counter()
-    hyps = generate_hypotheses(view, grid, n=n, seed=seed)
+    if model is None:
+        hyps = generate_hypotheses(view, grid, n=n, seed=seed)
+    else:
+        hyps = model.sample(view, grid, n=n, seed=seed)
     timings["hypotheses"] = time.perf_counter() - t
     if use_cache:
         PREPARED_CACHE.save_npz(

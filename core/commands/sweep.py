@@ -7,7 +7,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-from core.choices import ProbeKind, UpdateMethod, WeightMode, values
+from core.choices import PriorKind, ProbeKind, UpdateMethod, WeightMode, values
 from core.commands.common import out_folder
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
@@ -42,6 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         ("--update", "METHOD", f"weight updates: {', '.join(values(UpdateMethod))}", "update"),
         ("--probes", "PROBE", f"probes: {', '.join(values(ProbeKind))}", "probe"),
         ("--seeds", "S", "seeds", "seed"),
+        ("--priors", "PRIOR", f"hypothesis priors: {', '.join(values(PriorKind))}", "prior"),
     )
     for flag, metavar, text, key in lists:
         default = f"{DEFAULTS[key]:g}" if key == "step_size" else str(DEFAULTS[key])
@@ -137,6 +138,7 @@ def main(args: argparse.Namespace) -> int:
         updates=parse_list(args.update),
         probes=parse_list(args.probes),
         seeds=parse_list(args.seeds, int),
+        priors=parse_list(args.priors),
         base=shared_options(args),
     )
     check_sweep_folder(args.out, spec)  # before anything is written into it

@@ -2,7 +2,8 @@
 
 Which pairs: each physical set-up against the ideal probe (same strategy,
 weights, step size, update), each strategy against ``random`` (same probe and
-setting), and each update against ``thesis`` (same probe, strategy, setting).
+setting), each update against ``thesis`` (same probe, strategy, setting), line against
+target scoring, and the learned prior against the generator (same everything else).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
+from core.experiments.labels import prior_of, without_prior
 from core.experiments.stats import paired
 from core.strategies import STRATEGIES
 
@@ -37,11 +39,18 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
         base = by_key.get((probe, weights, step, STRATEGIES[0], update))
         if strategy != STRATEGIES[0] and base is not None:
             comparisons.append((f"{strategy} - {STRATEGIES[0]} | {probe}, {setting}", r, base))
-        if strategy.endswith(" [line]"):
-            target = strategy[: -len(" [line]")] + " [target]"
+        if " [line]" in strategy:
+            target = strategy.replace(" [line]", " [target]", 1)
             if (probe, weights, step, target, update) in by_key:
                 other = by_key[(probe, weights, step, target, update)]
                 comparisons.append((f"{strategy} - {target} | {probe}, {setting}", r, other))
+        if without_prior(strategy) != strategy:
+            key = (probe, weights, step, without_prior(strategy), update)
+            if key in by_key:
+                comparisons.append(
+                    (f"{prior_of(strategy)} - generator prior | {without_prior(strategy)}, "
+                     f"{probe}, {setting}", r, by_key[key])
+                )  # fmt: skip
         if update != "thesis" and (probe, weights, step, strategy, "thesis") in by_key:
             other = by_key[(probe, weights, step, strategy, "thesis")]
             comparisons.append(

@@ -27,6 +27,7 @@ from typing import Any
 
 from core.choices import (
     ObservationKind,
+    PriorKind,
     ProbeKind,
     UpdateMethod,
     WeightMode,
@@ -96,6 +97,13 @@ class RunConfig:
         "hypotheses file (default: generate N hypotheses from a depth view, cached)",
         metavar="FILE.npz",
         sweepable=True,  # not a shared sweep option
+    )
+    prior: PriorKind = option(
+        PriorKind.GENERATOR,
+        "where generated hypotheses come from: the hand-made generator, or the learned "
+        "MC-dropout network (learned extra; R = 40 only)",
+        choices=PriorKind,
+        sweepable=True,
     )
     probe: ProbeKind = option(
         ProbeKind.IDEAL,
@@ -284,8 +292,9 @@ class RunConfig:
             if self.score != "target" and takes_option(self.strategy, "score")
             else ""
         )
+        prior = f"_{self.prior}" if self.prior != "generator" else ""  # generator runs keep theirs
         return (
-            f"{self.object_name}_{self.strategy}{score}_d{self.step_size:g}_{self.weights}"
+            f"{self.object_name}{prior}_{self.strategy}{score}_d{self.step_size:g}_{self.weights}"
             f"_{self.update}_{self.probe}_s{self.seed}"
         )
 
@@ -360,7 +369,7 @@ DEFAULTS: dict[str, Any] = RunConfig().to_dict()
 #: flat keys a sweep varies or that name a run's inputs (left out of :func:`options_note`)
 _AXES = frozenset({
     "object", "mesh", "hypotheses", "probe", "strategy", "score", "step_size", "weights",
-    "update", "seed", "hypotheses_seed", "snapshots", "plots", "video", "bounds",
+    "update", "seed", "hypotheses_seed", "snapshots", "plots", "video", "bounds", "prior",
 })  # fmt: skip
 
 
@@ -375,7 +384,8 @@ def not_applicable(config: Mapping[str, Any], *, probes: Sequence[str] | None = 
     """The options set away from their defaults that this run would ignore, as flags with
     the reason: physical options on the ideal probe, ``--track-object`` with a fixed object,
     ``--cusum-drift`` with the threshold detector, ``--patch-radius`` with point
-    observations, ``--n`` / ``--resolution`` / ``--hypotheses-seed`` with a hypotheses file.
+    observations, ``--n`` / ``--resolution`` / ``--hypotheses-seed`` / ``--prior`` with a
+    hypotheses file.
     ``probes`` are the probes the options serve (default: the config's own)."""
     c = dict(config)
     used = set(probes or [str(c.get("probe", DEFAULTS["probe"]))])
@@ -399,7 +409,7 @@ def not_applicable(config: Mapping[str, Any], *, probes: Sequence[str] | None = 
     if c.get("hypotheses"):
         out += [
             f"{flag(k)} (taken from the hypotheses file)"
-            for k in ("n", "resolution", "hypotheses_seed")
+            for k in ("n", "resolution", "hypotheses_seed", "prior")
             if changed(k)
         ]
     return out

@@ -18,11 +18,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from core.choices import PriorKind
 from core.errors import ConfigError
 from core.experiments.config import RunConfig
 from core.grid import Grid
 from core.hypotheses import HypothesisSet, load_hypotheses, prepare
 from core.objects import ObjectMesh, resolve_object
+from core.prior.learned import load_learned
+from core.prior.split import split_category
 from core.view import DepthView
 from core.voxelize import ground_truth_voxels, volume_outside
 
@@ -134,14 +137,23 @@ class Resolver:
         view: DepthView | None = None
         hidden: NDArray[np.bool_] | None = None
         if self.hypothesis_set is None:
+            model = load_learned() if c.prior == PriorKind.LEARNED else None
             prep = prepare(
-                self.obj, resolution=int(c.resolution), n=int(c.n), seed=c.effective_hypotheses_seed
+                self.obj,
+                resolution=int(c.resolution),
+                n=int(c.n),
+                seed=c.effective_hypotheses_seed,
+                model=model,
             )
             grid, gt, hyps, view = prep.grid, prep.ground_truth, prep.hypotheses, prep.view
             hidden = view.view_unknown
             outside = prep.volume_outside
             source = "generated"
-            extra = {"cache_key": prep.key}
+            extra = {
+                "cache_key": prep.key,
+                "prior": str(c.prior),
+                "model_sha256": None if model is None else model.sha256,
+            }
             prepare_info = {
                 "prepare_cache_hit": bool(prep.cache_hit),
                 "prepare_stages_s": dict(prep.timings),
@@ -171,6 +183,7 @@ class Resolver:
                 "extents_m": np.asarray(self.obj.mesh.extents, dtype=float).tolist(),
                 "ground_truth_voxels": int(np.count_nonzero(gt)),
                 "volume_outside_grid": outside,
+                "split_category": split_category(self.obj.name),
             },
             "hypotheses": {
                 "source": source,

@@ -7,25 +7,46 @@ from typing import Any
 from core.experiments.results import compatible_value
 from core.strategies import takes_option
 
+#: what separates a label's strategy from the prior it ran on (``variance [line] · learned``)
+PRIOR_MARK = " · "
+
 
 def strategy_label(cfg: dict[str, Any]) -> str:
     """The strategy's name, with its scoring rule for the strategies that take one
     (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
-    target rule), so runs scored differently are never averaged together."""
+    target rule), and the prior when it is not the generator (``variance [line] · learned``),
+    so runs scored differently or on other priors are never averaged together."""
     strategy = str(cfg.get("strategy"))
-    if not takes_option(strategy, "score"):
-        return strategy
-    return f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
+    label = strategy
+    if takes_option(strategy, "score"):
+        label = f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
+    prior = str(cfg.get("prior", compatible_value("prior")))
+    return label if prior == "generator" else f"{label}{PRIOR_MARK}{prior}"
 
 
 def base_strategy(label: str) -> str:
     """The registry name in a :func:`strategy_label`."""
-    return label.split(" [", 1)[0]
+    return label.split(PRIOR_MARK, 1)[0].split(" [", 1)[0].split(" (", 1)[0]
 
 
 def score_of(label: str) -> str:
     """The scoring rule in a :func:`strategy_label` (``""`` for strategies without one)."""
-    return label.split(" [", 1)[1].rstrip("]") if " [" in label else ""
+    head = label.split(PRIOR_MARK, 1)[0]
+    return head.split(" [", 1)[1].split("]", 1)[0] if " [" in head else ""
+
+
+def prior_of(label: str) -> str:
+    """The prior in a :func:`strategy_label` (``generator`` where it names none)."""
+    return label.split(PRIOR_MARK, 1)[1].split(" (", 1)[0] if PRIOR_MARK in label else "generator"
+
+
+def without_prior(label: str) -> str:
+    """``label`` as the generator's runs of the same strategy are labelled."""
+    if PRIOR_MARK not in label:
+        return label
+    head, tail = label.split(PRIOR_MARK, 1)
+    rest = tail.split(" (", 1)
+    return head + (f" ({rest[1]}" if len(rest) > 1 else "")
 
 
 def _repeats(data: dict[str, Any]) -> float:

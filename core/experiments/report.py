@@ -37,8 +37,9 @@ import numpy as np
 
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
-from core.experiments.labels import base_strategy, score_of
+from core.experiments.labels import base_strategy, prior_of, score_of
 from core.experiments.plots import jaccard_plot
+from core.experiments.priors import priors_markdown
 from core.experiments.results import write_csv
 from core.experiments.stats import Interval, t_interval
 from core.experiments.summaries import RunSummary, find_runs
@@ -71,6 +72,7 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "chamfer_mm_final",
     "repeat_fraction",
     "score",
+    "prior",
 )
 
 
@@ -332,6 +334,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
     lines += paired_markdown(rows)
+    lines += priors_markdown(runs or [])
     objs = sorted({o for r in rows for o in r.objects})
     lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
     return "\n".join(lines)
@@ -348,6 +351,7 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "step_size": r.step_size,
             "strategy": base_strategy(r.strategy),
             "score": score_of(r.strategy),
+            "prior": prior_of(r.strategy),
             "n_objects": r.n_objects,
             "n_runs": r.n_runs,
             "touches": r.touches,

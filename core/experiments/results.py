@@ -159,7 +159,7 @@ NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video", "bou
 #: sweeps stay valid and resumable), and at its default it does not enter a run's key.
 COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
     "observation", "patch_radius", "sensing", "force_noise", "detector", "cusum_drift",
-    "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg",
+    "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg", "prior",
 })  # fmt: skip
 
 

@@ -11,6 +11,7 @@ from typing import Any
 
 from core.errors import ResultsError
 from core.experiments.labels import _repeats, strategy_label
+from core.prior.split import split_category
 
 
 @dataclass
@@ -30,6 +31,8 @@ class RunSummary:
     chamfer: list[float] = field(default_factory=list)  # mm per touch (empty before it existed)
     config: dict[str, Any] = field(default_factory=dict)  # the run's flat config
     repeats: float = float("nan")  # touches that repeated an earlier one (NaN before the audit)
+    prior: str = "generator"  # where the hypotheses came from (the generator before --prior)
+    category: str = "not-in-split"  # the learned prior's split category of the run's view
 
     @property
     def unit(self) -> tuple[str, int]:
@@ -123,7 +126,17 @@ def _run_summary(path: Path, data: dict[str, Any], cfg: dict[str, Any]) -> RunSu
         outcomes={str(k): int(v) for k, v in outcomes.items()},
         discrepancy=dict(_field(data, "discrepancy", dict, {}) or {}),
         config=dict(cfg),
+        prior=str(cfg.get("prior", "generator")),
+        category=_category(data, str(cfg.get("object"))),
     )
+
+
+def _category(data: dict[str, Any], name: str) -> str:
+    """The run's split category: as written, else (runs from before it) from the split."""
+    obj = data.get("object")
+    if isinstance(obj, dict) and isinstance(obj.get("split_category"), str):
+        return str(obj["split_category"])
+    return split_category(name)
 
 
 def _tell_objects_apart(runs: list[RunSummary]) -> None:

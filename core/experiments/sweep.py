@@ -90,10 +90,13 @@ RUNS_COLUMNS: tuple[str, ...] = (
     "update",
     "score",
     "repeats",
+    "prior",
 )
 
 #: Options of a grid point that vary across the sweep.
-GRID_KEYS = ("object", "strategy", "score", "step_size", "weights", "update", "probe", "seed")
+GRID_KEYS = (
+    "object", "prior", "strategy", "score", "step_size", "weights", "update", "probe", "seed",
+)  # fmt: skip
 
 
 def run_key(config: RunConfig) -> str:
@@ -251,6 +254,7 @@ def _write_index(
             "weights": c.weights,
             "update": c.update,
             "score": c.score,
+            "prior": c.prior,
             "probe": c.probe,
             "seed": c.seed,
             "touches": c.touches,
@@ -289,6 +293,7 @@ def _check_sweep_json(root: Path, spec: SweepSpec, *, write: bool = True) -> Non
         diff = config_diff(existing.get("spec", {}).get("base", {}), grid["spec"]["base"])
         old_spec = dict(existing.get("spec", {}))
         old_spec.setdefault("scores", ["target"])  # sweeps from before --score used that rule
+        old_spec.setdefault("priors", ["generator"])  # and from before --prior, the generator
         diff += [k for k in grid["spec"] if k != "base" and old_spec.get(k) != grid["spec"][k]]
         if diff:
             raise ResultsError(

@@ -1,7 +1,7 @@
 """What a sweep runs: the grid of run configs, and the command line's lists of objects.
 
-:class:`SweepSpec` is the grid (objects x strategies x scores x step sizes x weight modes
-x updates x probes x seeds) plus the options every run shares;
+:class:`SweepSpec` is the grid (objects x priors x strategies x scores x step sizes x
+weight modes x updates x probes x seeds) plus the options every run shares;
 :func:`parse_list`, :func:`expand_objects` and :func:`expand_meshes` turn the
 command line's lists into it; :func:`prebuild_keys` picks one config per
 distinct set of inputs so a sweep builds each object's inputs once.
@@ -35,6 +35,7 @@ class SweepSpec:
     probes: list[str] = field(default_factory=lambda: ["ideal"])
     seeds: list[int] = field(default_factory=lambda: [0])
     meshes: list[str] = field(default_factory=list)
+    priors: list[str] = field(default_factory=lambda: [DEFAULTS["prior"]])
     base: dict[str, Any] = field(default_factory=dict)
 
     def configs(self) -> list[RunConfig]:
@@ -49,6 +50,7 @@ class SweepSpec:
             ("--update", self.updates),
             ("--probes", self.probes),
             ("--seeds", self.seeds),
+            ("--priors", self.priors),
         ):
             if not values:
                 raise ConfigError(f"{flag}: an empty list, expected at least one value")
@@ -60,8 +62,9 @@ class SweepSpec:
                 raise ConfigError(f"{flag}: {', '.join(twice)} given twice, expected each once")
         sources = [("object", o) for o in self.objects] + [("mesh", m) for m in self.meshes]
         out = []
-        for (kind, src), strat, score, step, wmode, update, probe, seed in itertools.product(
+        for (kind, src), prior, strat, score, step, wmode, update, probe, seed in itertools.product(
             sources,
+            self.priors,
             self.strategies,
             self.scores,
             self.step_sizes,
@@ -73,6 +76,7 @@ class SweepSpec:
             if score != self.scores[0] and not takes_option(strat, "score"):
                 continue  # a strategy without a scoring rule runs once, under the first
             c = RunConfig.from_dict(self.base).replace(
+                prior=prior,
                 strategy=strat,
                 score=score,
                 step_size=float(step),
@@ -99,7 +103,10 @@ def prebuild_keys(configs: Sequence[RunConfig]) -> list[RunConfig]:
     seen: dict[tuple[Any, ...], RunConfig] = {}
     for c in configs:
         phys = c.physical.coacd if c.probe == "physical" else None
-        key = (c.object, c.mesh, c.hypotheses, c.resolution, c.n, c.effective_hypotheses_seed, phys)
+        key = (
+            c.object, c.mesh, c.hypotheses, c.prior, c.resolution, c.n,
+            c.effective_hypotheses_seed, phys,
+        )  # fmt: skip
         seen.setdefault(key, c)
     return list(seen.values())
 

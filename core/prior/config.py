@@ -1,0 +1,79 @@
+"""``docs/prior.toml``: the learned prior's data, network and training settings."""
+
+from __future__ import annotations
+
+import subprocess
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from core.errors import ConfigError
+from core.prior.data import DataSpec
+from core.prior.settings import NetConfig, TrainConfig
+from core.prior.split import PriorSplit
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    out: str
+    data: DataSpec
+    net: NetConfig
+    train: TrainConfig
+    path: str
+
+
+def _table(d: dict, key: str, cls: type, label: str) -> Any:
+    table = d.get(key, {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"{label}: [{key}] must be a table")
+    known = {f.name for f in fields(cls)}
+    bad = sorted(set(table) - known)
+    if bad:
+        raise ConfigError(
+            f"{label}: unknown key {bad[0]!r} in [{key}]; expected some of {sorted(known)}"
+        )
+    try:
+        return cls(**table)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{label}: [{key}]: {exc}") from None
+
+
+def load_config(path: str | Path) -> PriorConfig:
+    """Read and check ``path``; a missing file or unknown key is a one-line ConfigError."""
+    label = str(path)
+    try:
+        d = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{label}: no such config file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"{label}: not a readable TOML file ({exc})") from None
+    train = _table(d, "train", TrainConfig, label)
+    net = _table(d, "net", NetConfig, label)
+    data = _table(d, "data", DataSpec, label)
+    if net.resolution != data.resolution:
+        raise ConfigError(
+            f"{label}: [net] resolution {net.resolution} != [data] resolution {data.resolution}"
+        )
+    return PriorConfig(str(d.get("out", "results/prior")), data, net, train, label)
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=5, cwd=Path(__file__).resolve().parent)  # fmt: skip
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def provenance(cfg: PriorConfig, digest: str, split: PriorSplit) -> dict:
+    """What a checkpoint records about how it was made."""
+    return {
+        "config": cfg.path,
+        "data_hash": digest,
+        "data": cfg.data.__dict__,
+        "split_seed": split.seed,
+        "holdout_models": list(split.holdout_models),
+        "commit": git_commit(),
+    }

@@ -1,0 +1,190 @@
+"""Training, export and inference of the learned prior (train and learned extras; skipped without)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.errors import ConfigError, HypothesisError
+from core.grid import Grid
+from core.objects import load_object
+from core.pipeline import prepare, run_camera, view_and_truth
+from core.prior.data import PairSet, posed_object
+from core.prior.settings import NetConfig, TrainConfig
+
+R = 16
+TINY = NetConfig(resolution=R, width=4, bottleneck_channels=8, latent=16)
+
+
+@pytest.fixture(scope="module")
+def tiny_pairs() -> PairSet:
+    """Eight fixed pairs at R = 16 from bundled objects (two yaws each), as train and val."""
+    rows: dict[str, list] = {"occupied": [], "free": [], "truth": []}
+    labels = []
+    for name in ("mug", "bottle", "box", "bowl"):
+        for yaw in (0.0, 60.0):
+            obj = posed_object(load_object(name).mesh, 0, yaw, f"mesh:{name}")
+            _, view, truth, _, _ = view_and_truth(obj, run_camera(obj), R, 13)
+            for k, a in (
+                ("occupied", view.view_occupied),
+                ("free", view.view_free),
+                ("truth", truth),
+            ):
+                rows[k].append(np.packbits(a.reshape(-1)))
+            labels.append(f"{name}@{yaw:g}")
+    arrays = {k: np.stack(v) for k, v in rows.items()}
+    twice = {k: np.concatenate([v, v]) for k, v in arrays.items()}
+    roles = np.array(["train"] * 8 + ["val"] * 8)
+    return PairSet(**twice, labels=np.array(labels * 2), roles=roles, resolution=R)
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_pairs, tmp_path_factory):
+    """A tiny network trained 40 steps, its loss before and after, and its export."""
+    torch = pytest.importorskip("torch", reason="the train extra is not installed")
+    pytest.importorskip("onnx", reason="the train extra is not installed")
+    from core.prior.export import export_checkpoint
+    from core.prior.network import CompletionNet
+    from core.prior.train import train, validation_loss
+
+    folder = tmp_path_factory.mktemp("train")
+    cfg = TrainConfig(
+        steps=40, batch=4, draws=2, eval_every=20, val_examples=8, threads=1, warmup=5, lr=3e-3
+    )
+    torch.manual_seed(cfg.seed)
+    before = validation_loss(CompletionNet(TINY), tiny_pairs.select("val"), cfg)
+    state = train(tiny_pairs, folder, TINY, cfg, meta={"data_hash": "tiny"})
+    model = export_checkpoint(folder, folder / "model")
+    return {"folder": folder, "cfg": cfg, "before": before, "state": state, "model": model}
+
+
+def test_the_loss_falls_on_a_fixed_tiny_set(trained):
+    state = trained["state"]
+    assert state.finished and state.step == 40
+    after = state.history[-1]["val_loss"]
+    assert after < 0.8 * trained["before"], (trained["before"], after)
+
+
+def test_training_resumes_to_the_same_weights(tiny_pairs, trained, tmp_path):
+    """Stopped at step 20 and resumed = 40 steps in one go (batches and masks follow the step)."""
+    import torch
+
+    from core.prior.train import load_checkpoint, train
+
+    cfg = trained["cfg"]
+    train(tiny_pairs, tmp_path, TINY, cfg, meta={"data_hash": "tiny"}, stop_at=20)
+    ckpt20 = load_checkpoint(tmp_path)
+    assert ckpt20["step"] == 20
+    state = train(tiny_pairs, tmp_path, TINY, cfg, meta={"data_hash": "tiny"})
+    assert state.step == 40
+    a = load_checkpoint(tmp_path)["model"]
+    b = load_checkpoint(trained["folder"])["model"]
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+
+
+def test_onnx_matches_torch_and_samples_are_reproducible(trained):
+    pytest.importorskip("onnxruntime", reason="the learned extra is not installed")
+    import torch
+
+    from core.prior.learned import load_learned
+    from core.prior.network import CompletionNet
+    from core.prior.train import load_checkpoint
+
+    model = load_learned(trained["model"])
+    assert model.resolution == R
+    net = CompletionNet(TINY)
+    net.load_state_dict(load_checkpoint(trained["folder"])["model"])
+    net.eval()
+    prep = prepare(load_object("mug"), resolution=R, span=13, n=2, use_cache=False)
+    x = np.stack([prep.view.view_occupied, prep.view.view_free])[None].astype(np.float32)
+    masks = model.masks(7, seed=5)
+    with torch.no_grad():
+        want = net(torch.from_numpy(x), *(torch.from_numpy(m) for m in masks)).numpy()
+    assert np.allclose(model.logits(x, masks), want, atol=1e-4)
+    assert np.array_equal(model.logits(x, masks, chunk=3), model.logits(x, masks, chunk=7))
+    h = model.sample(prep.view, prep.grid, n=12, seed=3)
+    assert h.shape == (12, R, R, R) and h.dtype == np.float32
+    assert np.array_equal(h, model.sample(prep.view, prep.grid, n=12, seed=3))
+    assert not np.array_equal(h, model.sample(prep.view, prep.grid, n=12, seed=4))
+    assert np.all(h[:, prep.view.view_occupied] == 1) and np.all(h[:, prep.view.view_free] == 0)
+    assert 0.0 <= h.min() and h.max() <= 1.0
+
+
+def test_prepare_with_the_learned_prior_has_its_own_cache_key(trained):
+    pytest.importorskip("onnxruntime", reason="the learned extra is not installed")
+    from core.prior.learned import load_learned
+
+    model = load_learned(trained["model"])
+    obj = load_object("mug")
+    gen = prepare(obj, resolution=R, span=13, n=4, seed=1)
+    learned = prepare(obj, resolution=R, span=13, n=4, seed=1, model=model)
+    again = prepare(obj, resolution=R, span=13, n=4, seed=1, model=model)
+    assert learned.key != gen.key and again.cache_hit and not learned.cache_hit
+    assert np.array_equal(again.hypotheses, learned.hypotheses)
+    assert np.array_equal(learned.ground_truth, gen.ground_truth)
+
+
+def test_bad_model_files_are_one_line_errors(trained, tmp_path):
+    pytest.importorskip("onnxruntime", reason="the learned extra is not installed")
+    from core.prior.learned import load_learned
+
+    src = Path(trained["model"])
+    with pytest.raises(ConfigError, match="no learned prior model here"):
+        load_learned(tmp_path / "completion.onnx")
+    (tmp_path / "completion.onnx").write_bytes(src.read_bytes())
+    with pytest.raises(ConfigError, match="metadata is missing"):
+        load_learned(tmp_path / "completion.onnx")
+    meta = json.loads(src.with_name("completion.json").read_text())
+    (tmp_path / "completion.json").write_text(json.dumps(meta))
+    data = bytearray(src.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (tmp_path / "completion.onnx").write_bytes(bytes(data))
+    with pytest.raises(ConfigError, match="sha256 does not match"):
+        load_learned(tmp_path / "completion.onnx")
+    junk = b"not an onnx model"
+    (tmp_path / "completion.onnx").write_bytes(junk)
+    (tmp_path / "completion.json").write_text(
+        json.dumps({**meta, "sha256": hashlib.sha256(junk).hexdigest()})
+    )
+    with pytest.raises(ConfigError, match="not a loadable ONNX model"):
+        load_learned(tmp_path / "completion.onnx")
+    (tmp_path / "completion.json").write_text("{")
+    with pytest.raises(ConfigError, match="not a learned prior's metadata"):
+        load_learned(tmp_path / "completion.onnx")
+
+
+def test_a_grid_of_another_size_is_one_line(trained):
+    pytest.importorskip("onnxruntime", reason="the learned extra is not installed")
+    from core.prior.learned import load_learned
+
+    model = load_learned(trained["model"])
+    prep = prepare(load_object("mug"), resolution=24, n=2, use_cache=False)
+    with pytest.raises(
+        HypothesisError, match=r"completes 16\^3 grids, this run's grid is \(24, 24, 24\)"
+    ):
+        model.sample(prep.view, prep.grid, n=2)
+    assert isinstance(prep.grid, Grid)
+
+
+def test_a_missing_extra_is_one_line(monkeypatch):
+    import builtins
+
+    from core.prior.learned import load_learned
+
+    real = builtins.__import__
+
+    def no_onnxruntime(name, *args, **kwargs):
+        if name == "onnxruntime":
+            raise ImportError(name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_onnxruntime)
+    with pytest.raises(
+        ConfigError, match=r"needs onnxruntime: pip install 'tactile-glances\[learned\]'"
+    ):
+        load_learned()
