@@ -206,3 +206,34 @@ def test_options_note_names_what_differs_from_the_defaults():
     assert options_note([{"object": "mug", "probe": "physical", "latency_steps": 20}]) == (
         "latency_steps=20"
     )
+
+
+def test_export_actvh_is_what_actvh_reads(tmp_path):
+    """Read the group file as Act-VH's ``whole_exp_graph`` does: ``np.load(allow_pickle=True)``,
+    ``data["jaccard_all"][()][obj][key]`` as an array (repetitions x (touches + 1)), percent;
+    Chamfer the sum of the two directions (2 x chamfer_mm); totals nanmax / nanmin; a run
+    cut short padded with NaN."""
+    from core.cli import main
+
+    runs = (
+        ("ycb:025_mug", 0, [0.2, 0.3, 0.5], [9.0, 7.0, 5.0]),
+        ("ycb:025_mug", 1, [0.1, 0.4, 0.4], [8.0, 6.0, 6.0]),
+        ("mug", 0, [0.5, 0.6, 0.7], None),
+        ("mug", 1, [0.5, 0.7, 0.8], None),
+    )
+    for i, (obj, seed, j, c) in enumerate(runs):
+        extra = {"chamfer_mm": c} if c else None
+        _write(tmp_path, f"r{i}", obj, "ideal", "variance", seed, j, extra=extra)
+    assert main(["report", str(tmp_path), "--no-plots", "--export", "actvh"]) == 0
+    path = tmp_path / "actvh" / "ideal_variance-target_normalized_d1_thesis.npz"
+    data = np.load(path, allow_pickle=True)
+    assert sorted(data.files) == ["chamfer_all", "chamfer_total", "jaccard_all", "jaccard_total"]
+    assert sorted(data["jaccard_all"][()].keys()) == ["025_mug", "mug"]
+    jac = np.array(data["jaccard_all"][()]["025_mug"]["2,1,2"])
+    cham = np.array(data["chamfer_all"][()]["025_mug"]["2,1,2"])
+    np.testing.assert_allclose(jac, [[20, 30, 50], [10, 40, 40]])
+    np.testing.assert_allclose(cham, [[18, 14, 10], [16, 12, 12]])
+    assert data["jaccard_total"][()]["025_mug"]["2,1,2"] == 50.0
+    assert data["chamfer_total"][()]["025_mug"]["2,1,2"] == 10.0
+    assert np.isnan(np.array(data["chamfer_all"][()]["mug"]["2,1,2"])).all()
+    assert np.isnan(data["chamfer_total"][()]["mug"]["2,1,2"])

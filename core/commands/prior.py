@@ -89,18 +89,18 @@ def main(args: argparse.Namespace) -> int:
     if args.action == "train":
         pairs = load_dataset(data_folder(digest))
         tc = cfg.train
-        if args.steps is not None or args.max_minutes is not None:
+        if args.max_minutes is not None:
             from dataclasses import replace
 
-            tc = replace(tc, steps=args.steps or tc.steps,
-                         max_minutes=args.max_minutes or tc.max_minutes)  # fmt: skip
+            tc = replace(tc, max_minutes=args.max_minutes)
         state = training.train(
             pairs,
             folder,
             cfg.net,
             tc,
             meta=prior_config.provenance(cfg, digest, split),
-            progress=print,
+            progress=lambda m: print(m, flush=True),
+            stop_at=args.stop_at,
         )
         print(f"{folder}: step {state.step} of {tc.steps} "
               f"({state.seconds / 60:.1f} training minutes){'; done' if state.finished else ''}")  # fmt: skip

@@ -14,8 +14,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--export",
         choices=("actvh",),
         default=None,
-        help="also write the results in another layout: actvh = per object the Jaccard and "
-        "Chamfer arrays (repetitions x (touches + 1)) as Act-VH saves them (DIR/actvh/)",
+        help="also write the results in another layout: actvh = per group the npz of dicts "
+        "Act-VH's evaluation reads (jaccard_all, chamfer_all, ...: DIR/actvh/<group>.npz), and "
+        "per object the Jaccard and Chamfer arrays (DIR/actvh/<group>/<object>.npz)",
     )
 
 

@@ -142,19 +142,6 @@ def _save(
     )
 
 
-def _float32_moments(moments: dict) -> dict:
-    """Adam moments as float32. Checkpoints of the first training run stored them as float16,
-    where small second moments underflow to 0 (a resumed step would divide by eps): those are
-    raised to the squared first moment, which bounds every resumed step by the learning rate."""
-    for s in moments["state"].values():
-        m, v = s.get("exp_avg"), s.get("exp_avg_sq")
-        if m is None or v is None or v.dtype == torch.float32:
-            continue
-        m, v = m.to(torch.float32), v.to(torch.float32)
-        s["exp_avg"], s["exp_avg_sq"] = m, torch.maximum(v, m * m)
-    return moments
-
-
 def load_checkpoint(folder: Path) -> dict | None:
     path = folder / CHECKPOINT
     if not path.is_file():
@@ -219,7 +206,7 @@ def train(
                 "resume with the same settings or choose another training folder"
             )
         net.load_state_dict(ckpt["model"])
-        opt.load_state_dict(_float32_moments(ckpt["optimizer"]))
+        opt.load_state_dict(ckpt["optimizer"])
         state = TrainState(
             int(ckpt["step"]), float(ckpt["seconds"]), list(ckpt["meta"].get("history", []))
         )
