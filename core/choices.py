@@ -79,3 +79,11 @@ class PriorKind(StrEnum):
 
     GENERATOR = "generator"  # core.hypotheses.generator: a mixture of shape priors
     LEARNED = "learned"  # core.prior.learned: the shipped MC-dropout network (learned extra)
+
+
+class ArmKind(StrEnum):
+    """Which arm carries the fingertip (:mod:`sim.robots`)."""
+
+    BUILTIN = "builtin"  # the project's own 6-DoF arm (scenes/arm.xml)
+    PANDA = "panda"  # Franka Emika Panda, 7-DoF, from gymnasium-robotics (robots extra)
+    JACO = "jaco"  # Kinova Jaco, 6-DoF, from dm_control (robots extra)

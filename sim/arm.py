@@ -71,8 +71,9 @@ class ArmIK:
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
         self.set_home(home)
         self.limits = [mink.ConfigurationLimit(model)]
-        self.lower = model.jnt_range[:, 0].copy()
-        self.upper = model.jnt_range[:, 1].copy()
+        limited = model.jnt_limited.astype(bool)  # unlimited joints (a Jaco's) turn freely
+        self.lower = np.where(limited, model.jnt_range[:, 0], -np.inf)
+        self.upper = np.where(limited, model.jnt_range[:, 1], np.inf)
 
     def set_home(self, home: NDArray[np.float64]) -> None:
         self.home = np.asarray(home, dtype=float).copy()

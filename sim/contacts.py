@@ -111,7 +111,13 @@ def penetration(scene: Scene, depth: float = 1e-4) -> str:
     if bad.size == 0:
         return ""
     g1, g2 = (int(g) for g in geoms[bad[0]])
-    return f"{scene.model.geom(g1).name} in collision with {scene.model.geom(g2).name}"
+    return f"{_geom_label(scene, g1)} in collision with {_geom_label(scene, g2)}"
+
+
+def _geom_label(scene: Scene, geom: int) -> str:
+    """A geom's name, or (unnamed, as many robot models' meshes are) its body's."""
+    m = scene.model
+    return m.geom(geom).name or f"a geom of {m.body(int(m.geom_bodyid[geom])).name}"
 
 
 def step(scene: Scene) -> None:

@@ -27,9 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.choices import Fingertip
+from core.errors import ConfigError
 from sim.arm import ArmIK
 from sim.contacts import step
-from sim.scene import Scene, default_home_guess
+from sim.scene import Scene
 
 #: The arm's home pose has the stylus pointing straight down.
 _DOWN = np.array([0.0, 0.0, -1.0])
@@ -139,6 +140,10 @@ class Driver(abc.ABC):
             step(self.scene)
 
 
+#: Extra IK seeds of an attached arm (random postures within its limits, drawn once).
+SEED_BANK = 6
+
+
 class ArmDriver(Driver):
     """The 6-DoF arm: mink IK on a kinematic copy, joint targets tracked by position servos.
 
@@ -149,11 +154,19 @@ class ArmDriver(Driver):
     def __init__(self, scene: Scene) -> None:
         super().__init__(scene)
         assert scene.ik_model is not None
-        self.ik = ArmIK(scene.ik_model, default_home_guess())
-        r = self.ik.solve(default_home_guess(), scene.home_tip, _DOWN, max_iters=200)
+        self.ik = ArmIK(scene.ik_model, scene.home_guess)
+        r = self.ik.solve(scene.home_guess, scene.home_tip, _DOWN, max_iters=200)
         scene.home_q = r.q
         self.ik.set_home(r.q)
         self._last_q = r.q.copy()
+        tip = self.ik.forward(r.q)[0]
+        base = scene.base_position
+        self._home_yaw = float(np.arctan2(tip[1] - base[1], tip[0] - base[0]))
+        # an attached arm's extra IK seeds: postures drawn once, uniformly within its limits
+        lo = np.where(np.isfinite(self.ik.lower), self.ik.lower, -np.pi)
+        hi = np.where(np.isfinite(self.ik.upper), self.ik.upper, np.pi)
+        rng = np.random.default_rng(0)
+        self._bank = [rng.uniform(lo, hi) for _ in range(SEED_BANK if scene.arm else 0)]
 
     @staticmethod
     def _errors(position_error: float, angle_error: float) -> dict[str, float]:
@@ -166,9 +179,18 @@ class ArmDriver(Driver):
         """IK seeds for a pre-approach pose: the last one, home, home turned toward the point, reaching over."""
         s = self.scene
         home = s.home_q.copy()
-        bpos = s.data.xpos[s.model.body("arm_base").id]
+        if s.arm is None:
+            bpos = s.data.xpos[s.model.body("arm_base").id]
+        else:
+            bpos = s.base_position
         yaw = np.arctan2(point[1] - bpos[1], point[0] - bpos[0])
         toward = home.copy()
+        if s.arm is not None:  # the base joint turns the home pose from where it points
+            toward[0] = home[0] + yaw - self._home_yaw
+            bank = [q.copy() for q in self._bank]
+            for q in bank:  # the seed bank's postures, turned to face the point
+                q[0] = toward[0]
+            return [self._last_q, home, toward, *bank]
         toward[0] = yaw
         over = toward.copy()
         over[1:] = [0.9, 0.9, 0.0, -0.4, 0.0]  # reaching over, stylus pointing back at the base
@@ -288,3 +310,23 @@ _DRIVERS: dict[Fingertip, type[Driver]] = {
 def make_driver(scene: Scene) -> Driver:
     """The driver for ``scene.fingertip``."""
     return _DRIVERS[Fingertip(scene.fingertip)](scene)
+
+
+def check_motion(
+    force_threshold: float,
+    step_m: float,
+    fast_step_m: float,
+    speed_m_s: float,
+    fast_speed_m_s: float,
+) -> None:
+    """The physical probe's motion settings in range, else a one-line :class:`ConfigError`."""
+    if not force_threshold > 0:
+        raise ConfigError(f"force_threshold must be a positive force in N, got {force_threshold!r}")
+    if not 0 < step_m <= 0.01 or not 0 < fast_step_m <= 0.05:
+        raise ConfigError(
+            f"step_m must be in (0, 0.01] m and fast_step_m in (0, 0.05] m, got {step_m!r}, {fast_step_m!r}"
+        )
+    if not 0 < speed_m_s <= 1.0 or not 0 < fast_speed_m_s <= 2.0:
+        raise ConfigError(
+            f"speeds must be positive m/s (<= 1 inside the grid), got {speed_m_s!r}, {fast_speed_m_s!r}"
+        )

@@ -70,7 +70,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.choices import Fingertip, ObjectMode
-from core.errors import ConfigError
 from core.geometry import approach_line
 from core.grid import Grid
 from core.objects import ObjectMesh
@@ -84,10 +83,11 @@ from sim.contacts import (
     warning_count,
 )
 from sim.decompose import Decomposition, decompose
-from sim.drivers import ArmDriver, Driver, make_driver
+from sim.drivers import ArmDriver, Driver, check_motion, make_driver
 from sim.evidence import implausible, path_voxels, pose_change, reset_reason
-from sim.reach import feasible_lines
+from sim.reach import arm_record, feasible_lines, wrist_from_model
 from sim.render import Snapshots, TouchFilm
+from sim.robots import arm_model
 from sim.scene import Scene, build_scene
 from sim.sensing import SensingModel, Sensor
 from sim.watch import TouchWatch
@@ -128,6 +128,8 @@ class PhysicalProbe(Probe):
         coacd: Options for :func:`sim.decompose.decompose` (threshold, max_convex_hull, seed, timeout_s).
         base_distance: Arm base distance from the object centre, metres.
         base_yaw: Where the base stands around the object (rad, 0 = on the -x side).
+        arm: ``builtin``, ``panda`` or ``jaco`` (:mod:`sim.robots`; the ``robots`` extra).
+        arm_mjcf: An arm MJCF of the user's instead (overrides ``arm``).
         sensing: How contacts are sensed and the fingertip located (:mod:`sim.sensing`;
             default: exact). Its noise is drawn per touch and attempt from its seed.
 
@@ -162,20 +164,11 @@ class PhysicalProbe(Probe):
         base_distance: float = 0.5,
         base_yaw: float = 0.0,
         sensing: SensingModel | None = None,
+        arm: str = "builtin",
+        arm_mjcf: str | os.PathLike[str] | None = None,
     ) -> None:
         self.sensing = SensingModel() if sensing is None else sensing
-        if not force_threshold > 0:
-            raise ConfigError(
-                f"force_threshold must be a positive force in N, got {force_threshold!r}"
-            )
-        if not 0 < step_m <= 0.01 or not 0 < fast_step_m <= 0.05:
-            raise ConfigError(
-                f"step_m must be in (0, 0.01] m and fast_step_m in (0, 0.05] m, got {step_m!r}, {fast_step_m!r}"
-            )
-        if not 0 < speed_m_s <= 1.0 or not 0 < fast_speed_m_s <= 2.0:
-            raise ConfigError(
-                f"speeds must be positive m/s (<= 1 inside the grid), got {speed_m_s!r}, {fast_speed_m_s!r}"
-            )
+        check_motion(force_threshold, step_m, fast_step_m, speed_m_s, fast_speed_m_s)
         self.obj = obj
         self.grid = grid
         self.fingertip = fingertip
@@ -200,12 +193,14 @@ class PhysicalProbe(Probe):
             tip_radius=tip_radius,
             base_distance=base_distance,
             base_yaw=base_yaw,
+            arm=arm_model(arm, arm_mjcf) if fingertip == Fingertip.ARM else None,
         )
         s = self.scene
         self.sensing.check(s.fingertip)
         self.model, self.data = s.model, s.data
         self.tip_radius = s.tip_radius
         self.driver: Driver = make_driver(s)  # the arm solves and stores its home pose here
+        self.wrist = wrist_from_model(s)
         self.driver.park()
         self.settle_s, self.settled = 0.0, True
         if s.object_mode == ObjectMode.FREE:
@@ -290,6 +285,10 @@ class PhysicalProbe(Probe):
             path = np.zeros((0, 3), dtype=np.int64)
         return Observation(path, contact, outcome, extras)
 
+    def arm_info(self) -> dict[str, Any] | None:
+        """The arm that carries the fingertip (:func:`sim.reach.arm_record`)."""
+        return arm_record(self.scene, self.wrist)
+
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
         """Cheap geometric pre-check for many touches, before a strategy chooses
         (:func:`sim.reach.feasible_lines`: pre-approach point above the table, the
@@ -303,6 +302,7 @@ class PhysicalProbe(Probe):
             standoff=self.standoff,
             tip_radius=self.tip_radius,
             arm=self.scene.fingertip == Fingertip.ARM,
+            wrist=self.wrist,
         )
 
     def _line_world(

@@ -11,11 +11,17 @@ itself remain the final word.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from core.choices import Fingertip
 from core.geometry import approach_lines
 from core.grid import Grid
+from sim.scene import Scene
 
 #: Arm: distances behind the fingertip (along the stylus) of the wrist link's near end and
 #: of the wrist joint, and the height above the table they must keep (m)
@@ -32,6 +38,7 @@ def feasible_lines(
     standoff: float,
     tip_radius: float,
     arm: bool,
+    wrist: Wrist | None = None,
 ) -> NDArray[np.bool_]:
     """(M,) bool: which lines (targets (M, 3) voxel indices, unit approaches (M, 3) in
     object axes) pass the pre-check.
@@ -42,6 +49,8 @@ def feasible_lines(
         standoff: Pre-approach distance behind the grid entry point, metres.
         tip_radius: Fingertip radius, metres (the pre-approach centre must be this high).
         arm: Also check the arm's wrist clearance.
+        wrist: The arm's wrist points that must clear the table (:class:`Wrist`; default:
+            the built-in arm's).
     """
     t = np.asarray(targets).reshape(-1, 3)
     a_obj = np.asarray(approaches, dtype=float).reshape(-1, 3)
@@ -51,7 +60,88 @@ def feasible_lines(
     pre = p - standoff * d
     ok: NDArray[np.bool_] = pre[:, 2] >= tip_radius
     if arm:
+        w = BUILTIN_WRIST if wrist is None else wrist
         tip = grid.indices_to_points(t) @ pose[:3, :3].T + pose[:3, 3]
-        for behind in WRIST_BEHIND_M:
-            ok &= (tip - behind * d)[:, 2] >= WRIST_CLEARANCE_M
+        sideways = np.sqrt(np.clip(1.0 - d[:, 2] ** 2, 0.0, 1.0))  # lowest over the roll
+        for behind, radial in w.points:
+            ok &= (tip[:, 2] - behind * d[:, 2] - radial * sideways) >= w.clearance
     return ok
+
+
+@dataclass(frozen=True)
+class Wrist:
+    """Points of an arm's wrist relative to the fingertip: (distance behind it along the
+    stylus, distance from the stylus axis) in metres, and the height above the table top
+    each must keep at the target, whatever the roll about the stylus."""
+
+    points: tuple[tuple[float, float], ...]
+    clearance: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"points_m": [list(p) for p in self.points], "clearance_m": self.clearance}
+
+
+#: The built-in arm's, measured: the wrist link's near end and the wrist joint on the axis,
+#: kept 35 mm above the table (the links' radii).
+BUILTIN_WRIST = Wrist(tuple((b, 0.0) for b in WRIST_BEHIND_M), WRIST_CLEARANCE_M)
+#: Clearance of an attached arm's wrist points (its geoms' box corners: radii included).
+ARM_CLEARANCE_M = 0.005
+
+
+def wrist_from_model(scene: Scene) -> Wrist:
+    """The reach pre-check's wrist: the built-in arm's measured points, else, read off an
+    attached arm's model at its home pose, the corners of the bounding boxes of every
+    collision geom on the bodies of its last three joints and below (the stylus's too),
+    as (behind the fingertip, off the stylus axis)."""
+    if scene.arm is None or scene.ik_model is None:
+        return BUILTIN_WRIST
+    m = scene.ik_model
+    data = mujoco.MjData(m)
+    data.qpos[:] = scene.home_q
+    mujoco.mj_forward(m, data)
+    site = m.site("tip_site").id
+    tip, axis = data.site_xpos[site], data.site_xmat[site].reshape(3, 3)[:, 2]
+    first = int(m.jnt_bodyid[max(m.njnt - 3, 0)])
+    bodies = {b for b in range(m.nbody) if _descends(m, b, first)}
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    points = set()
+    for g in range(m.ngeom):
+        if int(m.geom_bodyid[g]) not in bodies or not (m.geom_contype[g] or m.geom_conaffinity[g]):
+            continue
+        if m.geom(g).name == "tip":
+            continue
+        centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
+        local = centre[None, :] + corners * half[None, :]
+        world = local @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+        rel = tip[None, :] - world
+        behind = rel @ axis
+        radial = np.linalg.norm(rel - behind[:, None] * axis[None, :], axis=1)
+        points |= {
+            (round(float(b), 4), round(float(r), 4))
+            for b, r in zip(behind, radial, strict=True)
+            if b > 0
+        }
+    return Wrist(tuple(sorted(points)), ARM_CLEARANCE_M)
+
+
+def _descends(m: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = int(m.body_parentid[body])
+    return False
+
+
+def arm_record(scene: Scene, wrist: Wrist) -> dict[str, Any] | None:
+    """What carries the fingertip, for ``summary.json``: the arm's name, source, version,
+    joint count and the pre-check's wrist points (``None`` for the floating fingertip)."""
+    if scene.fingertip != Fingertip.ARM:
+        return None
+    arm = scene.arm
+    return {
+        "name": "builtin" if arm is None else arm.name,
+        "source": "scenes/arm.xml" if arm is None else arm.source,
+        "version": None if arm is None else arm.version,
+        "joints": len(scene.arm_qpos),
+        "wrist": wrist.to_dict(),
+    }

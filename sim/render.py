@@ -159,7 +159,7 @@ class TouchFilm:
 
                 with imageio.get_writer(self.path, fps=2) as writer:
                     for f in self.frames:
-                        writer.append_data(np.asarray(f))
+                        writer.append_data(np.asarray(f))  # type: ignore[attr-defined, unused-ignore]
                 return self.path
             except (ImportError, RuntimeError, OSError):
                 self.path = self.path.with_suffix(".gif")

@@ -50,6 +50,7 @@ from core.choices import Fingertip, ObjectMode
 from core.errors import ConfigError
 from core.objects import ObjectMesh
 from sim.decompose import Decomposition
+from sim.robots import ArmModel
 
 #: geom priority of the object's collision parts (higher than the fingertip's and the table's 0)
 OBJECT_PRIORITY = 1
@@ -58,6 +59,8 @@ ARM_JOINTS = ("j1", "j2", "j3", "j4", "j5", "j6")
 TIP_OFFSET = 0.17
 #: Where the stylus starts on the last link (m, along z).
 STYLUS_START = 0.075
+#: Name prefix of an attached robot's bodies, joints and geoms.
+ARM_PREFIX = "arm/"
 
 
 def scene_file(name: str) -> str:
@@ -87,6 +90,9 @@ class Scene:
         home_q: The arm's parking joint angles (rad); home_tip: fingertip park position (world).
         rest_pose: 4x4 object->world pose at assembly.
         decomposition: The parts used for the collision geoms.
+        arm: The attached robot arm (``None``: the built-in arm, or the floating fingertip).
+        home_guess: Seed (rad) of the arm's home-pose IK.
+        base_position: The arm base's position in the world, metres.
     """
 
     model: mujoco.MjModel
@@ -114,6 +120,9 @@ class Scene:
     rest_pose: NDArray[np.float64]
     decomposition: Decomposition
     info: dict[str, Any] = field(default_factory=dict)
+    arm: ArmModel | None = None
+    home_guess: NDArray[np.float64] = field(default_factory=lambda: default_home_guess())
+    base_position: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
     def object_pose(self) -> NDArray[np.float64]:
         """Current 4x4 object->world pose."""
@@ -150,6 +159,125 @@ def _arm_spec(
     return spec
 
 
+def _robot_spec(
+    arm: ArmModel,
+    tip_radius: float,
+    base_pos: NDArray[np.float64],
+    base_yaw: float,
+    kinematic: bool = False,
+) -> mujoco.MjSpec:
+    """The table scene with ``arm`` attached at the base and the fingertip at its flange.
+
+    The robot's own actuators, sensors, tendons and equalities are dropped and its
+    ``remove`` bodies deleted; its collision geoms get the robot bits (contype 2,
+    conaffinity 1: they meet the table and the object, not each other), every link
+    is gravity-compensated, and each arm joint gets the built-in arm's joint dynamics
+    (armature 0.1 / 0.02, damping 5 / 1, no friction loss) and position servo (kp 2000
+    N m/rad on the shoulder and elbow joints, 400 on the last three, critically damped).
+    Names are prefixed ``arm/`` except the fingertip's (``tip``, ``tip_site``,
+    ``tip_slide``, ``tip_touch``), which the probe finds by name.
+    """
+    spec = mujoco.MjSpec.from_file(scene_file("table.xml"))
+    spec.compiler.degree = False
+    robot = arm.load()
+    robot.compiler.degree = False
+    for name in arm.remove:
+        body = robot.body(name)
+        if body is not None:
+            robot.delete(body)
+    for geom in list(robot.geoms):
+        if geom.meshname in arm.remove_meshes:
+            robot.delete(geom)
+    for items in (robot.actuators, robot.sensors, robot.tendons, robot.equalities):
+        for item in list(items):
+            robot.delete(item)
+    for geom in robot.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.contype, geom.conaffinity = 2, 1
+    for body in robot.bodies:
+        body.gravcomp = 1.0
+    root = robot.body(arm.root)
+    if root is None:
+        raise ConfigError(f"arm {arm.name}: no body {arm.root!r} in its model")
+    quat = [np.cos(base_yaw / 2), 0.0, 0.0, np.sin(base_yaw / 2)]
+    frame = spec.worldbody.add_frame(
+        pos=[float(base_pos[0]), float(base_pos[1]), float(base_pos[2]) + arm.base_height],
+        quat=quat,
+    )
+    frame.attach_body(root, ARM_PREFIX, "")
+    flange = spec.body(ARM_PREFIX + arm.flange)
+    if flange is None:
+        raise ConfigError(f"arm {arm.name}: no flange body {arm.flange!r} in its model")
+    mount = flange.add_body(
+        name="stylus_mount", pos=list(arm.flange_pos), quat=list(arm.flange_quat)
+    )
+    mount.gravcomp = 1.0
+    length = TIP_OFFSET - STYLUS_START
+    robot_class = spec.find_default("robot")
+    mount.add_geom(
+        robot_class,
+        name="stylus",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0.0, 0.0, 0.0, 0.0, 0.0, length - tip_radius],
+        size=[min(0.003, 0.6 * tip_radius), 0.0, 0.0],
+        mass=0.02,
+        rgba=[0.3, 0.3, 0.3, 1.0],
+    )
+    tip = mount.add_body(name="fingertip", pos=[0.0, 0.0, length])
+    tip.gravcomp = 1.0
+    if not kinematic:
+        tip.add_joint(
+            name="tip_slide",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0.0, 0.0, 1.0],
+            stiffness=300.0,
+            damping=2.5,
+            armature=0.001,
+            range=[-0.006, 0.002],
+            springref=0.0,
+        )
+    tip.add_geom(
+        robot_class,
+        name="tip",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[tip_radius, 0.0, 0.0],
+        mass=0.005,
+        rgba=[0.9, 0.2, 0.2, 1.0],
+    )
+    tip.add_site(name="tip_site", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.1 * tip_radius, 0, 0])
+    spec.add_sensor(
+        name="tip_touch",
+        type=mujoco.mjtSensor.mjSENS_TOUCH,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname="tip_site",
+    )
+    n = len(arm.joints)
+    for i, name in enumerate(arm.joints):
+        joint = spec.joint(ARM_PREFIX + name)
+        if joint is None:
+            raise ConfigError(f"arm {arm.name}: no joint {name!r} in its model")
+        wrist = i >= n - 3
+        # the built-in arm's joint dynamics, which the servo gains are tuned for (a Panda
+        # model's damping of 100 N m s/rad, a Jaco's armature of 4 kg m^2 made them lag)
+        joint.damping[0] = 1.0 if wrist else 5.0
+        joint.armature = 0.02 if wrist else 0.1
+        joint.frictionloss = 0.0
+        act = spec.add_actuator(
+            name=f"a{i + 1}",
+            target=ARM_PREFIX + name,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            forcerange=[-40.0, 40.0] if wrist else [-150.0, 150.0],
+            forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        )
+        act.set_to_position(kp=400.0 if wrist else 2000.0, dampratio=1.0)
+        if joint.limited == mujoco.mjtLimited.mjLIMITED_TRUE or (
+            joint.limited == mujoco.mjtLimited.mjLIMITED_AUTO and joint.range[1] > joint.range[0]
+        ):
+            act.ctrlrange = [float(joint.range[0]), float(joint.range[1])]
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    return spec
+
+
 def _mat2quat(r: NDArray[np.float64]) -> NDArray[np.float64]:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, dtype=float).reshape(9))
@@ -166,6 +294,7 @@ def build_scene(
     base_distance: float = 0.5,
     base_yaw: float = 0.0,
     settle_s: float = 0.6,
+    arm: ArmModel | None = None,
 ) -> Scene:
     """Build and compile the scene for one object.
 
@@ -178,6 +307,7 @@ def build_scene(
         base_distance: Horizontal distance of the arm base from the object centre, metres.
         base_yaw: Angle (rad) of the base position around the object, from -x.
         settle_s: Simulated seconds a free object is left to settle.
+        arm: A robot arm (:func:`sim.robots.arm_model`) instead of the built-in one.
 
     Raises:
         ConfigError: an unknown ``fingertip`` / ``object_mode`` or a radius out of range.
@@ -196,7 +326,10 @@ def build_scene(
     base_pos = -base_distance * np.array([np.cos(base_yaw), np.sin(base_yaw), 0.0])
 
     ik_model: mujoco.MjModel | None
-    if tip_kind == Fingertip.ARM:
+    if tip_kind == Fingertip.ARM and arm is not None:
+        spec = _robot_spec(arm, tip_radius, base_pos, base_yaw)
+        ik_model = _robot_spec(arm, tip_radius, base_pos, base_yaw, kinematic=True).compile()
+    elif tip_kind == Fingertip.ARM:
         spec = _arm_spec(tip_radius, base_pos, base_yaw)
         ik_model = _arm_spec(tip_radius, base_pos, base_yaw, kinematic=True).compile()
     else:
@@ -265,9 +398,10 @@ def build_scene(
     robot_geom[(model.geom_contype & 2) > 0] = True
     object_body = model.body("object").id
     object_geom = (model.geom_bodyid == object_body) & (model.geom_contype > 0)
+    joints = ARM_JOINTS if arm is None else tuple(ARM_PREFIX + j for j in arm.joints)
     if tip_kind == Fingertip.ARM:
-        arm_qpos = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS], dtype=np.int64)
-        arm_dof = np.array([model.joint(j).dofadr[0] for j in ARM_JOINTS], dtype=np.int64)
+        arm_qpos = np.array([model.joint(j).qposadr[0] for j in joints], dtype=np.int64)
+        arm_dof = np.array([model.joint(j).dofadr[0] for j in joints], dtype=np.int64)
         mocap = -1
         tip_free_qpos = int(model.joint("tip_slide").qposadr[0])
         tip_free_dof = int(model.joint("tip_slide").dofadr[0])
@@ -310,6 +444,13 @@ def build_scene(
         rest_pose=pose,
         decomposition=decomposition,
         info={"object_mass_kg": mass, "n_parts": len(decomposition.parts)},
+        arm=arm if tip_kind == Fingertip.ARM else None,
+        home_guess=(
+            np.asarray(arm.home_guess, dtype=float)
+            if arm is not None and tip_kind == Fingertip.ARM
+            else default_home_guess()
+        ),
+        base_position=np.asarray(base_pos, dtype=float),
     )
     return scene
 

@@ -400,6 +400,8 @@ def not_applicable(config: Mapping[str, Any], *, probes: Sequence[str] | None = 
     if "physical" not in used:
         out += [f"{flag(k)} (physical probe only)" for k in sorted(_PHYSICAL_ONLY) if changed(k)]
     else:
+        if (changed("arm") or changed("arm_mjcf")) and c.get("fingertip", "arm") == "floating":
+            out += [f"{flag(k)} (needs --fingertip arm)" for k in ("arm", "arm_mjcf") if changed(k)]
         if changed("track_object") and c.get("object_mode", "fixed") == "fixed":
             out.append("--track-object (needs --object-mode free)")
         if changed("cusum_drift") and c.get("detector", "threshold") != "cusum":

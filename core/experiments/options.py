@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
-from core.choices import ContactSensing, Detector, Fingertip, ObjectMode
+from core.choices import ArmKind, ContactSensing, Detector, Fingertip, ObjectMode
 
 
 @dataclass(frozen=True)
@@ -212,6 +212,18 @@ class PhysicalOptions:
         metavar="RAD",
         bounds=Bounds(-2 * math.pi, 2 * math.pi, "rad"),
     )
+    arm: ArmKind = option(
+        ArmKind.BUILTIN,
+        "physical probe, arm: the project's 6-DoF arm, a Franka Panda (gymnasium-robotics) or a "
+        "Kinova Jaco (dm_control); the robots extra",
+        choices=ArmKind,
+    )
+    arm_mjcf: str | None = option(
+        None,
+        "physical probe, arm: an arm MJCF of your own instead (a Menagerie arm, say: its hinge "
+        "joints are the arm, the fingertip goes at its attachment_site or last link)",
+        metavar="PATH",
+    )
     coacd: CoacdOptions = field(default_factory=CoacdOptions)
     sensing: SensingOptions = field(default_factory=SensingOptions)
 
@@ -225,6 +237,8 @@ class PhysicalOptions:
             "force_threshold": float(self.force_threshold),
             "base_distance": float(self.base_distance),
             "base_yaw": float(self.base_yaw),
+            "arm": str(self.arm),
+            "arm_mjcf": self.arm_mjcf,
             "coacd": {
                 "threshold": float(self.coacd.threshold),
                 "max_convex_hull": int(self.coacd.max_hulls),

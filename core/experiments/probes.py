@@ -84,4 +84,5 @@ def physical_info(probe: Probe) -> dict[str, Any] | None:
         "settled": inner.settled,
         "resets": inner.resets,
         "sensing": inner.sensing.to_dict(),
+        "arm": inner.arm_info(),
     }

@@ -159,7 +159,8 @@ NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video", "bou
 #: sweeps stay valid and resumable), and at its default it does not enter a run's key.
 COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
     "observation", "patch_radius", "sensing", "force_noise", "detector", "cusum_drift",
-    "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg", "prior",
+    "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg", "prior", "arm",
+    "arm_mjcf",
 })  # fmt: skip
 
 
@@ -433,6 +434,9 @@ def versions() -> dict[str, str | None]:
     """Versions of Python, the numerical stack, the simulator stack and this package."""
     out: dict[str, str | None] = {"python": platform.python_version()}
     for name in ("numpy", "scipy", "trimesh", "mujoco", "mink", "coacd"):
+        out[name] = _version(name)
+    # the optional extras' (None where not installed): learned prior, robot arms
+    for name in ("onnxruntime", "dm-control", "gymnasium-robotics"):
         out[name] = _version(name)
     out["tactile-glances"] = __version__
     out["git_commit"] = git_commit()
