@@ -24,7 +24,7 @@ from core.experiments.config import RunConfig
 from core.grid import Grid
 from core.hypotheses import HypothesisSet, load_hypotheses, prepare
 from core.objects import ObjectMesh, resolve_object
-from core.prior.learned import load_learned
+from core.prior.learned import load_learned, shipped_model_sha256
 from core.prior.split import split_category
 from core.view import DepthView
 from core.voxelize import ground_truth_voxels, volume_outside
@@ -126,6 +126,8 @@ class Resolver:
             d["hypotheses_seed"] = None
         else:
             d["hypotheses_sha256"] = None
+        if c.prior == PriorKind.LEARNED and self.hypothesis_set is None:
+            d["prior_model_sha256"] = shipped_model_sha256()
         return d
 
     def inputs(self) -> Inputs:

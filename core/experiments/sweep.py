@@ -43,6 +43,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from core.choices import PriorKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.config import DEFAULTS, RunConfig
 from core.experiments.folders import holding, usable_folder
@@ -62,6 +63,7 @@ from core.experiments.run import run_experiment, single_threaded_blas
 from core.experiments.sweep_spec import SweepSpec, prebuild_keys
 from core.io import atomic_write_json, content_key, json_default
 from core.objects import resolve_object
+from core.prior.learned import shipped_model_sha256
 
 SWEEP_JSON = "sweep.json"
 RUNS_CSV = "runs.csv"
@@ -108,6 +110,8 @@ def run_key(config: RunConfig) -> str:
         and not (k in COMPATIBLE_DEFAULTS and v == DEFAULTS[k])
         and not (k in LEGACY_VALUES and v == LEGACY_VALUES[k])
     }
+    if config.prior == PriorKind.LEARNED and not config.hypotheses:
+        d["prior_model_sha256"] = shipped_model_sha256()  # another model: other runs
     return content_key(d)[:12]
 
 

@@ -108,6 +108,16 @@ class LearnedPrior:
         return hyps
 
 
+def shipped_model_sha256() -> str | None:
+    """The shipped model's sha256 as its metadata records it (``None`` when none is shipped
+    or the metadata cannot be read): what tells results of two trained models apart."""
+    try:
+        meta = json.loads(default_model_path().with_name(META_NAME).read_text(encoding="utf-8"))
+        return str(meta["sha256"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def load_learned(path: str | Path | None = None) -> LearnedPrior:
     """Load the network (default: the shipped one) with its metadata beside it.
 
