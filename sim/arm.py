@@ -68,6 +68,10 @@ class ArmIK:
         self.axis_task = mink.AxisAlignTask(
             TIP_SITE, "site", axis=(0.0, 0.0, 1.0), cost=0.2, lm_damping=1e-6
         )
+        # an optional preference for the roll about the stylus (a whole-frame target, low cost)
+        self.roll_task = mink.FrameTask(
+            TIP_SITE, "site", position_cost=0.0, orientation_cost=0.05, lm_damping=1e-6
+        )
         self.posture_task = mink.PostureTask(model, cost=posture_cost)
         self.set_home(home)
         self.limits = [mink.ConfigurationLimit(model)]
@@ -103,15 +107,22 @@ class ArmIK:
         max_iters: int = 100,
         position_tol: float = 2e-4,
         angle_tol: float = 0.005,
+        orientation: NDArray[np.float64] | None = None,
     ) -> IKResult:
         """Iterate differential IK from ``q0`` until the fingertip is at ``position``
-        (world, m) with its stylus along ``direction`` (world, unit), or ``max_iters``."""
+        (world, m) with its stylus along ``direction`` (world, unit), or ``max_iters``;
+        ``orientation`` (3, 3), if given, is a preferred site orientation (its roll about the
+        stylus; :func:`sim.reach.roll_frame`), followed at a low cost."""
         position = np.asarray(position, dtype=float)
         direction = np.asarray(direction, dtype=float)
         direction = direction / np.linalg.norm(direction)
         self.frame_task.set_target(mink.SE3.from_translation(position))
         self.axis_task.set_target(direction)
         tasks = [self.frame_task, self.axis_task, self.posture_task]
+        if orientation is not None:
+            rot = mink.SO3.from_matrix(np.asarray(orientation, dtype=float))
+            self.roll_task.set_target(mink.SE3.from_rotation_and_translation(rot, position))
+            tasks.append(self.roll_task)
         q = np.clip(np.asarray(q0, dtype=float), self.lower, self.upper)
         self.configuration.update(q)
         pe, ae = self.errors(q, position, direction)
@@ -152,11 +163,12 @@ class ArmIK:
         position_tol: float,
         angle_tol: float,
         max_iters: int = 150,
+        orientation: NDArray[np.float64] | None = None,
     ) -> IKResult:
         """Try each seed in turn; return the first solution within tolerance, else the best."""
         best: IKResult | None = None
         for seed in seeds:
-            r = self.solve(seed, position, direction, max_iters=max_iters)
+            r = self.solve(seed, position, direction, max_iters=max_iters, orientation=orientation)
             if r.ok(position_tol, angle_tol):
                 return r
             if best is None or r.position_error + 0.05 * r.angle_error < (

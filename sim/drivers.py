@@ -30,6 +30,7 @@ from core.choices import Fingertip
 from core.errors import ConfigError
 from sim.arm import ArmIK
 from sim.contacts import step
+from sim.reach import Wrist, roll_frame
 from sim.scene import Scene
 
 #: The arm's home pose has the stylus pointing straight down.
@@ -61,6 +62,9 @@ class Driver(abc.ABC):
 
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
+        #: the arm's wrist points (:func:`sim.reach.wrist_from_model`, set by the probe): an
+        #: attached arm takes the roll about the stylus that keeps them highest
+        self.wrist: Wrist | None = None
 
     @abc.abstractmethod
     def start(
@@ -204,10 +208,15 @@ class ArmDriver(Driver):
         position_tol: float,
         angle_tol: float,
     ) -> Reach:
+        orientation = None
+        if self.scene.arm is not None and self.wrist is not None:  # the roll that lifts the wrist
+            roll = self.wrist.margin(np.array([point[2]]), np.array([direction[2]]))[1][0]
+            orientation = roll_frame(direction, float(roll))
         r = self.ik.solve_from_seeds(
             self._seeds(point),
             point,
             direction,
+            orientation=orientation,
             position_tol=position_tol / 2,
             angle_tol=angle_tol / 2,
         )

@@ -200,7 +200,7 @@ class PhysicalProbe(Probe):
         self.model, self.data = s.model, s.data
         self.tip_radius = s.tip_radius
         self.driver: Driver = make_driver(s)  # the arm solves and stores its home pose here
-        self.wrist = wrist_from_model(s)
+        self.wrist = self.driver.wrist = wrist_from_model(s)  # the arm's roll follows it
         self.driver.park()
         self.settle_s, self.settled = 0.0, True
         if s.object_mode == ObjectMode.FREE:

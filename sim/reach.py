@@ -62,28 +62,64 @@ def feasible_lines(
     if arm:
         w = BUILTIN_WRIST if wrist is None else wrist
         tip = grid.indices_to_points(t) @ pose[:3, :3].T + pose[:3, 3]
-        sideways = np.sqrt(np.clip(1.0 - d[:, 2] ** 2, 0.0, 1.0))  # lowest over the roll
-        for behind, radial in w.points:
-            ok &= (tip[:, 2] - behind * d[:, 2] - radial * sideways) >= w.clearance
+        ok &= w.margin(tip[:, 2], d[:, 2])[0] >= w.clearance
     return ok
+
+
+#: Rolls about the stylus tried by :meth:`Wrist.margin` (radians).
+ROLLS = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
 
 
 @dataclass(frozen=True)
 class Wrist:
-    """Points of an arm's wrist relative to the fingertip: (distance behind it along the
-    stylus, distance from the stylus axis) in metres, and the height above the table top
-    each must keep at the target, whatever the roll about the stylus."""
+    """Points of an arm's wrist relative to the fingertip, in the fingertip site's frame
+    (z along the stylus): (distance behind the fingertip along the stylus, distance from
+    the stylus axis, angle about it from the site's x axis), metres and radians, and the
+    height above the table top each must keep at the target.
 
-    points: tuple[tuple[float, float], ...]
+    A point's height at roll ``a`` (the site's x axis turned ``a`` from the upward
+    direction across the stylus) is ``tip_z - behind d_z + radial sqrt(1 - d_z^2)
+    cos(a + angle)``; the arm may take the best roll (:meth:`margin`, :func:`roll_frame`).
+    """
+
+    points: tuple[tuple[float, float, float], ...]
     clearance: float
 
+    def margin(
+        self, tip_z: NDArray[np.float64], d_z: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Per line (tip heights (M,), stylus z components (M,)): the lowest wrist point's
+        height at the best roll, and that roll (radians)."""
+        p = np.asarray(self.points, dtype=float).reshape(-1, 3)
+        tip_z = np.asarray(tip_z, dtype=float).reshape(-1)
+        d_z = np.asarray(d_z, dtype=float).reshape(-1)
+        s = np.sqrt(np.clip(1.0 - d_z**2, 0.0, 1.0))
+        base = tip_z[:, None] - d_z[:, None] * p[None, :, 0]  # (M, K)
+        wave = np.cos(ROLLS[:, None] + p[None, :, 2]) * p[None, :, 1]  # (A, K)
+        lowest = (base[:, None, :] + s[:, None, None] * wave[None]).min(axis=2)  # (M, A)
+        best = lowest.argmax(axis=1)
+        return lowest[np.arange(len(best)), best], ROLLS[best]
+
     def to_dict(self) -> dict[str, Any]:
-        return {"points_m": [list(p) for p in self.points], "clearance_m": self.clearance}
+        return {"points_m_m_rad": [list(p) for p in self.points], "clearance_m": self.clearance}
+
+
+def roll_frame(direction: NDArray[np.float64], roll: float) -> NDArray[np.float64] | None:
+    """The fingertip site's world orientation (3, 3) with its z axis along ``direction`` and
+    its x axis turned ``roll`` from the upward direction across it (``None`` when the stylus
+    is vertical: every roll is the same there)."""
+    d = np.asarray(direction, dtype=float)
+    up = np.array([0.0, 0.0, 1.0]) - d[2] * d
+    if np.linalg.norm(up) < 1e-6:
+        return None
+    u = up / np.linalg.norm(up)
+    x = np.cos(roll) * u + np.sin(roll) * np.cross(d, u)
+    return np.column_stack([x, np.cross(d, x), d])
 
 
 #: The built-in arm's, measured: the wrist link's near end and the wrist joint on the axis,
 #: kept 35 mm above the table (the links' radii).
-BUILTIN_WRIST = Wrist(tuple((b, 0.0) for b in WRIST_BEHIND_M), WRIST_CLEARANCE_M)
+BUILTIN_WRIST = Wrist(tuple((b, 0.0, 0.0) for b in WRIST_BEHIND_M), WRIST_CLEARANCE_M)
 #: Clearance of an attached arm's wrist points (its geoms' box corners: radii included).
 ARM_CLEARANCE_M = 0.005
 
@@ -100,7 +136,8 @@ def wrist_from_model(scene: Scene) -> Wrist:
     data.qpos[:] = scene.home_q
     mujoco.mj_forward(m, data)
     site = m.site("tip_site").id
-    tip, axis = data.site_xpos[site], data.site_xmat[site].reshape(3, 3)[:, 2]
+    tip = data.site_xpos[site]
+    frame = data.site_xmat[site].reshape(3, 3)  # columns: the site's x, y, z in the world
     first = int(m.jnt_bodyid[max(m.njnt - 3, 0)])
     bodies = {b for b in range(m.nbody) if _descends(m, b, first)}
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
@@ -113,12 +150,14 @@ def wrist_from_model(scene: Scene) -> Wrist:
         centre, half = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
         local = centre[None, :] + corners * half[None, :]
         world = local @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
-        rel = tip[None, :] - world
-        behind = rel @ axis
-        radial = np.linalg.norm(rel - behind[:, None] * axis[None, :], axis=1)
+        rel = world - tip[None, :]
+        local = rel @ frame  # in the site's frame: z along the stylus, points behind at z < 0
+        behind = -local[:, 2]
+        radial = np.hypot(local[:, 0], local[:, 1])
+        angle = np.arctan2(local[:, 1], local[:, 0])
         points |= {
-            (round(float(b), 4), round(float(r), 4))
-            for b, r in zip(behind, radial, strict=True)
+            (round(float(b), 4), round(float(r), 4), round(float(a), 4))
+            for b, r, a in zip(behind, radial, angle, strict=True)
             if b > 0
         }
     return Wrist(tuple(sorted(points)), ARM_CLEARANCE_M)

@@ -35,7 +35,15 @@ def model():
 def test_the_shipped_model_is_small_and_says_how_it_was_made(model):
     assert MODEL.stat().st_size <= 10 * 2**20
     meta = model.meta
-    for key in ("commit", "data_hash", "split_seed", "steps", "training_minutes", "losses", "train"):
+    for key in (
+        "commit",
+        "data_hash",
+        "split_seed",
+        "steps",
+        "training_minutes",
+        "losses",
+        "train",
+    ):
         assert key in meta, key
     assert model.resolution == 40 and meta["training_minutes"] <= 180
 

@@ -71,7 +71,7 @@ def test_contact_points_within_1mm_of_exact(box, arm):
     obj, grid, dec = box
     probe = PhysicalProbe(obj, grid, fingertip="arm", arm=arm, decomposition=dec)
     info = probe.arm_info()
-    assert info is not None and info["name"] == arm and info["wrist"]["points_m"]
+    assert info is not None and info["name"] == arm and info["wrist"]["points_m_m_rad"]
     errors = []
     for target, approach in BOX_LINES:
         a = np.asarray(approach, float) / np.linalg.norm(approach)
@@ -138,9 +138,28 @@ def test_the_wrist_pre_check_comes_from_the_model(box):
     _need("panda")
     obj, grid, dec = box
     probe = PhysicalProbe(obj, grid, fingertip="arm", arm="panda", decomposition=dec)
-    behind = [b for b, _ in probe.wrist.points]
+    behind = [b for b, _, _ in probe.wrist.points]
     assert min(behind) > 0.0 and max(behind) > 0.1  # the flange and wrist links behind the tip
     # a horizontal line onto the box's lowest voxel row puts the wrist into the table
     low = probe.feasible(np.array([[3, 18, 0]]), np.array([[1.0, 0.0, 0.0]]))
     high = probe.feasible(np.array([[20, 20, 36]]), np.array([[0.0, 0.0, -1.0]]))
     assert not low[0] and high[0]
+
+
+def test_wrist_margin_takes_the_best_roll():
+    from sim.reach import Wrist, roll_frame
+
+    one = Wrist(((0.1, 0.05, 0.0),), 0.005)  # a point 0.1 m behind, 5 cm off the axis
+    h, roll = one.margin(np.array([0.03]), np.array([0.0]))  # a horizontal line, tip 3 cm up
+    assert h[0] == pytest.approx(0.08) and roll[0] == pytest.approx(0.0)  # rolled to the top
+    two = Wrist(((0.1, 0.05, 0.0), (0.1, 0.05, np.pi)), 0.005)  # opposite sides
+    h, roll = two.margin(np.array([0.03]), np.array([0.0]))
+    assert h[0] == pytest.approx(0.03, abs=1e-9)  # both sideways: level with the tip
+    assert np.cos(roll[0]) == pytest.approx(0.0, abs=1e-9)
+    h, _ = one.margin(np.array([0.03]), np.array([-1.0]))  # straight down: 0.1 m above the tip
+    assert h[0] == pytest.approx(0.13)
+    r = roll_frame(np.array([1.0, 0.0, 0.0]), 0.0)
+    assert r is not None
+    np.testing.assert_allclose(r, [[0, 0, 1], [0, -1, 0], [1, 0, 0]], atol=1e-12)
+    assert np.linalg.det(r) == pytest.approx(1.0)
+    assert roll_frame(np.array([0.0, 0.0, -1.0]), 0.3) is None
