@@ -11,8 +11,8 @@ import csv
 
 import numpy as np
 import pytest
-
 from conftest import ROOT
+
 from core.objects import load_object
 from core.pipeline import prepare
 
