@@ -188,3 +188,15 @@ def test_a_missing_extra_is_one_line(monkeypatch):
         ConfigError, match=r"needs onnxruntime: pip install 'tactile-glances\[learned\]'"
     ):
         load_learned()
+
+
+def test_resuming_on_other_data_or_settings_is_refused(tiny_pairs, trained):
+    from dataclasses import replace
+
+    from core.prior.train import train
+
+    folder, cfg = trained["folder"], trained["cfg"]
+    with pytest.raises(ConfigError, match="trained on data tiny, this data set is other"):
+        train(tiny_pairs, folder, TINY, cfg, meta={"data_hash": "other"})
+    with pytest.raises(ConfigError, match=r"another \[train\] lr"):
+        train(tiny_pairs, folder, TINY, replace(cfg, lr=1e-4), meta={"data_hash": "tiny"})

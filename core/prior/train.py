@@ -205,6 +205,12 @@ def train(
                 f"{folder / CHECKPOINT}: trained with another [train] {', '.join(diff)}; "
                 "resume with the same settings or choose another training folder"
             )
+        had, has = ckpt["meta"].get("data_hash"), meta.get("data_hash")
+        if had and has and had != has:
+            raise ConfigError(
+                f"{folder / CHECKPOINT}: trained on data {had}, this data set is {has}; "
+                "resume on the same data or choose another training folder"
+            )
         net.load_state_dict(ckpt["model"])
         opt.load_state_dict(ckpt["optimizer"])
         state = TrainState(
