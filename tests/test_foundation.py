@@ -88,7 +88,11 @@ def test_the_algorithm_never_imports_mujoco_or_mink():
         "import sys, importlib, pkgutil, core\n"
         "for m in pkgutil.walk_packages(core.__path__, 'core.'):\n"
         "    if not m.name.startswith(('core.experiments', 'core.commands', 'core.cli')):\n"
-        "        importlib.import_module(m.name)\n"
+        "        try:\n"
+        "            importlib.import_module(m.name)\n"
+        "        except ModuleNotFoundError as e:  # the train extra's modules, without torch\n"
+        "            if e.name not in ('torch', 'onnx'):\n"
+        "                raise\n"
         "bad = [m for m in ('mujoco', 'mink') if m in sys.modules]\n"
         "print(','.join(bad))\n"
     )
