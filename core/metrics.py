@@ -6,8 +6,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.belief import Belief, check_mode
-from core.errors import GridError
+from core.errors import ConfigError, GridError
 from core.optimise import DEFAULT_ANNEAL, Anneal, optimise_weights
+from core.oracle import anneal_starts
 from core.probe import validate_ground_truth
 
 
@@ -57,6 +58,7 @@ def oracle_weights(
     anneal: Anneal = DEFAULT_ANNEAL,
     starts: int = ORACLE_STARTS,
     seed: int = 0,
+    solver: str = "fast",
 ) -> tuple[NDArray[np.float64], float]:
     """Weights optimised against the full ground truth (every voxel observed).
 
@@ -70,6 +72,11 @@ def oracle_weights(
     Voxels where every hypothesis is 0 and the ground truth is empty enter
     as a constant of the objective (exactly), not as columns. Returns the
     weights and the hard Jaccard of their projected shape.
+
+    ``solver="fast"`` (default) runs the starts with :func:`core.oracle.anneal_starts`
+    (the same stages and SLSQP calls, evaluated over the free weights and the
+    unsaturated columns only, starts that meet merged); ``"reference"`` with
+    :func:`core.optimise.optimise_weights`, one start after another.
     """
     g = _check_pair(belief, ground_truth).reshape(-1)
     mode = check_mode(mode or belief.mode)
@@ -88,15 +95,22 @@ def oracle_weights(
             rng.dirichlet(np.ones(belief.n)) if mode == "normalized" else rng.random(belief.n)
         )
     w, j = one_hot, j_best
-    for w0 in candidates[: max(int(starts), 1)]:
-        w_k = optimise_weights(
-            w0,
-            s_obs,
-            g[cols].astype(np.float64),
-            mode,
-            anneal=anneal,
-            empty_const=int(trivial.sum()),
+    candidates = candidates[: max(int(starts), 1)]
+    observed = g[cols].astype(np.float64)
+    if solver == "fast":
+        finals = anneal_starts(
+            candidates, s_obs, observed, mode, anneal=anneal, empty_const=int(trivial.sum())
         )
+    elif solver == "reference":
+        finals = [
+            optimise_weights(
+                w0, s_obs, observed, mode, anneal=anneal, empty_const=int(trivial.sum())
+            )
+            for w0 in candidates
+        ]
+    else:
+        raise ConfigError(f"oracle solver {solver!r} is unknown, expected 'fast' or 'reference'")
+    for w_k in finals:
         j_k = jaccard((w_k @ flat) >= 0.5, g)
         if j_k > j:
             w, j = w_k, j_k

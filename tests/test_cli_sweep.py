@@ -226,6 +226,46 @@ def test_prebuild_builds_each_distinct_input_once():
     assert all(isinstance(k, RunConfig) for k in keys)
 
 
+def test_the_bounds_of_each_input_and_weight_mode_are_computed_once_before_the_runs():
+    from core.experiments.sweep_spec import SweepSpec, bound_modes, prebuild_keys
+
+    spec = SweepSpec(
+        objects=["box"], strategies=["random", "variance"], weights=["normalized", "unnormalized"],
+        seeds=[0, 1], base={"resolution": 16, "n": 8},
+    )  # fmt: skip
+    configs = spec.configs()
+    keys = prebuild_keys(configs)
+    assert len(keys) == 2  # one per seed
+    assert [bound_modes(k, configs) for k in keys] == [("normalized", "unnormalized")] * 2
+    from dataclasses import replace
+
+    off = [replace(c, bounds=False) for c in configs]
+    assert bound_modes(keys[0], off) == ()
+
+
+def test_a_sweep_computes_its_bounds_once_and_every_run_reads_them(tmp_path, monkeypatch):
+    monkeypatch.setenv("TACTILE_GLANCES_CACHE", str(tmp_path / "cache"))
+    import core.experiments.run as run_mod
+
+    out = tmp_path / "s"
+    args = ["sweep", "--objects", "box", "--strategies", "random", "variance",
+            "--resolution", "16", "--n", "8", "--touches", "2", "--no-plots", "--no-progress",
+            "--workers", "1", "--out", str(out)]  # fmt: skip
+    computed = []
+    real = run_mod.upper_bounds
+
+    def counting(*a, **k):
+        computed.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(run_mod, "upper_bounds", counting)
+    assert main(args) == 0
+    assert len(computed) == 1  # two runs, one (inputs, mode): one computation
+    for summary in out.rglob("summary.json"):
+        t = json.loads(summary.read_text())["timings"]
+        assert t["upper_bounds_compute_s"] > 0 and t["upper_bounds_s"] < t["upper_bounds_compute_s"]
+
+
 def test_random_lines_are_common_to_both_probes_and_the_report_has_intervals(tmp_path):
     # two objects x seeds 0 1 2 x random/variance x ideal/physical (floating fingertip)
     out = tmp_path / "crn"

@@ -200,3 +200,24 @@ def test_resuming_on_other_data_or_settings_is_refused(tiny_pairs, trained):
         train(tiny_pairs, folder, TINY, cfg, meta={"data_hash": "other"})
     with pytest.raises(ConfigError, match=r"another \[train\] lr"):
         train(tiny_pairs, folder, TINY, replace(cfg, lr=1e-4), meta={"data_hash": "tiny"})
+
+
+def test_sampling_rates_are_exported_as_the_masks_rates(trained):
+    from core.prior.export import export_checkpoint
+    from core.prior.learned import load_learned
+    from core.prior.settings import SamplingConfig
+
+    meta = json.loads((trained["model"].with_name("completion.json")).read_text())
+    assert all(m["p"] == m["p_train"] for m in meta["masks"])  # default: the training rates
+    to = trained["folder"] / "sampled"
+    export_checkpoint(trained["folder"], to, SamplingConfig(p_latent=0.7, p_channel=None))
+    meta = json.loads((to / "completion.json").read_text())
+    rates = {m["name"]: (m["p"], m["p_train"]) for m in meta["masks"]}
+    assert rates["latent"] == (0.7, TINY.p_latent)
+    assert rates["dec10"] == (TINY.p_channel, TINY.p_channel)
+    # the drawn masks follow the exported rate: 70% of the latent units dropped, kept ones x 1/0.3
+    latent = load_learned(to / "completion.onnx").masks(2000, 0)[0]
+    assert abs(float((latent == 0).mean()) - 0.7) < 0.01
+    np.testing.assert_allclose(latent[latent > 0], 1 / 0.3, rtol=1e-6)
+    with pytest.raises(ValueError, match="p_latent must be in"):
+        SamplingConfig(p_latent=1.0)

@@ -108,6 +108,6 @@ def main(args: argparse.Namespace) -> int:
     from core.prior import export
 
     to = Path(args.to) if args.to else export.default_model_folder()
-    path = export.export_checkpoint(folder, to)
+    path = export.export_checkpoint(folder, to, cfg.sampling)
     print(f"{path}: exported")
     return 0

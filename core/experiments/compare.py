@@ -72,6 +72,8 @@ def _compare(
         if config.bounds
         else {}
     )
+    upper = dict(upper)
+    upper_compute_s = upper.pop("seconds", None)
     upper_s = time.perf_counter() - t0
 
     ideal_loop = run_loop(
@@ -126,6 +128,7 @@ def _compare(
         "timings": {
             "prepare_s": inputs.info.get("prepare_s"),
             "upper_bounds_s": upper_s,
+            "upper_bounds_compute_s": upper_compute_s,
             "ideal": ideal_loop.summary["timings"],
             "physical": phys_loop.summary["timings"],
         },

@@ -100,11 +100,12 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
     """``core.metrics.upper_bounds``, cached on disk by (hypotheses, ground truth, mode).
 
     The oracle-weights bound optimises the weights against the full ground
-    truth (seconds at N = 100, R = 40); every run of a sweep on the same
-    object and weight mode shares it.
+    truth (about a second at N = 100, R = 40); every run of a sweep on the same
+    object and weight mode shares it (a sweep computes it once, before the
+    runs). ``seconds`` is what computing it took, when it was computed.
     """
     key = content_key(
-        "upper_bounds-v3",  # v3: the oracle's best of several starts
+        "upper_bounds-v4",  # v3: the oracle's best of several starts; v4: core.oracle's solver
         np.ascontiguousarray(belief.hypotheses),
         np.ascontiguousarray(ground_truth, dtype=bool),
         str(belief.mode),
@@ -116,16 +117,19 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
             "best_single": float(cached["best_single"]),
             "oracle_weights": float(cached["oracle_weights"]),
             "oracle_starts": int(cached["oracle_starts"]),
+            "seconds": float(cached.get("seconds", float("nan"))),
         }
 
     hit = UPPER_BOUNDS_CACHE.load(key, read)
     if hit is not None:
         return hit
+    t0 = time.perf_counter()
     ub = upper_bounds(belief, ground_truth)
     out = {
         "best_single": float(ub["best_single"]),
         "oracle_weights": float(ub["oracle_weights"]),
         "oracle_starts": int(ub["oracle_starts"]),
+        "seconds": time.perf_counter() - t0,
     }
     UPPER_BOUNDS_CACHE.save_json(key, out)
     return out
@@ -224,6 +228,8 @@ def run_loop(
     t1 = time.perf_counter()
     if upper is None:
         upper = cached_upper_bounds(belief0, inputs.ground_truth) if config.bounds else {}
+    upper = dict(upper)
+    upper_compute_s = upper.pop("seconds", None)
     upper_s = time.perf_counter() - t1
 
     records = list(exploration.records)
@@ -235,6 +241,9 @@ def run_loop(
         "probe_s": float(sum(r.probe_s for r in records)),
         "update_s": float(sum(r.update_s for r in records)),
         "upper_bounds_s": upper_s,
+        # what computing the bounds took when they were computed (this run, a sweep's
+        # set-up or an earlier run: upper_bounds_s is then a cache read)
+        "upper_bounds_compute_s": upper_compute_s,
     }
     summary: dict[str, Any] = {
         "config": resolved,

@@ -43,6 +43,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from core.belief import Belief
 from core.choices import PriorKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.config import DEFAULTS, RunConfig
@@ -59,8 +60,8 @@ from core.experiments.results import (
     versions,
     write_csv,
 )
-from core.experiments.run import run_experiment, single_threaded_blas
-from core.experiments.sweep_spec import SweepSpec, prebuild_keys
+from core.experiments.run import cached_upper_bounds, run_experiment, single_threaded_blas
+from core.experiments.sweep_spec import SweepSpec, bound_modes, prebuild_keys
 from core.io import atomic_write_json, content_key, json_default
 from core.objects import resolve_object
 from core.prior.learned import shipped_model_sha256
@@ -174,14 +175,23 @@ def _run_one(config_dict: dict[str, Any], folder: str) -> dict[str, Any]:
     return _row_from_summary(res.summary, status=res.status, seconds=time.perf_counter() - t0)
 
 
-def _prebuild_one(config_dict: dict[str, Any]) -> str:
-    """Worker entry point: build and cache one object's inputs (and decomposition)."""
+def _prebuild_one(config_dict: dict[str, Any], bound_modes: tuple[str, ...] = ()) -> str:
+    """Worker entry point: build and cache one object's inputs (and decomposition), and
+    the upper bounds of every weight mode in ``bound_modes`` (each computed once per
+    sweep, not once per run, and never by two workers at once)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     config = RunConfig.from_dict(config_dict)
     with single_threaded_blas():
         inputs = Resolver(config).inputs()
         prebuild(config, inputs)
+        for mode in bound_modes:
+            cached_upper_bounds(Belief(inputs.hypotheses, mode=mode), inputs.ground_truth)
     return config.object_name
+
+
+def _prebuild_task(task: tuple[dict[str, Any], tuple[str, ...]]) -> str:
+    """Pool entry point of :func:`_prebuild_one`."""
+    return _prebuild_one(*task)
 
 
 def _row_from_summary(
@@ -368,14 +378,16 @@ def _sweep(
     skipped = len(done)
     index.write(done)
     if pending and ray is None:  # inputs and decompositions first, once per object
-        builds = prebuild_keys([configs[i] for i in pending])
+        todo = [configs[i] for i in pending]
+        builds = prebuild_keys(todo)
+        tasks = [(c.to_dict(), bound_modes(c, todo)) for c in builds]
         n_workers = workers or default_workers()
         if n_workers <= 1 or len(builds) <= 1:
-            for c in builds:
-                _prebuild_one(c.to_dict())
+            for task in tasks:
+                _prebuild_task(task)
         else:
             with mp.get_context("spawn").Pool(processes=n_workers) as pool:
-                pool.map(_prebuild_one, [c.to_dict() for c in builds], chunksize=1)
+                pool.map(_prebuild_task, tasks, chunksize=1)
 
     bar = tqdm(
         total=len(configs),

@@ -97,18 +97,30 @@ class SweepSpec:
         return cls(**d)
 
 
+def _inputs_key(c: RunConfig) -> tuple[Any, ...]:
+    """What a run's inputs (object, prior, grid, N, hypothesis seed, file) depend on."""
+    return (c.object, c.mesh, c.hypotheses, c.prior, c.resolution, c.n, c.effective_hypotheses_seed)
+
+
 def prebuild_keys(configs: Sequence[RunConfig]) -> list[RunConfig]:
     """One config per distinct set of inputs (object, resolution, N, hypothesis seed, file)
     and probe set-up, so that no two workers build the same object's inputs at once."""
     seen: dict[tuple[Any, ...], RunConfig] = {}
     for c in configs:
         phys = c.physical.coacd if c.probe == "physical" else None
-        key = (
-            c.object, c.mesh, c.hypotheses, c.prior, c.resolution, c.n,
-            c.effective_hypotheses_seed, phys,
-        )  # fmt: skip
-        seen.setdefault(key, c)
+        seen.setdefault((*_inputs_key(c), phys), c)
     return list(seen.values())
+
+
+def bound_modes(build: RunConfig, configs: Sequence[RunConfig]) -> tuple[str, ...]:
+    """The weight modes whose upper bounds ``build``'s inputs need: those of the runs in
+    ``configs`` on the same inputs with bounds on, each once, in first-seen order."""
+    key = _inputs_key(build)
+    modes: dict[str, None] = {}
+    for c in configs:
+        if c.bounds and _inputs_key(c) == key:
+            modes.setdefault(str(c.weights), None)
+    return tuple(modes)
 
 
 def parse_list(values: Sequence[str] | None, kind: type = str) -> list[Any]:

@@ -10,7 +10,7 @@ from typing import Any
 
 from core.errors import ConfigError
 from core.prior.data import DataSpec
-from core.prior.settings import NetConfig, TrainConfig
+from core.prior.settings import NetConfig, SamplingConfig, TrainConfig
 from core.prior.split import PriorSplit
 
 
@@ -21,6 +21,7 @@ class PriorConfig:
     net: NetConfig
     train: TrainConfig
     path: str
+    sampling: SamplingConfig = SamplingConfig()
 
 
 def _table(d: dict, key: str, cls: type, label: str) -> Any:
@@ -55,7 +56,8 @@ def load_config(path: str | Path) -> PriorConfig:
         raise ConfigError(
             f"{label}: [net] resolution {net.resolution} != [data] resolution {data.resolution}"
         )
-    return PriorConfig(str(d.get("out", "results/prior")), data, net, train, label)
+    sampling = _table(d, "sampling", SamplingConfig, label)
+    return PriorConfig(str(d.get("out", "results/prior")), data, net, train, label, sampling)
 
 
 def git_commit() -> str:

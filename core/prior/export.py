@@ -20,7 +20,7 @@ import torch
 from core.errors import ConfigError
 from core.io import atomic_write_bytes, atomic_write_json
 from core.prior.network import CompletionNet, parameter_count
-from core.prior.settings import NetConfig, mask_shapes
+from core.prior.settings import NetConfig, SamplingConfig, mask_shapes
 from core.prior.train import load_checkpoint
 
 MODEL_NAME = "completion.onnx"
@@ -58,8 +58,12 @@ def onnx_bytes(net: CompletionNet) -> bytes:
         return path.read_bytes()
 
 
-def export_checkpoint(folder: str | Path, to: str | Path) -> Path:
-    """Write ``to/completion.onnx`` and ``to/completion.json`` from ``folder``'s checkpoint."""
+def export_checkpoint(
+    folder: str | Path, to: str | Path, sampling: SamplingConfig | None = None
+) -> Path:
+    """Write ``to/completion.onnx`` and ``to/completion.json`` from ``folder``'s checkpoint;
+    the masks' ``p`` are ``sampling``'s rates (default: the training rates, ``p_train``)."""
+    sampling = sampling or SamplingConfig()
     ckpt = load_checkpoint(Path(folder))
     if ckpt is None:
         raise ConfigError(f"{folder}: no training checkpoint to export")
@@ -79,7 +83,13 @@ def export_checkpoint(folder: str | Path, to: str | Path) -> Path:
             "sha256": hashlib.sha256(data).hexdigest(),
             "net": cfg.to_dict(),
             "masks": [
-                {"name": n, "width": w, "p": cfg.drop_probability(n)} for n, w in mask_shapes(cfg)
+                {
+                    "name": n,
+                    "width": w,
+                    "p": sampling.drop_probability(n, cfg),
+                    "p_train": cfg.drop_probability(n),
+                }
+                for n, w in mask_shapes(cfg)
             ],
             "parameters": parameter_count(net),
             "steps": int(ckpt["step"]),

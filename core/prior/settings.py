@@ -45,6 +45,35 @@ class NetConfig:
         return self.p_latent if mask == "latent" else self.p_channel
 
 
+@dataclass(frozen=True)
+class SamplingConfig:
+    """Dropout probabilities of the shipped model's samples (the ``[sampling]`` table).
+
+    MC-dropout samples drawn at the training rates agree on most hidden voxels;
+    sampling at higher rates spreads them without moving their mean (measured in
+    ``docs/prior.md``). The export writes these as the masks' ``p`` (the training
+    rates as ``p_train``); ``None`` in a field keeps its training rate.
+
+    Attributes:
+        p_latent: Dropout probability on the bottleneck when sampling.
+        p_channel: Channel-dropout probability on decoder maps and skips when sampling.
+    """
+
+    p_latent: float | None = None
+    p_channel: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("p_latent", "p_channel"):
+            p = getattr(self, name)
+            if p is not None and not 0.0 <= float(p) < 1.0:
+                raise ValueError(f"{name} must be in [0, 1), got {p}")
+
+    def drop_probability(self, mask: str, net: NetConfig) -> float:
+        """The sampling probability of mask ``mask`` (its training rate where unset)."""
+        p = self.p_latent if mask == "latent" else self.p_channel
+        return net.drop_probability(mask) if p is None else float(p)
+
+
 def mask_shapes(cfg: NetConfig) -> list[tuple[str, int]]:
     """The (name, width) of each dropout mask input, in forward's order."""
     w = cfg.width
