@@ -8,6 +8,13 @@ byte for byte apart from wall-time columns/keys and ``versions``.
 
     python bench/check_identity.py --before HEAD~3            # before = a git ref, after = this tree
     python bench/check_identity.py --before-dir /tmp/identity/before --after-dir ...
+    python bench/check_identity.py --before HEAD~3 --quick    # also docs/study_quick.toml
+    python bench/check_identity.py --ray 127.0.0.1:6379       # local pool vs a Ray cluster
+
+``--ray ADDRESS`` runs this tree's sweeps (the small one and, with ``--quick``, the
+quick study) twice, on the local process pool (2 workers) and on the Ray cluster at
+ADDRESS (started by hand: ``ray start --head`` plus workers), each in its own cache
+folder, compares the results the same way and prints the runs per minute of each.
 
 A ref is checked out into a temporary ``git worktree`` and run with that
 tree first on ``PYTHONPATH``. Prints one line per compared file and exits 1
@@ -24,6 +31,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -60,17 +68,55 @@ JOBS: tuple[tuple[str, list[str]], ...] = (
 _VOLATILE = ("timings", "versions", "seconds", "wall_time_s", "select_s", "probe_s", "update_s")
 
 
-def run_tree(tree: Path, out: Path) -> None:
-    """Run every job with ``tree``'s sources into ``out`` (own cache folder)."""
+QUICK = ("quick", ["sweep", "--config", "docs/study_quick.toml", "--workers", "1",
+                   "--out", "{out}/quick"])  # fmt: skip
+
+
+def run_tree(
+    tree: Path, out: Path, jobs: tuple[tuple[str, list[str]], ...] = JOBS
+) -> dict[str, float]:
+    """Run every job with ``tree``'s sources into ``out`` (own cache folder); wall seconds
+    per job."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(tree) + os.pathsep + env.get("PYTHONPATH", "")
     env["TACTILE_GLANCES_CACHE"] = str(out / "cache")
     env.setdefault("MUJOCO_GL", "egl")
-    for name, argv in JOBS:
+    walls: dict[str, float] = {}
+    for name, argv in jobs:
         args = [a.format(out=out) for a in argv]
         cmd = [sys.executable, "-c", "import sys; from core.cli import main; sys.exit(main())"]
         print(f"[{tree.name}] {name}: tactile-glances {' '.join(args)}", flush=True)
+        t0 = time.perf_counter()
         subprocess.run(cmd + args, env=env, cwd=tree, check=True, stdout=subprocess.DEVNULL)
+        walls[name] = time.perf_counter() - t0
+    return walls
+
+
+def _on(jobs: tuple[tuple[str, list[str]], ...], backend: list[str]) -> tuple:
+    """The sweep jobs with ``--workers 1`` replaced by ``backend`` (the compare job dropped)."""
+    out = []
+    for name, argv in jobs:
+        if argv[0] != "sweep":
+            continue
+        i = argv.index("--workers")
+        out.append((name, argv[:i] + backend + argv[i + 2 :]))
+    return tuple(out)
+
+
+def _runs(folder: Path) -> int:
+    return sum(1 for _ in folder.rglob("summary.json")) if folder.exists() else 0
+
+
+def compare_backends(address: str, work: Path, jobs: tuple) -> int:
+    """The sweeps on the local pool (2 workers) and on Ray at ``address``: differing files."""
+    pool = run_tree(ROOT, work / "pool", _on(jobs, ["--workers", "2"]))
+    ray = run_tree(ROOT, work / "ray", _on(jobs, ["--ray", address]))
+    for name in pool:
+        n = _runs(work / "pool" / name)
+        print(f"{name}: {n} runs; pool (2 workers) {pool[name]:.1f} s = "
+              f"{60 * n / pool[name]:.1f} runs/min, Ray {ray[name]:.1f} s = "
+              f"{60 * n / ray[name]:.1f} runs/min (empty caches, each)")  # fmt: skip
+    return compare_trees(work / "pool", work / "ray")
 
 
 def _scrub(x: Any) -> Any:
@@ -128,8 +174,15 @@ def main() -> int:
     ap.add_argument("--before-dir", type=Path, help="existing 'before' results (skip running)")
     ap.add_argument("--after-dir", type=Path, help="existing 'after' results (skip running)")
     ap.add_argument("--work", type=Path, default=None, help="folder for outputs (default: temp)")
+    ap.add_argument("--quick", action="store_true", help="also run docs/study_quick.toml")
+    ap.add_argument("--ray", metavar="ADDRESS", help="compare the local pool with this Ray cluster")
     args = ap.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="tg-identity-"))
+    jobs = JOBS + ((QUICK,) if args.quick else ())
+    if args.ray:
+        bad = compare_backends(args.ray, work, jobs)
+        print("identical" if bad == 0 else f"{bad} file(s) differ")
+        return 1 if bad else 0
     before = args.before_dir
     if before is None:
         if not args.before:
@@ -142,11 +195,11 @@ def main() -> int:
                 check=True,
             )
         before = work / "before"
-        run_tree(tree, before)
+        run_tree(tree, before, jobs)
     after = args.after_dir
     if after is None:
         after = work / "after"
-        run_tree(ROOT, after)
+        run_tree(ROOT, after, jobs)
     bad = compare_trees(before, after)
     print("identical" if bad == 0 else f"{bad} file(s) differ")
     return 1 if bad else 0

@@ -276,7 +276,15 @@ class EntropyTables:
         voxels = np.flatnonzero(b.min(axis=0) != b.max(axis=0)).astype(np.int64)
         sub = b[:, voxels]
         if voxels.size:
-            uniq, pattern, counts = np.unique(sub, axis=1, return_inverse=True, return_counts=True)
+            # distinct columns: one row of N bytes per voxel viewed as one opaque value
+            # (np.unique over axis 1 sorts structured rows field by field, ~10x slower; for
+            # bin numbers 0..bins-1 the byte order is the same lexicographic order)
+            rows = np.ascontiguousarray(sub.T)
+            keys = rows.view(np.dtype((np.void, rows.shape[1]))).reshape(-1)
+            _, first, pattern, counts = np.unique(
+                keys, return_index=True, return_inverse=True, return_counts=True
+            )
+            uniq = rows[first].T
         else:
             uniq, pattern, counts = sub, np.zeros(0, np.int64), np.zeros(0, np.int64)
         return cls(

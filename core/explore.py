@@ -95,6 +95,9 @@ class Exploration:
     #: per touch (index 0 = before any): Chamfer (mm) and F-score, NaN without a surface scorer
     chamfer_mm: list[float] = field(default_factory=list)
     fscore: list[float] = field(default_factory=list)
+    #: seconds spent on the per-touch metrics (Jaccard, hidden Jaccard, Chamfer, F-score,
+    #: global entropy) after the touches, all touches together
+    metrics_s: float = 0.0
     #: touches whose strategy had nothing left to learn (fell back, or stopped the run)
     nothing_to_learn: int = 0
     #: the touch before which the run stopped (``exhausted="stop"``), or None
@@ -260,10 +263,13 @@ def explore(
         contacts.append(obs.contact_voxel)
         approaches.append(np.asarray(sel.approach, dtype=float))
         repeat = bool(repeat_flags(contacts, np.asarray(approaches))[-1])
+        t4 = time.perf_counter()
         projected = ex.belief.projected()
         j = jaccard(projected, g)
         chamfer, fscore = surface(projected) if surface is not None else nan2
         h = ex.belief.global_entropy()
+        j_hidden = hidden_jaccard(ex.belief)
+        ex.metrics_s += time.perf_counter() - t4
         rec = TouchRecord(
             touch=n,
             strategy=strategy.name,
@@ -284,7 +290,7 @@ def explore(
             retries=retries,
             conflicts=conflicts,
             score=float(sel.score),
-            jaccard_hidden=hidden_jaccard(ex.belief),
+            jaccard_hidden=j_hidden,
             chosen_by=chooser.name,
             chamfer_mm=chamfer,
             fscore=fscore,

@@ -17,8 +17,8 @@ KKT rules and the same SLSQP calls, with three exact economies:
    last bit, so it enters ``A`` and ``B`` as a constant and its gradient (a
    factor ``r (1 - r) < 5e-18``) is dropped. At high steepness most columns are.
 3. **Starts that meet share their path.** All starts run stage by stage in
-   lockstep; when two reach the same weights (within ``merge_tol``) after a
-   stage, they would follow the same path, so one is dropped.
+   lockstep; when two reach the same weights after a stage, they would follow
+   the same path, so one is dropped (``merge_tol``, default exact equality).
 
 The values differ from :func:`core.optimise.optimise_weights` only by the
 order of floating-point sums (and by ``merge_tol``); the benchmark
@@ -43,8 +43,11 @@ from core.optimise import (
     _snap,
 )
 
-#: two starts whose weights differ by at most this much (max abs) after a stage merge
-MERGE_TOL = 1e-6
+#: two starts whose weights differ by at most this much (max abs) after a stage merge. Only
+#: identical weights (0): the annealed path is chaotic on some problems (on the bundled cup,
+#: unnormalised, two starts 1e-12 apart after a stage end 0.012 apart in Jaccard), so a merge
+#: of merely close starts would drop an independent chance at a better end point.
+MERGE_TOL = 0.0
 
 
 @dataclass

@@ -113,3 +113,22 @@ def test_bad_weights(weights, match):
 def test_bad_mode():
     with pytest.raises(ConfigError, match="'softmax'"):
         Belief(np.zeros((1, 2, 2, 2), np.float32), mode="softmax")
+
+
+def test_entropy_tables_group_voxels_by_their_bin_pattern_as_numpys_column_unique_does():
+    from core.belief import EntropyTables, bin_edges
+
+    rng = np.random.default_rng(0)
+    flat = (rng.random((30, 4000)) ** 2).astype(np.float32)
+    flat[:, :1000] = flat[:, :1]  # many voxels with one shared pattern
+    tables = EntropyTables.build(flat, 3)
+    b = np.zeros(flat.shape, np.int8)
+    for edge in bin_edges(3):
+        b += (flat >= edge).astype(np.int8)
+    uniq, pattern, counts = np.unique(
+        b[:, tables.voxels], axis=1, return_inverse=True, return_counts=True
+    )
+    np.testing.assert_array_equal(tables.pattern, np.asarray(pattern).reshape(-1))
+    np.testing.assert_array_equal(tables.counts, counts)
+    for k, member in zip((1, 2), tables.members, strict=True):
+        np.testing.assert_array_equal(member, (uniq == k).astype(np.float32))

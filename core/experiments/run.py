@@ -240,6 +240,7 @@ def run_loop(
         "select_s": float(sum(r.select_s for r in records)),
         "probe_s": float(sum(r.probe_s for r in records)),
         "update_s": float(sum(r.update_s for r in records)),
+        "metrics_s": float(exploration.metrics_s),
         "upper_bounds_s": upper_s,
         # what computing the bounds took when they were computed (this run, a sweep's
         # set-up or an earlier run: upper_bounds_s is then a cache read)
@@ -279,7 +280,9 @@ def run_loop(
         summary["decomposition"] = dec
         summary["physical"] = physical_info(probe)
     if out is not None:
+        t2 = time.perf_counter()
         write_run_files(out, config, inputs, belief0, exploration, line_rows)
+        timings["write_s"] = time.perf_counter() - t2  # touches, observations, weights, pictures
         write_summary(out, summary)
         clear_progress(out)
     return LoopResult(resolved, exploration, belief0, summary, lines)

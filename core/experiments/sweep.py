@@ -377,10 +377,11 @@ def _sweep(
             pending.append(i)
     skipped = len(done)
     index.write(done)
-    if pending and ray is None:  # inputs and decompositions first, once per object
-        todo = [configs[i] for i in pending]
-        builds = prebuild_keys(todo)
-        tasks = [(c.to_dict(), bound_modes(c, todo)) for c in builds]
+    # inputs, decompositions and bounds first, once per object (on Ray: as tasks, first)
+    todo = [configs[i] for i in pending]
+    tasks = [(c.to_dict(), bound_modes(c, todo)) for c in prebuild_keys(todo)]
+    if pending and ray is None:
+        builds = tasks
         n_workers = workers or default_workers()
         if n_workers <= 1 or len(builds) <= 1:
             for task in tasks:
@@ -401,7 +402,7 @@ def _sweep(
     try:
         if pending:
             if ray is not None:
-                _run_ray(root, configs, pending, done, ray, workers, bar, index)
+                _run_ray(root, configs, pending, done, ray, workers, bar, index, tasks)
             else:
                 _run_pool(root, configs, pending, done, workers or default_workers(), bar, index)
     finally:
@@ -468,7 +469,15 @@ def _run_ray(
     workers: int | None,
     bar: Any,
     index: _Index | None = None,
+    builds: list[tuple[dict[str, Any], tuple[str, ...]]] | None = None,
 ) -> None:
+    """The pending runs as Ray tasks (one CPU each), after the ``builds`` (inputs,
+    decompositions, bounds: :func:`_prebuild_task`) have run as tasks. Each node's
+    cache is ``$TACTILE_GLANCES_CACHE`` as the driver sets it (forwarded to the
+    workers): on a shared filesystem every node reads what any built; on node-local
+    disks a node builds what it lacks itself (same values, more time). A task whose
+    worker dies is retried by Ray (``max_retries``); its run folder is rewritten
+    from scratch, since only a finished run has a ``summary.json``."""
     try:
         import ray
     except ImportError as exc:
@@ -492,7 +501,10 @@ def _run_ray(
             ) from exc
         started = True
     try:
-        remote = ray.remote(num_cpus=1)(_run_one)
+        if builds:
+            prebuild_remote = ray.remote(num_cpus=1, max_retries=3)(_prebuild_task)
+            ray.get([prebuild_remote.remote(task) for task in builds])
+        remote = ray.remote(num_cpus=1, max_retries=3)(_run_one)
         refs = {
             remote.remote(configs[i].to_dict(), str(run_folder(root, configs[i]).resolve())): i
             for i in pending

@@ -1,0 +1,193 @@
+"""Where a study's time goes, and what docs/study.toml would take (issue 17). Prints its figures.
+
+1. **A profile of one small study** (default ``docs/study_quick.toml``), run from an empty
+   cache with the CLI exactly as a user would (``tactile-glances sweep``, the default
+   2-worker pool): the wall time of the whole sweep, and from every run folder's
+   ``timings`` the seconds per stage summed over runs: preparing inputs (view, ground
+   truth, hypotheses), the upper bounds (computed once per inputs and weight mode before
+   the runs), selection, probe, update, the per-touch metrics, writing the run's files;
+   plus the process start-up (``python -c "import core.cli"``) and what is left over
+   (pool hand-offs, runs.csv, waiting), all measured in the same session.
+2. **A projection of a full study** (default ``docs/study.toml``): a sample of its grid
+   (``--sample K`` scans x its first seed, every strategy / weight mode / score of the
+   file), run cold, scaled to the file's runs: (inputs + bounds) per (scan, seed), runs per
+   configuration, divided by the workers; printed cold (empty cache) and warm (inputs and
+   bounds cached).
+3. **The oracle bound**, ``core.oracle`` against the straightforward solver
+   (``solver="reference"``) on ``--oracle-objects`` (bundled objects), both weight modes:
+   seconds, ratio and the difference of the bound (the issue asks for 20x, within 1e-3).
+
+Run: ``python bench/bench_study.py [--config docs/study_quick.toml] [--project docs/study.toml]
+[--sample 2] [--oracle-objects mug,banana,bowl] [--workers 2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+STAGES = ("select_s", "probe_s", "update_s", "metrics_s", "write_s")
+
+
+def _sweep(config: Path, out: Path, cache: Path, workers: int) -> float:
+    """Run ``tactile-glances sweep`` from the CLI; its wall seconds."""
+    env = {**os.environ, "TACTILE_GLANCES_CACHE": str(cache), "MUJOCO_GL": "egl"}
+    cmd = [sys.executable, "-m", "core.cli", "sweep", "--config", str(config), "--out", str(out),
+           "--workers", str(workers), "--no-progress"]  # fmt: skip
+    t0 = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def _timings(out: Path) -> list[dict]:
+    return [
+        json.loads(p.read_text())["timings"] for p in sorted((out / "runs").glob("*/summary.json"))
+    ]
+
+
+def _profile(label: str, rows: list[dict], wall: float, workers: int) -> dict[str, float]:
+    """Print the stage sums of ``rows`` and return them with the inputs' and bounds' cost."""
+    sums: dict[str, float] = {}
+    inputs: dict[str, float] = {}
+    bounds: dict[str, float] = {}
+    for t in rows:
+        for key in STAGES:
+            sums[key] = sums.get(key, 0.0) + float(t.get(key) or 0.0)
+        # the stages' seconds when the inputs were built (kept in the cache): one entry each
+        stages = t.get("prepare_stages_s") or {}
+        key = json.dumps(stages, sort_keys=True)
+        if stages and key not in inputs:
+            inputs[key] = float(sum(stages.values()))
+            for name, v in stages.items():
+                sums[f"prepare:{name}"] = sums.get(f"prepare:{name}", 0.0) + float(v)
+        c = t.get("upper_bounds_compute_s")
+        if c is not None:
+            bounds[f"{c:.9f}"] = float(c)  # one entry per computed bound
+    sums["inputs (prepare, each once)"] = sum(inputs.values())
+    sums["upper bounds (each once)"] = sum(bounds.values())
+    busy = sum(v for k, v in sums.items() if not k.startswith("prepare:"))
+    print(f"\n{label}: {len(rows)} runs, wall {wall:.1f} s with {workers} workers")
+    for key, v in sums.items():
+        print(f"  {key:32s} {v:8.2f} s")
+    explore = sum(float(t.get("explore_s") or 0.0) for t in rows)
+    print(f"  {'explore (all touches)':32s} {explore:8.2f} s")
+    print(f"  {'left over (start-up, pool, csv)':32s} {wall * workers - busy:8.2f} s "
+          f"(wall x workers - the stages)")  # fmt: skip
+    sums["explore"] = explore
+    sums["n_bounds"] = float(len(bounds))
+    return sums
+
+
+def _sample_config(project: Path, k: int, folder: Path) -> tuple[Path, int, int]:
+    """A copy of ``project`` on its first ``k`` objects and first seed; (path, runs, inputs)
+    of the full file."""
+    table = tomllib.loads(project.read_text(encoding="utf-8"))
+    from core.experiments.sweep_spec import expand_objects
+
+    objects = expand_objects(table.get("objects", []))
+    seeds = table.get("seeds", [0])
+    per_input = 1
+    for key in ("strategies", "weights", "scores", "update", "probes", "priors", "step_sizes"):
+        per_input *= max(1, len(table.get(key, [None])))
+    table["objects"] = objects[:k]
+    table["seeds"] = seeds[:1]
+    lines = []
+    for key, v in table.items():
+        lines.append(f"{key} = {json.dumps(v)}")
+    path = folder / "sample.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    n_inputs = len(objects) * len(seeds)
+    return path, n_inputs * per_input, n_inputs
+
+
+def _oracle(objects: list[str]) -> None:
+    import numpy as np
+    from threadpoolctl import threadpool_limits
+
+    from core.belief import Belief
+    from core.experiments.config import RunConfig
+    from core.experiments.inputs import Resolver
+    from core.metrics import oracle_weights
+
+    print("\noracle bound: core.oracle vs the reference solver (one thread, same session)")
+    ratios, diffs = [], []
+    with threadpool_limits(limits=1):
+        for name in objects:
+            inp = Resolver(RunConfig(object=name)).inputs()
+            for mode in ("normalized", "unnormalized"):
+                b = Belief(inp.hypotheses, mode=mode)
+                t0 = time.perf_counter()
+                _, jf = oracle_weights(b, inp.ground_truth)
+                tf = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                _, jr = oracle_weights(b, inp.ground_truth, solver="reference")
+                tr = time.perf_counter() - t0
+                # the same problem with the hypotheses in reverse order: what the reference's
+                # own value is worth where its annealed path is sensitive to rounding
+                rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
+                _, jrev = oracle_weights(rev, inp.ground_truth, solver="reference")
+                ratios.append(tr / tf)
+                diffs.append(jf - jr)
+                print(f"  {name:16s} {mode:12s} fast {tf:6.2f} s  reference {tr:6.2f} s  "
+                      f"x{tr / tf:5.1f}  bound {jf:.5f} - {jr:.5f} = {jf - jr:+.1e}  "
+                      f"(reference, hypotheses reversed: {jrev - jr:+.1e})")  # fmt: skip
+    print(f"  median speed-up x{statistics.median(ratios):.1f} (min x{min(ratios):.1f}); "
+          f"largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
+    _ = np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--config", default="docs/study_quick.toml")
+    ap.add_argument("--project", default="docs/study.toml")
+    ap.add_argument("--sample", type=int, default=2, help="scans of --project to run")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--oracle-objects", default="mug,banana,bowl")
+    ap.add_argument(
+        "--skip", default="", help="comma list of parts to skip: profile,project,oracle"
+    )
+    args = ap.parse_args()
+    skip = set(filter(None, args.skip.split(",")))
+
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import core.cli"], check=True)
+    print(f"process start-up (python -c 'import core.cli'): {time.perf_counter() - t0:.2f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        if "profile" not in skip:
+            wall = _sweep(Path(args.config), root / "quick", root / "cache_quick", args.workers)
+            _profile(f"{args.config}, empty cache", _timings(root / "quick"), wall, args.workers)
+            warm = _sweep(Path(args.config), root / "quick2", root / "cache_quick", args.workers)
+            print(f"  the same study again, inputs and bounds cached: {warm:.1f} s")
+        if "project" not in skip:
+            sample, n_runs, n_inputs = _sample_config(Path(args.project), args.sample, root)
+            cold = _sweep(sample, root / "sample", root / "cache_sample", args.workers)
+            _profile(f"{args.project}: sample of {args.sample} scans x 1 seed",
+                     _timings(root / "sample"), cold, args.workers)  # fmt: skip
+            warm = _sweep(sample, root / "sample2", root / "cache_sample", args.workers)
+            rows = len(_timings(root / "sample2"))
+            print(f"  the same sample again, inputs and bounds cached: {warm:.1f} s")
+            # warm: runs only; cold - warm: inputs, decompositions and bounds, once each
+            warm_s = n_runs * warm / rows
+            cold_s = warm_s + n_inputs * max(0.0, cold - warm) / args.sample
+            per_run = warm * args.workers / rows
+            per_input = max(0.0, cold - warm) * args.workers / args.sample
+            print(f"\nprojected {args.project} ({n_runs} runs, {n_inputs} inputs) on "
+                  f"{args.workers} workers: {cold_s / 60:.1f} min from an empty cache, "
+                  f"{warm_s / 60:.1f} min with inputs and bounds cached "
+                  f"(a run {per_run:.2f} s of a worker, all included; an input "
+                  f"{per_input:.2f} s)")  # fmt: skip
+    if "oracle" not in skip:
+        _oracle([o for o in args.oracle_objects.split(",") if o])
+
+
+if __name__ == "__main__":
+    main()
