@@ -237,3 +237,17 @@ def test_export_actvh_is_what_actvh_reads(tmp_path):
     assert data["chamfer_total"][()]["025_mug"]["2,1,2"] == 10.0
     assert np.isnan(np.array(data["chamfer_all"][()]["mug"]["2,1,2"])).all()
     assert np.isnan(data["chamfer_total"][()]["mug"]["2,1,2"])
+
+
+def test_runs_of_another_learned_model_are_another_group():
+    from core.experiments.labels import prior_of, strategy_label
+    from core.prior.learned import shipped_model_sha256
+
+    base = {"strategy": "variance", "score": "line", "prior": "learned"}
+    shipped = shipped_model_sha256()
+    assert shipped is not None
+    assert strategy_label({**base, "prior_model_sha256": shipped}) == "variance [line] · learned"
+    other = strategy_label({**base, "prior_model_sha256": "0123456789abcdef" * 4})
+    assert other == "variance [line] · learned@01234567"
+    assert prior_of(other) == "learned@01234567"
+    assert strategy_label({**base, "prior": "generator"}) == "variance [line]"

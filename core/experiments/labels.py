@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from core.experiments.results import compatible_value
+from core.prior.learned import shipped_model_sha256
 from core.strategies import takes_option
 
 #: what separates a label's strategy from the prior it ran on (``variance [line] · learned``)
@@ -14,13 +15,20 @@ PRIOR_MARK = " · "
 def strategy_label(cfg: dict[str, Any]) -> str:
     """The strategy's name, with its scoring rule for the strategies that take one
     (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
-    target rule), and the prior when it is not the generator (``variance [line] · learned``),
-    so runs scored differently or on other priors are never averaged together."""
+    target rule), and the prior when it is not the generator (``variance [line] · learned``;
+    ``learned@<first 8 hex of its sha256>`` for a model other than the shipped one), so runs
+    scored differently or on other priors are never averaged together."""
     strategy = str(cfg.get("strategy"))
     label = strategy
     if takes_option(strategy, "score"):
         label = f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
     prior = str(cfg.get("prior", compatible_value("prior")))
+    if prior == "learned":
+        # runs of another model than the shipped one are another prior: learned@<sha>
+        sha = cfg.get("prior_model_sha256")
+        shipped = shipped_model_sha256()
+        if isinstance(sha, str) and shipped is not None and sha != shipped:
+            prior = f"learned@{sha[:8]}"
     return label if prior == "generator" else f"{label}{PRIOR_MARK}{prior}"
 
 

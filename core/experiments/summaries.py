@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ResultsError
-from core.experiments.labels import _repeats, strategy_label
+from core.experiments.labels import _repeats, prior_of, strategy_label
 from core.prior.split import split_category
 
 
@@ -126,7 +126,7 @@ def _run_summary(path: Path, data: dict[str, Any], cfg: dict[str, Any]) -> RunSu
         outcomes={str(k): int(v) for k, v in outcomes.items()},
         discrepancy=dict(_field(data, "discrepancy", dict, {}) or {}),
         config=dict(cfg),
-        prior=str(cfg.get("prior", "generator")),
+        prior=prior_of(strategy_label(cfg)),
         category=_category(data, str(cfg.get("object"))),
     )
 
