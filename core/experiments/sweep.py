@@ -380,16 +380,43 @@ def _sweep(
     # inputs, decompositions and bounds first, once per object (on Ray: as tasks, first)
     todo = [configs[i] for i in pending]
     tasks = [(c.to_dict(), bound_modes(c, todo)) for c in prebuild_keys(todo)]
-    if pending and ray is None:
-        builds = tasks
-        n_workers = workers or default_workers()
-        if n_workers <= 1 or len(builds) <= 1:
-            for task in tasks:
-                _prebuild_task(task)
-        else:
-            with mp.get_context("spawn").Pool(processes=n_workers) as pool:
+    n_workers = workers or default_workers()
+    # one process pool for the builds and the runs (each worker imports the project once)
+    pool = (
+        mp.get_context("spawn").Pool(processes=n_workers)
+        if pending and ray is None and n_workers > 1
+        else None
+    )
+    try:
+        if pending and ray is None:
+            if pool is None:
+                for task in tasks:
+                    _prebuild_task(task)
+            else:
                 pool.map(_prebuild_task, tasks, chunksize=1)
+        return _sweep_runs(root, configs, pending, done, skipped, index, workers, ray, tasks,
+                           progress, pool)  # fmt: skip
+    finally:
+        if pool is not None:
+            # on Ctrl-C or an error: stop the workers at once (finished run folders are
+            # complete, unfinished ones are redone on restart)
+            pool.terminate()
+            pool.join()
 
+
+def _sweep_runs(
+    root: Path,
+    configs: list[RunConfig],
+    pending: list[int],
+    done: dict[int, dict[str, Any]],
+    skipped: int,
+    index: _Index,
+    workers: int | None,
+    ray: str | None,
+    tasks: list[tuple[dict[str, Any], tuple[str, ...]]],
+    progress: bool,
+    pool: Any,
+) -> SweepResult:
     bar = tqdm(
         total=len(configs),
         initial=skipped,
@@ -404,7 +431,8 @@ def _sweep(
             if ray is not None:
                 _run_ray(root, configs, pending, done, ray, workers, bar, index, tasks)
             else:
-                _run_pool(root, configs, pending, done, workers or default_workers(), bar, index)
+                _run_pool(root, configs, pending, done, workers or default_workers(), bar, index,
+                          pool)  # fmt: skip
     finally:
         bar.close()
         index.write(done)
@@ -438,6 +466,7 @@ def _run_pool(
     workers: int,
     bar: Any,
     index: _Index | None = None,
+    pool: Any = None,
 ) -> None:
     folders = index.folders if index is not None else [run_folder(root, c) for c in configs]
     if workers <= 1:
@@ -449,8 +478,12 @@ def _run_pool(
     # A failed run is a row, not an exception; on Ctrl-C the ``with`` block
     # terminates the workers at once (finished run folders are complete,
     # unfinished ones are redone on restart).
-    with mp.get_context("spawn").Pool(processes=workers) as pool:
+    if pool is not None:  # the sweep's pool (its caller terminates it)
         for i, row in pool.imap_unordered(_run_indexed, tasks):
+            _finish(root, configs, done, i, row, bar, index)
+        return
+    with mp.get_context("spawn").Pool(processes=workers) as own:
+        for i, row in own.imap_unordered(_run_indexed, tasks):
             _finish(root, configs, done, i, row, bar, index)
 
 
@@ -490,7 +523,8 @@ def _run_ray(
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False}
         try:
             if address == "local":
-                ray.init(num_cpus=workers or default_workers(), **kwargs)
+                # address "local": a new instance even where a cluster already runs here
+                ray.init(address="local", num_cpus=workers or default_workers(), **kwargs)
             else:
                 ray.init(address=address, **kwargs)
         except (ConnectionError, RuntimeError, ValueError) as exc:
