@@ -131,7 +131,7 @@ def step(scene: Scene) -> None:
     if d.warning[_BAD_QACC].number != before:
         raise Unstable("MuJoCo reported NaN/Inf/huge accelerations (simulation reset)")
     v = d.qvel
-    if not np.all(np.isfinite(v)) or (v.size and np.max(np.abs(v)) > _MAX_QVEL):
+    if v.size and not (np.abs(v).max() <= _MAX_QVEL):  # NaN and inf fail the comparison too
         raise Unstable("velocities diverged")
 
 

@@ -296,3 +296,30 @@ def test_random_lines_are_common_to_both_probes_and_the_report_has_intervals(tmp
     assert "Δ runs [95% CI]" in md and "(n = 6)" in md
     assert "| physical (floating) - ideal | random, normalized, step 1, least-change | 6 |" in md
     assert "| variance [line] - random | ideal, normalized, step 1, least-change | 6 |" in md
+
+
+def test_the_fingertip_motion_options_change_only_physical_runs_and_old_runs_mean_their_legacy_values():
+    from dataclasses import replace
+
+    from core.experiments.config import RunConfig
+    from core.experiments.results import compatible_value, config_diff
+    from core.experiments.sweep import run_key
+
+    ideal = RunConfig(object="box", resolution=16, n=8)
+    assert ideal.physical.approach_speed == 0.08 and ideal.physical.waypoint_spacing == 0.003
+    slow = replace(ideal, physical=replace(ideal.physical, approach_speed=0.04))
+    # an ideal run's key and folder do not depend on how the fingertip would move
+    assert run_key(ideal) == run_key(slow)
+    phys = replace(ideal, probe="physical")
+    phys_slow = replace(slow, probe="physical")
+    assert run_key(phys) != run_key(phys_slow)
+    # a physical run from before the options moved at 40 mm/s with a waypoint a millimetre:
+    # at those values its key is what it always was
+    assert compatible_value("approach_speed") == 0.04
+    assert compatible_value("waypoint_spacing") == 0.001
+    legacy = replace(phys_slow, physical=replace(phys_slow.physical, waypoint_spacing=0.001))
+    old = {k: v for k, v in legacy.to_dict().items() if k not in ("approach_speed", "waypoint_spacing")}
+    assert config_diff(old, legacy.to_dict()) == []
+    assert config_diff(old, phys.to_dict()) == ["approach_speed", "waypoint_spacing"]
+    # two ideal configs that differ only there are the same run
+    assert config_diff(ideal.to_dict(), slow.to_dict()) == []

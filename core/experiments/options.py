@@ -212,6 +212,19 @@ class PhysicalOptions:
         metavar="RAD",
         bounds=Bounds(-2 * math.pi, 2 * math.pi, "rad"),
     )
+    approach_speed: float = option(
+        0.08,
+        "physical probe: fingertip speed inside the grid box, m/s (before this option: 0.04)",
+        metavar="M/S",
+        bounds=Bounds(0.0, 0.5, "m/s", lo_open=True),
+    )
+    waypoint_spacing: float = option(
+        0.003,
+        "physical probe: IK waypoint spacing along the line inside the grid box, metres "
+        "(before this option: 0.001)",
+        metavar="M",
+        bounds=Bounds(0.0, 0.02, "m", lo_open=True),
+    )
     arm: ArmKind = option(
         ArmKind.BUILTIN,
         "physical probe, arm: the project's 6-DoF arm, a Franka Panda (gymnasium-robotics) or a "
@@ -239,6 +252,8 @@ class PhysicalOptions:
             "base_yaw": float(self.base_yaw),
             "arm": str(self.arm),
             "arm_mjcf": self.arm_mjcf,
+            "speed_m_s": float(self.approach_speed),
+            "step_m": float(self.waypoint_spacing),
             "coacd": {
                 "threshold": float(self.coacd.threshold),
                 "max_convex_hull": int(self.coacd.max_hulls),

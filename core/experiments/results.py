@@ -168,7 +168,17 @@ COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
 #: did: a config without the key means the value here (the runs before ``score`` existed all
 #: used the thesis's target rule). At that value the option does not enter a run's key, so
 #: sweeps from before it stay resumable.
-LEGACY_VALUES: dict[str, Any] = {"score": "target"}
+LEGACY_VALUES: dict[str, Any] = {
+    "score": "target",
+    # the physical fingertip's motion before it was an option: 40 mm/s, an IK waypoint a mm
+    "approach_speed": 0.04,
+    "waypoint_spacing": 0.001,
+}
+
+#: Options that change only the physical probe's runs: an ideal run's key and the comparison
+#: of two configs of ideal runs leave them out (so ideal runs and ideal-only sweeps from before
+#: they existed stay finished and resumable whatever they are set to).
+PHYSICAL_ONLY_KEYS: frozenset[str] = frozenset({"approach_speed", "waypoint_spacing"})
 
 
 def compatible_value(key: str) -> Any:
@@ -385,10 +395,17 @@ def _normalise(value: Any) -> Any:
     return json.loads(json.dumps(value, default=json_default))
 
 
-def config_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
-    """Keys whose values differ between two configs (ignoring :data:`NON_RESULT_KEYS`)."""
+def config_diff(
+    a: Mapping[str, Any], b: Mapping[str, Any], *, physical: bool | None = None
+) -> list[str]:
+    """Keys whose values differ between two configs (ignoring :data:`NON_RESULT_KEYS`, and
+    :data:`PHYSICAL_ONLY_KEYS` unless ``physical``; by default, unless either config's
+    probe is the physical one)."""
+    if physical is None:
+        physical = "physical" in (str(a.get("probe")), str(b.get("probe")))
     a, b = _normalise(with_compatible_defaults(a)), _normalise(with_compatible_defaults(b))
-    keys = sorted((set(a) | set(b)) - NON_RESULT_KEYS)
+    ignored = NON_RESULT_KEYS | (frozenset() if physical else PHYSICAL_ONLY_KEYS)
+    keys = sorted((set(a) | set(b)) - ignored)
     return [k for k in keys if a.get(k) != b.get(k)]
 
 

@@ -44,7 +44,7 @@ from typing import Any
 from tqdm import tqdm
 
 from core.belief import Belief
-from core.choices import PriorKind
+from core.choices import PriorKind, ProbeKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.config import DEFAULTS, RunConfig
 from core.experiments.folders import holding, usable_folder
@@ -54,6 +54,7 @@ from core.experiments.results import (
     COMPATIBLE_DEFAULTS,
     LEGACY_VALUES,
     NON_RESULT_KEYS,
+    PHYSICAL_ONLY_KEYS,
     config_diff,
     read_csv,
     read_summary,
@@ -110,6 +111,7 @@ def run_key(config: RunConfig) -> str:
         if k not in NON_RESULT_KEYS
         and not (k in COMPATIBLE_DEFAULTS and v == DEFAULTS[k])
         and not (k in LEGACY_VALUES and v == LEGACY_VALUES[k])
+        and not (k in PHYSICAL_ONLY_KEYS and config.probe != ProbeKind.PHYSICAL)
     }
     if config.prior == PriorKind.LEARNED and not config.hypotheses:
         d["prior_model_sha256"] = shipped_model_sha256()  # another model: other runs
@@ -304,7 +306,13 @@ def _check_sweep_json(root: Path, spec: SweepSpec, *, write: bool = True) -> Non
             existing = json.loads(path.read_text())
         except (OSError, ValueError) as exc:
             raise ResultsError(f"{path}: unreadable ({exc}); not overwriting {root}") from exc
-        diff = config_diff(existing.get("spec", {}).get("base", {}), grid["spec"]["base"])
+        probes = {str(p) for p in existing.get("spec", {}).get("probes", [])}
+        probes |= {str(p) for p in grid["spec"].get("probes", [])}
+        diff = config_diff(
+            existing.get("spec", {}).get("base", {}),
+            grid["spec"]["base"],
+            physical="physical" in probes,
+        )
         old_spec = dict(existing.get("spec", {}))
         old_spec.setdefault("scores", ["target"])  # sweeps from before --score used that rule
         old_spec.setdefault("priors", ["generator"])  # and from before --prior, the generator
