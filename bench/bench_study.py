@@ -15,7 +15,9 @@
    bounds cached).
 3. **The oracle bound**, ``core.oracle`` against the straightforward solver
    (``solver="reference"``) on ``--oracle-objects`` (bundled objects), both weight modes:
-   seconds, ratio and the difference of the bound (the issue asks for 20x, within 1e-3).
+   seconds, ratio and the difference of the bound (the issue asks for 20x, within 1e-3); with
+   ``--reversed`` also the reference on the same problem with the hypotheses in reverse order,
+   which shows how far the reference's own value moves where its path is chaotic.
 
 Run: ``python bench/bench_study.py [--config docs/study_quick.toml] [--project docs/study.toml]
 [--sample 2] [--oracle-objects mug,banana,bowl] [--workers 2]``.
@@ -108,7 +110,7 @@ def _sample_config(project: Path, k: int, folder: Path) -> tuple[Path, int, int]
     return path, n_inputs * per_input, n_inputs
 
 
-def _oracle(objects: list[str]) -> None:
+def _oracle(objects: list[str], reversed_too: bool = False) -> None:
     import numpy as np
     from threadpoolctl import threadpool_limits
 
@@ -132,13 +134,16 @@ def _oracle(objects: list[str]) -> None:
                 tr = time.perf_counter() - t0
                 # the same problem with the hypotheses in reverse order: what the reference's
                 # own value is worth where its annealed path is sensitive to rounding
-                rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
-                _, jrev = oracle_weights(rev, inp.ground_truth, solver="reference")
+                extra = ""
+                if reversed_too:
+                    rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
+                    _, jrev = oracle_weights(rev, inp.ground_truth, solver="reference")
+                    extra = f"  (reference, hypotheses reversed: {jrev - jr:+.1e})"
                 ratios.append(tr / tf)
                 diffs.append(jf - jr)
-                print(f"  {name:16s} {mode:12s} fast {tf:6.2f} s  reference {tr:6.2f} s  "
-                      f"x{tr / tf:5.1f}  bound {jf:.5f} - {jr:.5f} = {jf - jr:+.1e}  "
-                      f"(reference, hypotheses reversed: {jrev - jr:+.1e})")  # fmt: skip
+                print(f"  {name:20s} {mode:12s} fast {tf:6.2f} s  reference {tr:6.2f} s  "
+                      f"x{tr / tf:5.1f}  bound {jf:.5f} - {jr:.5f} = {jf - jr:+.1e}{extra}",
+                      flush=True)  # fmt: skip
     print(f"  median speed-up x{statistics.median(ratios):.1f} (min x{min(ratios):.1f}); "
           f"largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
     _ = np
@@ -154,6 +159,8 @@ def main() -> None:
     ap.add_argument(
         "--skip", default="", help="comma list of parts to skip: profile,project,oracle"
     )
+    ap.add_argument("--reversed", action="store_true",
+                    help="also the reference on the hypotheses in reverse order (its own spread)")  # fmt: skip
     args = ap.parse_args()
     skip = set(filter(None, args.skip.split(",")))
 
@@ -186,7 +193,7 @@ def main() -> None:
                   f"(a run {per_run:.2f} s of a worker, all included; an input "
                   f"{per_input:.2f} s)")  # fmt: skip
     if "oracle" not in skip:
-        _oracle([o for o in args.oracle_objects.split(",") if o])
+        _oracle([o for o in args.oracle_objects.split(",") if o], args.reversed)
 
 
 if __name__ == "__main__":

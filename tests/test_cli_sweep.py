@@ -318,7 +318,9 @@ def test_the_fingertip_motion_options_change_only_physical_runs_and_old_runs_mea
     assert compatible_value("approach_speed") == 0.04
     assert compatible_value("waypoint_spacing") == 0.001
     legacy = replace(phys_slow, physical=replace(phys_slow.physical, waypoint_spacing=0.001))
-    old = {k: v for k, v in legacy.to_dict().items() if k not in ("approach_speed", "waypoint_spacing")}
+    old = {
+        k: v for k, v in legacy.to_dict().items() if k not in ("approach_speed", "waypoint_spacing")
+    }
     assert config_diff(old, legacy.to_dict()) == []
     assert config_diff(old, phys.to_dict()) == ["approach_speed", "waypoint_spacing"]
     # two ideal configs that differ only there are the same run
