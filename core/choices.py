@@ -59,6 +59,13 @@ class ObservationKind(StrEnum):
     PATCH = "patch"  # and a disc of the tangent plane (occupied) with a slab in front (empty)
 
 
+class TableKnowledge(StrEnum):
+    """Whether a run uses the table the object rests on (``--table``; :mod:`core.support`)."""
+
+    KNOWN = "known"  # nothing of the object under the table top, no line up through it
+    UNKNOWN = "unknown"  # the table is not used (the default; every run before the option)
+
+
 class ContactSensing(StrEnum):
     """What the physical probe detects a contact from (``--sensing``)."""
 

@@ -9,6 +9,7 @@ from core.errors import GroundTruthError
 from core.geometry import approach_line, traverse_many
 from core.mesh_ray import MeshRay
 from core.observation import Observation, Outcome, Probe
+from core.support import TableSupport
 
 
 def validate_ground_truth(ground_truth: ArrayLike, name: str = "ground truth") -> NDArray[np.bool_]:
@@ -56,10 +57,23 @@ class IdealProbe(Probe):
 
     name = "ideal"
 
-    def __init__(self, ground_truth: ArrayLike, surface: MeshRay | None = None) -> None:
+    def __init__(
+        self,
+        ground_truth: ArrayLike,
+        surface: MeshRay | None = None,
+        support: TableSupport | None = None,
+    ) -> None:
         self.ground_truth = validate_ground_truth(ground_truth)
         self.shape = self.ground_truth.shape
         self.surface = surface
+        self.support = support
+
+    def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
+        """With ``support`` (the table, :class:`core.support.TableSupport`): the lines that
+        do not come up through the table; without it, every line."""
+        if self.support is None:
+            return super().feasible(targets, approaches)
+        return self.support.feasible(targets, approaches)
 
     def touch(
         self, target: ArrayLike, approach: ArrayLike, start: ArrayLike | None = None

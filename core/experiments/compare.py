@@ -17,7 +17,7 @@ from core.experiments import plots
 from core.experiments.config import RunConfig
 from core.experiments.folders import claim_folder, holding
 from core.experiments.inputs import Resolver
-from core.experiments.probes import make_probe
+from core.experiments.probes import make_probe, table_support
 from core.experiments.results import read_summary, versions, write_csv
 from core.experiments.run import (
     VIDEO,
@@ -81,7 +81,7 @@ def _compare(
         ideal_res,
         inputs,
         out / "ideal",
-        IdealProbe(inputs.ground_truth),
+        IdealProbe(inputs.ground_truth, support=table_support(ideal_cfg, inputs)),
         quiet=quiet,
         upper=upper,
     )

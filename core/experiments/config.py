@@ -8,10 +8,8 @@ Each field carries its command-line flag and help in its metadata; the
 (:func:`add_run_options`), so a default is written once. Lengths are metres,
 angles radians, forces newtons, times seconds.
 
-Results files and run keys use the *flat* view (:meth:`RunConfig.to_dict`):
-one key per option, with the names the results contract has always used
-(``object_mode``, ``coacd_max_hulls``, ...), so old results stay comparable.
-"""
+Results files and run keys use the *flat* view (:meth:`RunConfig.to_dict`): one key per
+option, named as the results contract always has (``object_mode``, ``coacd_max_hulls``)."""
 
 from __future__ import annotations
 
@@ -29,6 +27,7 @@ from core.choices import (
     ObservationKind,
     PriorKind,
     ProbeKind,
+    TableKnowledge,
     UpdateMethod,
     WeightMode,
     values,
@@ -172,6 +171,12 @@ class RunConfig:
     max_retries: int = option(
         3, "next-best targets tried after an unreachable one", bounds=Bounds(0, 100, "retries")
     )
+    table: TableKnowledge = option(
+        TableKnowledge.UNKNOWN,
+        "the table under the object: unknown (lines may come from under it, the thesis's grid) "
+        "or known (no hypothesis fills the voxels under its top, no line comes up through it)",
+        choices=TableKnowledge,
+    )
     observation: ObservationKind = option(
         ObservationKind.POINT,
         "what a contact observes: the contact voxel (point), or also a disc of the tangent "
@@ -253,8 +258,8 @@ class RunConfig:
             raise ConfigError(
                 f"--n {self.n} at --resolution {self.resolution}"
                 f"{f' with --bins {self.bins}' if self.bins > 3 else ''}: the hypotheses and "
-                f"their tables would need about {_gib(need)}, this machine has "
-                f"{_gib(memory_bytes())}; at most --n {fits} fits"
+                f"their tables would need about {_gibibytes(need)}, this machine has "
+                f"{_gibibytes(memory_bytes())}; at most --n {fits} fits"
             )
         p = self.physical
         # the sensing options are checked where the simulator checks them: one set of rules
@@ -299,9 +304,12 @@ class RunConfig:
         )
 
 
-#: bytes per hypothesis voxel a run holds besides its entropy tables (float32 hypotheses,
-#: their float64 copy and its square, the occupancy bits), for the memory check of ``validate``
+#: bytes a run holds per hypothesis voxel besides its entropy tables (``validate``'s check)
 HYPOTHESIS_BYTES = 22
+
+
+def _gibibytes(n: int) -> str:
+    return f"{n / (1 << 30):.3g} GiB"
 
 
 def memory_bytes() -> int:
@@ -310,10 +318,6 @@ def memory_bytes() -> int:
         return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
     except (ValueError, OSError, AttributeError):
         return 16 << 30
-
-
-def _gib(n: int) -> str:
-    return f"{n / (1 << 30):.3g} GiB"
 
 
 def check_value(f: dataclasses.Field[Any], value: Any, flag: str) -> None:
@@ -373,8 +377,7 @@ _AXES = frozenset({
 })  # fmt: skip
 
 
-#: options of the physical probe only (the fingertip radius also sizes the ideal probe's
-#: contact patches, so it is not among them)
+#: options of the physical probe only (not the fingertip radius: it sizes ideal patches too)
 _PHYSICAL_ONLY = frozenset(
     key for f, _, key, section in _walk(RunConfig()) if section in ("physical", "coacd", "sensing")
 ) - {"tip_radius"} | {"snapshots", "video"}

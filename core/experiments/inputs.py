@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from core.choices import PriorKind
+from core.choices import PriorKind, TableKnowledge
 from core.errors import ConfigError
 from core.experiments.config import RunConfig
 from core.grid import Grid
@@ -26,6 +26,7 @@ from core.hypotheses import HypothesisSet, load_hypotheses, prepare
 from core.objects import ObjectMesh, resolve_object
 from core.prior.learned import load_learned, shipped_model_sha256
 from core.prior.split import split_category
+from core.support import below_table
 from core.view import DepthView
 from core.voxelize import ground_truth_voxels, volume_outside
 
@@ -169,6 +170,16 @@ class Resolver:
             gt = ground_truth_voxels(self.obj.mesh, grid)
             hidden = hs.view_unknown
             source = "file"
+        below = None
+        if c.table == TableKnowledge.KNOWN:
+            # nothing of the object lies under the table top: no hypothesis fills it, and it
+            # is not hidden (core.support)
+            below = below_table(grid, self.obj.rest_pose)
+            if below.any():
+                hyps = hyps.copy()
+                hyps[:, below] = 0.0
+                if hidden is not None:
+                    hidden = hidden & ~below
         seconds = time.perf_counter() - t0
         if outside is not None and outside > OUTSIDE_WARNING:
             warnings.warn(
@@ -196,5 +207,9 @@ class Resolver:
             },
             "prepare_s": seconds,
             "prepare_info": prepare_info,
+            "table": {
+                "known": below is not None,
+                "voxels_below": None if below is None else int(np.count_nonzero(below)),
+            },
         }
         return Inputs(self.obj, grid, np.asarray(gt, dtype=bool), hyps, view, hidden, info)

@@ -9,7 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from core.choices import ObservationKind, ProbeKind
+import numpy as np
+
+from core.choices import ObservationKind, ProbeKind, TableKnowledge
 from core.experiments.config import RunConfig
 from core.experiments.inputs import Inputs
 from core.mesh_ray import MeshRay
@@ -17,6 +19,7 @@ from core.observation import Probe, ProbeWrapper
 from core.patch import PatchingProbe
 from core.probe import IdealProbe
 from core.sensing_model import SensingModel
+from core.support import TableSupport
 from sim.decompose import decompose
 from sim.probe import PhysicalProbe
 
@@ -31,7 +34,11 @@ def make_probe(
     """``IdealProbe`` on the ground truth, or ``sim``'s ``PhysicalProbe`` for ``config``."""
     probe: Probe
     if config.probe == ProbeKind.IDEAL:
-        probe = IdealProbe(inputs.ground_truth, MeshRay(inputs.obj.mesh, inputs.grid))
+        probe = IdealProbe(
+            inputs.ground_truth,
+            MeshRay(inputs.obj.mesh, inputs.grid),
+            support=table_support(config, inputs),
+        )
     else:
         kwargs = config.physical.probe_kwargs()
         if snapshot_dir is not None:
@@ -43,6 +50,14 @@ def make_probe(
     if config.observation == ObservationKind.PATCH:
         probe = PatchingProbe(probe, inputs.grid, config.effective_patch_radius)
     return probe
+
+
+def table_support(config: RunConfig, inputs: Inputs) -> TableSupport | None:
+    """The table under the run's grid when ``config.table`` is known (the ideal probe's
+    pre-check), else ``None``."""
+    if config.table != TableKnowledge.KNOWN:
+        return None
+    return TableSupport(inputs.grid, np.asarray(inputs.obj.rest_pose, dtype=float))
 
 
 def inner_probe(probe: Probe) -> Probe:

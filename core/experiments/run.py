@@ -271,6 +271,7 @@ def run_loop(
         "grid": inputs.grid.to_dict(),
         "object": inputs.info.get("object"),
         "hypotheses": inputs.info.get("hypotheses"),
+        "table": inputs.info.get("table"),
     }
     line_rows = comparison_rows(records, lines, [], inputs.grid) if lines else []
     if line_rows:

@@ -43,13 +43,10 @@ from typing import Any
 
 from tqdm import tqdm
 
-from core.belief import Belief
 from core.choices import PriorKind, ProbeKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.config import DEFAULTS, RunConfig
 from core.experiments.folders import holding, usable_folder
-from core.experiments.inputs import Resolver
-from core.experiments.probes import prebuild
 from core.experiments.results import (
     COMPATIBLE_DEFAULTS,
     LEGACY_VALUES,
@@ -61,8 +58,8 @@ from core.experiments.results import (
     versions,
     write_csv,
 )
-from core.experiments.run import cached_upper_bounds, run_experiment, single_threaded_blas
 from core.experiments.sweep_spec import SweepSpec, bound_modes, prebuild_keys
+from core.experiments.sweep_workers import prebuild_task, row_from_summary, run_indexed, run_one
 from core.io import atomic_write_json, content_key, json_default
 from core.objects import resolve_object
 from core.prior.learned import shipped_model_sha256
@@ -158,61 +155,6 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
     # keys it lacks are left out: config_diff fills the compatible ones with their defaults
     mine = {k: existing[k] for k in want if k in existing}
     return existing.get("command", "run") == "run" and not config_diff(mine, want)
-
-
-# ---------------------------------------------------------------------- workers
-def _run_one(config_dict: dict[str, Any], folder: str) -> dict[str, Any]:
-    """Worker entry point (process pool or Ray task): one run into ``folder``."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    t0 = time.perf_counter()
-    try:
-        res = run_experiment(RunConfig.from_dict(config_dict), folder, quiet=True)
-    except Exception as exc:  # noqa: BLE001 - one failed run must not stop the sweep
-        first = (str(exc).strip().splitlines() or [""])[0]
-        return {
-            "status": "failed",
-            "error": f"{type(exc).__name__}: {first}",
-            "seconds": time.perf_counter() - t0,
-        }
-    return _row_from_summary(res.summary, status=res.status, seconds=time.perf_counter() - t0)
-
-
-def _prebuild_one(config_dict: dict[str, Any], bound_modes: tuple[str, ...] = ()) -> str:
-    """Worker entry point: build and cache one object's inputs (and decomposition), and
-    the upper bounds of every weight mode in ``bound_modes`` (each computed once per
-    sweep, not once per run, and never by two workers at once)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    config = RunConfig.from_dict(config_dict)
-    with single_threaded_blas():
-        inputs = Resolver(config).inputs()
-        prebuild(config, inputs)
-        for mode in bound_modes:
-            cached_upper_bounds(Belief(inputs.hypotheses, mode=mode), inputs.ground_truth)
-    return config.object_name
-
-
-def _prebuild_task(task: tuple[dict[str, Any], tuple[str, ...]]) -> str:
-    """Pool entry point of :func:`_prebuild_one`."""
-    return _prebuild_one(*task)
-
-
-def _row_from_summary(
-    summary: dict[str, Any], status: str, seconds: float | None
-) -> dict[str, Any]:
-    j = summary["jaccard"]
-    ub = summary.get("upper_bounds", {})
-    return {
-        "status": status,
-        "touches": len(j) - 1,
-        "jaccard_0": j[0],
-        "jaccard_final": j[-1],
-        "improvement": j[-1] - j[0],
-        "best_single": ub.get("best_single"),
-        "oracle_weights": ub.get("oracle_weights"),
-        "contacts": summary.get("outcomes", {}).get("contact", 0),
-        "repeats": sum(summary["repeats"]) if isinstance(summary.get("repeats"), list) else None,
-        "seconds": seconds,
-    }
 
 
 # ---------------------------------------------------------------------- driver
@@ -379,7 +321,7 @@ def _sweep(
         # a run of a since-changed mesh is not finished: the worker then refuses
         # to overwrite its folder (ResultsError naming it and object_sha256)
         if is_finished(folder, c, sha[(c.object, c.mesh)]):
-            done[i] = _row_from_summary(read_summary(folder), "finished", None)
+            done[i] = row_from_summary(read_summary(folder), "finished", None)
             done[i]["seconds"] = read_summary(folder).get("timings", {}).get("explore_s")
         else:
             pending.append(i)
@@ -399,9 +341,9 @@ def _sweep(
         if pending and ray is None:
             if pool is None:
                 for task in tasks:
-                    _prebuild_task(task)
+                    prebuild_task(task)
             else:
-                pool.map(_prebuild_task, tasks, chunksize=1)
+                pool.map(prebuild_task, tasks, chunksize=1)
         return _sweep_runs(root, configs, pending, done, skipped, index, workers, ray, tasks,
                            progress, pool)  # fmt: skip
     finally:
@@ -479,7 +421,7 @@ def _run_pool(
     folders = index.folders if index is not None else [run_folder(root, c) for c in configs]
     if workers <= 1:
         for i in pending:
-            row = _run_one(configs[i].to_dict(), str(folders[i]))
+            row = run_one(configs[i].to_dict(), str(folders[i]))
             _finish(root, configs, done, i, row, bar, index)
         return
     tasks = [(i, configs[i].to_dict(), str(folders[i])) for i in pending]
@@ -487,18 +429,12 @@ def _run_pool(
     # terminates the workers at once (finished run folders are complete,
     # unfinished ones are redone on restart).
     if pool is not None:  # the sweep's pool (its caller terminates it)
-        for i, row in pool.imap_unordered(_run_indexed, tasks):
+        for i, row in pool.imap_unordered(run_indexed, tasks):
             _finish(root, configs, done, i, row, bar, index)
         return
     with mp.get_context("spawn").Pool(processes=workers) as own:
-        for i, row in own.imap_unordered(_run_indexed, tasks):
+        for i, row in own.imap_unordered(run_indexed, tasks):
             _finish(root, configs, done, i, row, bar, index)
-
-
-def _run_indexed(task: tuple[int, dict[str, Any], str]) -> tuple[int, dict[str, Any]]:
-    """Pool entry point: ``(index, config, folder)`` -> ``(index, runs.csv row)``."""
-    i, config_dict, folder = task
-    return i, _run_one(config_dict, folder)
 
 
 def _run_ray(
@@ -513,7 +449,7 @@ def _run_ray(
     builds: list[tuple[dict[str, Any], tuple[str, ...]]] | None = None,
 ) -> None:
     """The pending runs as Ray tasks (one CPU each), after the ``builds`` (inputs,
-    decompositions, bounds: :func:`_prebuild_task`) have run as tasks. Each node's
+    decompositions, bounds: :func:`prebuild_task`) have run as tasks. Each node's
     cache is ``$TACTILE_GLANCES_CACHE`` as the driver sets it (forwarded to the
     workers): on a shared filesystem every node reads what any built; on node-local
     disks a node builds what it lacks itself (same values, more time). A task whose
@@ -544,9 +480,9 @@ def _run_ray(
         started = True
     try:
         if builds:
-            prebuild_remote = ray.remote(num_cpus=1, max_retries=3)(_prebuild_task)
+            prebuild_remote = ray.remote(num_cpus=1, max_retries=3)(prebuild_task)
             ray.get([prebuild_remote.remote(task) for task in builds])
-        remote = ray.remote(num_cpus=1, max_retries=3)(_run_one)
+        remote = ray.remote(num_cpus=1, max_retries=3)(run_one)
         refs = {
             remote.remote(configs[i].to_dict(), str(run_folder(root, configs[i]).resolve())): i
             for i in pending
