@@ -223,6 +223,14 @@ def _kkt_violators(
     return fixed & (((w <= 0.0) & (g > tol)) | ((w >= 1.0) & (g < -tol)))
 
 
+def initial_free(w: NDArray[np.float64], g: NDArray[np.float64], mode: str) -> NDArray[np.bool_]:
+    """A stage's first free weights: those off their bounds, and the fixed ones whose
+    gradient ``g`` says they should move into the interior (:func:`_kkt_violators`)."""
+    tol = 1e-6 * max(1.0, float(np.abs(g).max()))
+    free = (w > 0.0) & (w < 1.0)
+    return free | _kkt_violators(w, g, free, mode, tol=tol)
+
+
 _SNAP_W = 1e-7  # SLSQP leaves weights a hair off their bounds; put them on it
 
 
@@ -294,9 +302,7 @@ def optimise_weights(
                 w = _slsqp(fun, w, jac=False, n_free=n, mode=mode, fixed_sum=0.0, maxiter=maxiter)
             continue
         v, g = value_and_grad(w, s_obs, observed, k, empty_const=empty_const)
-        tol = 1e-6 * max(1.0, float(np.abs(g).max()))
-        free = (w > 0.0) & (w < 1.0)
-        free |= _kkt_violators(w, g, free, mode, tol=tol)
+        free = initial_free(w, g, mode)
         for _ in range(n + 1):
             idx = np.flatnonzero(free)
             if idx.size == 0:

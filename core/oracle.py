@@ -41,6 +41,7 @@ from core.optimise import (
     _sigmoid,
     _slsqp,
     _snap,
+    initial_free,
 )
 
 #: two starts whose weights differ by at most this much (max abs) after a stage merge. Only
@@ -96,9 +97,7 @@ def _stage(
     band = _Z_MAX / k  # |c - 0.5| beyond this: r is clipped, a constant
     c_full = w @ s
     g = _gradient(c_full, cols, k, r_empty)
-    tol = 1e-6 * max(1.0, float(np.abs(g).max()))
-    free = (w > 0.0) & (w < 1.0)
-    free |= _kkt_violators(w, g, free, mode, tol=tol)
+    free = initial_free(w, g, mode)
     for _ in range(n + 1):
         idx = np.flatnonzero(free)
         if idx.size == 0:
