@@ -21,7 +21,7 @@ from core.grid import Grid
 from core.hypotheses.generator import GENERATOR_VERSION, PARAMS, generate_hypotheses
 from core.io import DiskCache, content_key
 from core.objects import ObjectMesh
-from core.prior.learned import LearnedPrior, load_learned
+from core.prior.learned import LearnedPrior, load_learned, resample
 from core.view import (
     VIEW_VERSION,
     Camera,
@@ -125,6 +125,31 @@ def view_and_truth(
     return grid, view, gt, outside, timings
 
 
+def learned_on_grid(
+    model: LearnedPrior,
+    obj: ObjectMesh,
+    camera: Camera,
+    grid: Grid,
+    view: DepthView,
+    *,
+    n: int,
+    seed: int,
+) -> NDArray[np.float32]:
+    """The learned prior's hypotheses for a run whose grid is not the model's R: the same
+    camera's view on the grid the model completes (fitted to the view exactly as a run's,
+    at the model's R and span), sampled there, resampled onto ``grid``
+    (:func:`core.prior.learned.resample`), and the run's own view imposed (1 on its
+    seen-occupied voxels, 0 on its seen-free ones)."""
+    r = int(model.resolution)
+    shot = capture(obj.mesh, camera)
+    pose = np.asarray(obj.rest_pose, dtype=float)
+    native = Grid.fit(view_bounds(shot, pose), resolution=r, span=int(round(0.8 * r)))
+    hyps = resample(model.sample(voxelise_shot(shot, native), native, n=n, seed=seed), native, grid)
+    hyps[:, view.view_occupied] = 1.0
+    hyps[:, view.view_free] = 0.0
+    return hyps
+
+
 def prepare(
     obj: ObjectMesh,
     resolution: int = 40,
@@ -191,8 +216,10 @@ def prepare(
     t = time.perf_counter()
     if model is None:
         hyps = generate_hypotheses(view, grid, n=n, seed=seed)
-    else:
+    elif grid.shape == (model.resolution,) * 3:
         hyps = model.sample(view, grid, n=n, seed=seed)
+    else:
+        hyps = learned_on_grid(model, obj, cam, grid, view, n=n, seed=seed)
     timings["hypotheses"] = time.perf_counter() - t
     if use_cache:
         PREPARED_CACHE.save_npz(

@@ -221,3 +221,36 @@ def test_sampling_rates_are_exported_as_the_masks_rates(trained):
     np.testing.assert_allclose(latent[latent > 0], 1 / 0.3, rtol=1e-6)
     with pytest.raises(ValueError, match="p_latent must be in"):
         SamplingConfig(p_latent=1.0)
+
+
+def test_resampling_reproduces_a_linear_field_and_copies_an_identical_grid():
+    from core.prior.learned import resample
+
+    source = Grid(shape=(10, 10, 10), origin=(0.0, 0.0, 0.0), pitch=0.01)
+    centres = source.indices_to_points(np.indices(source.shape).reshape(3, -1).T)
+    field = (0.1 + 2.0 * centres[:, 0] + 3.0 * centres[:, 1] + 1.5 * centres[:, 2]).reshape(1, 10, 10, 10)
+    field = np.concatenate([field, 0.5 * field]).astype(np.float32)
+    # a finer grid inside the source's outer centres: trilinear interpolation is exact on it
+    target = Grid(shape=(7, 7, 7), origin=(0.013, 0.015, 0.007), pitch=0.0117)
+    got = resample(field, source, target)
+    t = target.indices_to_points(np.indices(target.shape).reshape(3, -1).T)
+    want = 0.1 + 2.0 * t[:, 0] + 3.0 * t[:, 1] + 1.5 * t[:, 2]
+    np.testing.assert_allclose(got[0].reshape(-1), want, atol=1e-5)
+    np.testing.assert_allclose(got[1].reshape(-1), 0.5 * want, atol=1e-5)
+    np.testing.assert_array_equal(resample(field, source, source), field)
+
+
+def test_the_learned_prior_runs_at_another_resolution_through_its_own():
+    pytest.importorskip("onnxruntime", reason="the learned extra is not installed")
+    obj = load_object("mug")
+    a = prepare(obj, resolution=24, n=6, seed=3, prior="learned", use_cache=False)
+    b = prepare(obj, resolution=24, n=6, seed=3, prior="learned", use_cache=False)
+    assert a.hypotheses.shape == (6, 24, 24, 24)
+    np.testing.assert_array_equal(a.hypotheses, b.hypotheses)  # reproducible from the seed
+    assert (a.hypotheses[:, a.view.view_occupied] == 1).all()
+    assert (a.hypotheses[:, a.view.view_free] == 0).all()
+    assert 0.0 <= a.hypotheses.min() and a.hypotheses.max() <= 1.0
+    # a completion, not noise: its mean shape overlaps the mug far better than an empty guess
+    mean = a.hypotheses.mean(axis=0) >= 0.5
+    inter = (mean & a.ground_truth).sum()
+    assert inter / (mean | a.ground_truth).sum() > 0.3

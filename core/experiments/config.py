@@ -100,7 +100,7 @@ class RunConfig:
     prior: PriorKind = option(
         PriorKind.GENERATOR,
         "where generated hypotheses come from: the hand-made generator, or the learned "
-        "MC-dropout network (learned extra; R = 40 only)",
+        "MC-dropout network (learned extra; completes R = 40, resampled to other R)",
         choices=PriorKind,
         sweepable=True,
     )

@@ -108,6 +108,31 @@ class LearnedPrior:
         return hyps
 
 
+def resample(hypotheses: NDArray[np.float32], source: Grid, target: Grid) -> NDArray[np.float32]:
+    """Hypotheses (N, R_s, R_s, R_s) on grid ``source`` resampled onto grid ``target``
+    (N, R_t, R_t, R_t) by trilinear interpolation at ``target``'s voxel centres (both grids
+    in the same object frame; centres beyond ``source``'s outer centres take the nearest).
+
+    Vectorised over hypotheses and voxels: eight gathers, one per cell corner.
+    """
+    h = np.asarray(hypotheses, dtype=np.float32)
+    n = h.shape[0]
+    flat = h.reshape(n, -1)
+    centres = target.indices_to_points(np.indices(target.shape).reshape(3, -1).T)
+    u = (centres - source.origin_array) / source.pitch  # continuous source indices (V, 3)
+    hi = np.asarray(source.shape) - 1
+    u = np.clip(u, 0.0, hi)
+    lo = np.minimum(np.floor(u).astype(np.int64), np.maximum(hi - 1, 0))
+    frac = (u - lo).astype(np.float32)
+    out = np.zeros((n, u.shape[0]), dtype=np.float32)
+    for corner in np.ndindex(2, 2, 2):
+        c = np.asarray(corner)
+        idx = np.minimum(lo + c, hi)
+        w = np.prod(np.where(c == 1, frac, 1.0 - frac), axis=1)
+        out += w[None, :] * flat[:, np.ravel_multi_index(tuple(idx.T), source.shape)]
+    return np.clip(out, 0.0, 1.0).reshape(n, *target.shape)
+
+
 def shipped_model_sha256() -> str | None:
     """The shipped model's sha256 as its metadata records it (``None`` when none is shipped
     or the metadata cannot be read): what tells results of two trained models apart."""
