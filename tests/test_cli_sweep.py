@@ -325,3 +325,18 @@ def test_the_fingertip_motion_options_change_only_physical_runs_and_old_runs_mea
     assert config_diff(old, phys.to_dict()) == ["approach_speed", "waypoint_spacing"]
     # two ideal configs that differ only there are the same run
     assert config_diff(ideal.to_dict(), slow.to_dict()) == []
+
+
+def test_a_folder_of_a_run_from_before_an_option_says_what_the_absent_key_meant(tmp_path):
+    from core.errors import ResultsError
+    from core.experiments.folders import claim_folder
+
+    folder = tmp_path / "old"
+    folder.mkdir()
+    old = {"object": "box", "probe": "physical", "strategy": "random", "seed": 0}
+    (folder / "summary.json").write_text(json.dumps({"config": old}))
+    new = {**old, "approach_speed": 0.08}
+    with pytest.raises(
+        ResultsError, match=r"approach_speed: 0\.04 \(not recorded: a run from before"
+    ):
+        claim_folder(folder, new)

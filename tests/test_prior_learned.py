@@ -228,7 +228,9 @@ def test_resampling_reproduces_a_linear_field_and_copies_an_identical_grid():
 
     source = Grid(shape=(10, 10, 10), origin=(0.0, 0.0, 0.0), pitch=0.01)
     centres = source.indices_to_points(np.indices(source.shape).reshape(3, -1).T)
-    field = (0.1 + 2.0 * centres[:, 0] + 3.0 * centres[:, 1] + 1.5 * centres[:, 2]).reshape(1, 10, 10, 10)
+    field = (0.1 + 2.0 * centres[:, 0] + 3.0 * centres[:, 1] + 1.5 * centres[:, 2]).reshape(
+        1, 10, 10, 10
+    )
     field = np.concatenate([field, 0.5 * field]).astype(np.float32)
     # a finer grid inside the source's outer centres: trilinear interpolation is exact on it
     target = Grid(shape=(7, 7, 7), origin=(0.013, 0.015, 0.007), pitch=0.0117)

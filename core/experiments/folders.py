@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ResultsError
-from core.experiments.results import PROGRESS, SUMMARY, config_diff
+from core.experiments.results import PROGRESS, SUMMARY, compatible_value, config_diff
 
 #: the marker a run or sweep holds in its folder while it works (pid, host, start time)
 CLAIM = ".claim"
@@ -62,6 +62,13 @@ def holding(folder: str | Path) -> Iterator[Path]:
                 marker.unlink()
         except (OSError, ValueError, AttributeError):
             pass
+
+
+def _was(existing: Mapping[str, Any], key: str) -> str:
+    """``existing[key]`` for a message; an absent key as what its absence means."""
+    if key in existing:
+        return repr(existing[key])
+    return f"{compatible_value(key)!r} (not recorded: a run from before the option)"
 
 
 def _claim_holder(marker: Path) -> dict[str, Any] | None:
@@ -142,7 +149,7 @@ def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = Fa
         diff = config_diff(existing, config)
         if diff:
             shown = ", ".join(
-                f"{k}: {existing.get(k)!r} -> {dict(config).get(k)!r}" for k in diff[:4]
+                f"{k}: {_was(existing, k)} -> {dict(config).get(k)!r}" for k in diff[:4]
             )
             more = f" (+{len(diff) - 4} more)" if len(diff) > 4 else ""
             raise ResultsError(
