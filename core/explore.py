@@ -203,6 +203,7 @@ def explore(
         chooser: Strategy = strategy
         exclude: set[int] = set()
         retries = 0
+        retry_reasons: list[str] = []  # why each attempt before the last was unreachable
         select_s = probe_s = 0.0
         t0 = time.perf_counter()
         infeasible: frozenset[int] = frozenset()
@@ -240,6 +241,7 @@ def explore(
             probe_s += t2 - t1
             if obs.outcome != Outcome.UNREACHABLE or retries >= int(max_retries):
                 break
+            retry_reasons.append(str(obs.extras.get("reason", "unreachable")))
             exclude.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
             if chooser.uses_candidates:  # neighbours with a similar line would fail the same way
                 exclude |= similar_lines(ex.belief, sel.target, sel.approach)
@@ -304,6 +306,8 @@ def explore(
         )
         if pre_check:
             rec.extras["infeasible_candidates"] = len(infeasible)
+        if retry_reasons:
+            rec.extras["retry_reasons"] = retry_reasons
         ex.records.append(rec)
         ex.jaccard.append(j)
         ex.jaccard_hidden.append(rec.jaccard_hidden)

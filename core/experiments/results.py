@@ -30,6 +30,7 @@ A run's folder holds (a stable contract; outside scripts read these):
     :mod:`core.surface_metrics`; threshold in the summary); ``attempts`` the
     probe calls the touch took (retries after unreachable targets + 1),
     ``failure_reason`` why the last call did not make contact (physical probe),
+    ``retry_reasons`` why each call before it was unreachable (`` | ``-separated),
     ``contact_normal`` the outward unit surface normal at the contact (object
     frame, from MuJoCo's contact frame; physical probe) and ``max_force`` the
     largest fingertip-object normal force during the touch (N); ``false_alarm``
@@ -147,6 +148,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "target_observed",
     "effective_hypotheses",
     "criterion",
+    "retry_reasons",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -268,6 +270,7 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "target_observed": record.target_observed,
         "effective_hypotheses": record.effective_hypotheses,
         "criterion": record.score,
+        "retry_reasons": " | ".join(extras.get("retry_reasons", [])) or None,
     }
     return {k: format_cell(v) for k, v in values.items()}
 
