@@ -20,6 +20,7 @@ import argparse
 import csv
 import json
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,23 @@ def wasted(config: RunConfig, out: Path) -> tuple[int, int]:
         r.outcome in ("unreachable", "obstructed") for r in records
     )
     return calls, bad
+
+
+def wasted_reasons(root: Path) -> Counter[str]:
+    """Why the physical runs' calls were wasted: every retried attempt's reason
+    (``retry_reasons``) and the last attempt's of unreachable / obstructed touches, with the
+    part after the first ':' (which link, how far) dropped."""
+    out: Counter[str] = Counter()
+    for path in sorted(root.glob("runs/*/touches.csv")):
+        with path.open() as fh:
+            for r in csv.DictReader(fh):
+                if r.get("probe") != "physical":
+                    continue
+                for reason in filter(None, (r.get("retry_reasons") or "").split(" | ")):
+                    out[reason.split(":")[0].strip()] += 1
+                if r["outcome"] in ("unreachable", "obstructed"):
+                    out[f"{r['outcome']}: " + (r.get("failure_reason") or "?").split(":")[0]] += 1
+    return out
 
 
 def sweep_figures(root: Path) -> dict[str, object]:
@@ -98,6 +116,10 @@ def main() -> None:
             f = sweep_figures(Path(folder))
             print(f"| {f['arm']} | {f['runs']} | {f['calls']} | {f['wasted']:.1%} | "
                   f"{f['within_26']:.1%} of {f['both_contact']} | {f['gap']} | {f['median_touch_s']:.3f} |")  # fmt: skip
+        for folder in args.sweeps:
+            print(f"\nwasted calls of {folder} by reason:")
+            for reason, count in wasted_reasons(Path(folder)).most_common(8):
+                print(f"  {count:4d}  {reason}")
         return
     tmp = Path(tempfile.mkdtemp(prefix="bench-reach-"))
     cases = [RunConfig(object=o) for o in args.objects]
