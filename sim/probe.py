@@ -74,18 +74,11 @@ from core.geometry import approach_line
 from core.grid import Grid
 from core.objects import ObjectMesh
 from core.observation import Observation, Outcome, Probe
-from sim.contacts import (
-    Unstable,
-    check_warnings,
-    penetration,
-    settle,
-    step,
-    warning_count,
-)
+from sim.contacts import Unstable, check_warnings, penetration, settle, step, warning_count
 from sim.decompose import Decomposition, decompose
 from sim.drivers import ArmDriver, Driver, check_motion, make_driver
 from sim.evidence import implausible, path_voxels, pose_change, reset_reason
-from sim.reach import arm_record, feasible_lines, wrist_from_model
+from sim.reach import UnreachablePoses, arm_record, feasible_lines, pre_approach, wrist_from_model
 from sim.render import Snapshots, TouchFilm
 from sim.robots import arm_model
 from sim.scene import Scene, build_scene
@@ -201,6 +194,7 @@ class PhysicalProbe(Probe):
         self.tip_radius = s.tip_radius
         self.driver: Driver = make_driver(s)  # the arm solves and stores its home pose here
         self.wrist = self.driver.wrist = wrist_from_model(s)  # the arm's roll follows it
+        self.unreachable = UnreachablePoses()  # pre-approach poses the IK failed on
         self.driver.park()
         self.settle_s, self.settled = 0.0, True
         if s.object_mode == ObjectMode.FREE:
@@ -260,6 +254,9 @@ class PhysicalProbe(Probe):
             self.driver.park()
             outcome, path, contact, more = Outcome.UNSTABLE, None, None, {"reason": str(exc)}
         extras.update(more)
+        if str(more.get("reason", "")).startswith("no IK solution for the pre-approach"):
+            pre, d = self._pre_approach(np.reshape(target, (1, 3)), np.reshape(approach, (1, 3)))
+            self.unreachable.add(pre[0], d[0])
         pose_after = self.scene.object_pose()
         moved_mm, moved_deg = pose_change(pose_before, pose_after)
         drift = np.linalg.norm(pose_after[:3, 3] - self.grid_pose[:3, 3])
@@ -294,16 +291,14 @@ class PhysicalProbe(Probe):
         (:func:`sim.reach.feasible_lines`: pre-approach point above the table, the
         arm's wrist clear of it). True does not promise the arm can reach."""
         pose = self.scene.object_pose() if self.track_object else self.grid_pose
-        return feasible_lines(
-            self.grid,
-            pose,
-            targets,
-            approaches,
-            standoff=self.standoff,
-            tip_radius=self.tip_radius,
-            arm=self.scene.fingertip == Fingertip.ARM,
-            wrist=self.wrist,
-        )
+        ok = feasible_lines(self.grid, pose, targets, approaches, standoff=self.standoff,
+                            tip_radius=self.tip_radius, arm=self.scene.fingertip == Fingertip.ARM,
+                            wrist=self.wrist)  # fmt: skip
+        return ok & ~self.unreachable.near(*self._pre_approach(targets, approaches))
+
+    def _pre_approach(self, targets: ArrayLike, approaches: ArrayLike) -> tuple[Any, Any]:
+        pose = self.scene.object_pose() if self.track_object else self.grid_pose
+        return pre_approach(self.grid, pose, targets, approaches, self.standoff)
 
     def _line_world(
         self, target: ArrayLike, approach: ArrayLike

@@ -53,17 +53,57 @@ def feasible_lines(
             the built-in arm's).
     """
     t = np.asarray(targets).reshape(-1, 3)
-    a_obj = np.asarray(approaches, dtype=float).reshape(-1, 3)
-    entry_u, a = approach_lines(grid.shape, t, a_obj)
-    p = grid.from_voxel_coords(entry_u) @ pose[:3, :3].T + pose[:3, 3]
-    d = a @ pose[:3, :3].T
-    pre = p - standoff * d
+    pre, d = pre_approach(grid, pose, t, approaches, standoff)
     ok: NDArray[np.bool_] = pre[:, 2] >= tip_radius
     if arm:
         w = BUILTIN_WRIST if wrist is None else wrist
         tip = grid.indices_to_points(t) @ pose[:3, :3].T + pose[:3, 3]
         ok &= w.margin(tip[:, 2], d[:, 2])[0] >= w.clearance
     return ok
+
+
+def pre_approach(
+    grid: Grid, pose: NDArray[np.float64], targets: ArrayLike, approaches: ArrayLike,
+    standoff: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """World pre-approach points (M, 3), ``standoff`` metres behind each line's grid entry,
+    and the lines' unit world directions (M, 3) (targets voxel indices, approaches object
+    axes; ``pose`` object -> world)."""
+    t = np.asarray(targets).reshape(-1, 3)
+    entry_u, a = approach_lines(grid.shape, t, np.asarray(approaches, dtype=float).reshape(-1, 3))
+    p = grid.from_voxel_coords(entry_u) @ pose[:3, :3].T + pose[:3, 3]
+    d = a @ pose[:3, :3].T
+    return p - standoff * d, d
+
+
+#: A pre-approach pose this close (m) to one the IK failed on, with its direction within this
+#: angle (degrees), is taken to fail too (bench_reach: those failures were most of the arms'
+#: wasted probe calls)
+FAILED_RADIUS_M = 0.02
+FAILED_ANGLE_DEG = 15.0
+
+
+class UnreachablePoses:
+    """The pre-approach poses (world point, unit direction) an arm's IK found no solution for
+    during a run: a pre-check that learns the arm's reach where the geometric one errs."""
+
+    def __init__(self) -> None:
+        self.points: list[NDArray[np.float64]] = []
+        self.directions: list[NDArray[np.float64]] = []
+
+    def add(self, point: ArrayLike, direction: ArrayLike) -> None:
+        self.points.append(np.asarray(point, dtype=float).reshape(3))
+        self.directions.append(np.asarray(direction, dtype=float).reshape(3))
+
+    def near(self, points: ArrayLike, directions: ArrayLike) -> NDArray[np.bool_]:
+        """(M,) bool: within ``FAILED_RADIUS_M`` and ``FAILED_ANGLE_DEG`` of a failed pose."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        if not self.points:
+            return np.zeros(p.shape[0], dtype=bool)
+        d = np.asarray(directions, dtype=float).reshape(-1, 3)
+        close = np.linalg.norm(p[:, None, :] - np.asarray(self.points)[None], axis=2)
+        alike = d @ np.asarray(self.directions).T >= np.cos(np.radians(FAILED_ANGLE_DEG))
+        return np.asarray(((close <= FAILED_RADIUS_M) & alike).any(axis=1), dtype=bool)
 
 
 #: Rolls about the stylus tried by :meth:`Wrist.margin` (radians).
