@@ -77,10 +77,11 @@ def pre_approach(
 
 
 #: A pre-approach pose this close (m) to one the IK failed on, with its direction within this
-#: angle (degrees), is taken to fail too (bench_reach: those failures were most of the arms'
-#: wasted probe calls)
-FAILED_RADIUS_M = 0.02
-FAILED_ANGLE_DEG = 15.0
+#: angle (degrees), is taken to fail too (bench_reach: those failures were 89-96% of the arms'
+#: wasted probe calls; on the Jaco, 12 scans x 3 seeds, 2 cm / 15 deg cut the waste from 43.9%
+#: to 42.5%, these to 35.1%)
+FAILED_RADIUS_M = 0.05
+FAILED_ANGLE_DEG = 30.0
 
 
 class UnreachablePoses:
