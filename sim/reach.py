@@ -77,7 +77,7 @@ def pre_approach(
 
 
 #: A pre-approach pose this close (m) to one the IK failed on, with its direction within this
-#: angle (degrees), is taken to fail too (bench_reach: those failures were 89-96% of the arms'
+#: angle (degrees), is taken to fail too (bench_reach: those failures were 87-96% of the arms'
 #: wasted probe calls; on the Jaco, 12 scans x 3 seeds, 2 cm / 15 deg cut the waste from 43.9%
 #: to 42.5%, these to 35.1%)
 FAILED_RADIUS_M = 0.05
