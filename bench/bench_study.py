@@ -111,7 +111,6 @@ def _sample_config(project: Path, k: int, folder: Path) -> tuple[Path, int, int]
 
 
 def _oracle(objects: list[str], reversed_too: bool = False) -> None:
-    import numpy as np
     from threadpoolctl import threadpool_limits
 
     from core.belief import Belief
@@ -146,7 +145,6 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
                       flush=True)  # fmt: skip
     print(f"  median speed-up x{statistics.median(ratios):.1f} (min x{min(ratios):.1f}); "
           f"largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
-    _ = np
 
 
 def main() -> None:

@@ -223,12 +223,19 @@ def _kkt_violators(
     return fixed & (((w <= 0.0) & (g > tol)) | ((w >= 1.0) & (g < -tol)))
 
 
+def kkt_release(
+    w: NDArray[np.float64], g: NDArray[np.float64], free: NDArray[np.bool_], mode: str
+) -> NDArray[np.bool_]:
+    """:func:`_kkt_violators` at the tolerance every stage uses (1e-6 of the largest
+    gradient component, at least 1e-6)."""
+    return _kkt_violators(w, g, free, mode, tol=1e-6 * max(1.0, float(np.abs(g).max())))
+
+
 def initial_free(w: NDArray[np.float64], g: NDArray[np.float64], mode: str) -> NDArray[np.bool_]:
     """A stage's first free weights: those off their bounds, and the fixed ones whose
-    gradient ``g`` says they should move into the interior (:func:`_kkt_violators`)."""
-    tol = 1e-6 * max(1.0, float(np.abs(g).max()))
+    gradient ``g`` says they should move into the interior (:func:`kkt_release`)."""
     free = (w > 0.0) & (w < 1.0)
-    return free | _kkt_violators(w, g, free, mode, tol=tol)
+    return free | kkt_release(w, g, free, mode)
 
 
 _SNAP_W = 1e-7  # SLSQP leaves weights a hair off their bounds; put them on it
@@ -332,8 +339,7 @@ def optimise_weights(
             )
             w = _snap(w, mode)
             v, g = value_and_grad(w, s_obs, observed, k, empty_const=empty_const)
-            tol = 1e-6 * max(1.0, float(np.abs(g).max()))
-            viol = _kkt_violators(w, g, free, mode, tol=tol)
+            viol = kkt_release(w, g, free, mode)
             if not viol.any():
                 break
             free |= viol

@@ -37,11 +37,11 @@ from core.optimise import (
     _Z_MAX,
     DEFAULT_ANNEAL,
     Anneal,
-    _kkt_violators,
     _sigmoid,
     _slsqp,
     _snap,
     initial_free,
+    kkt_release,
 )
 
 #: two starts whose weights differ by at most this much (max abs) after a stage merge. Only
@@ -76,10 +76,8 @@ def _gradient(
     if b <= 0.0:
         return np.zeros(cols.s.shape[0])
     unsat = np.abs(z) < _Z_MAX
-    if 2 * int(unsat.sum()) > unsat.size:  # most columns: one product beats a gather
-        gv = k * r * (1.0 - r) * (cols.o * b - (1.0 - cols.o) * a) / (b * b)
-        return cols.s @ gv
-    act = np.flatnonzero(unsat)
+    # most columns unsaturated: all of them (a view, no copy) beats a gather
+    act = slice(None) if 2 * int(unsat.sum()) > unsat.size else np.flatnonzero(unsat)
     ra = r[act]
     oa = cols.o[act]
     gv = k * ra * (1.0 - ra) * (oa * b - (1.0 - oa) * a) / (b * b)
@@ -170,8 +168,7 @@ def _stage(
         w = _snap(w, mode)
         c_full = c_fixed + w[idx] @ s_free
         g = _gradient(c_full, cols, k, r_empty)
-        tol = 1e-6 * max(1.0, float(np.abs(g).max()))
-        viol = _kkt_violators(w, g, free, mode, tol=tol)
+        viol = kkt_release(w, g, free, mode)
         if not viol.any():
             break
         free |= viol

@@ -58,10 +58,6 @@ class TableSupport:
     grid: Grid
     rest_pose: NDArray[np.float64]
 
-    def below(self) -> NDArray[np.bool_]:
-        """:func:`below_table` of this grid."""
-        return below_table(self.grid, self.rest_pose)
-
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
         """(M,) bool: the touch line through each target (M, 3) along its approach (M, 3)
         enters the grid above the table top (False: it would come up through the table)."""

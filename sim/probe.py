@@ -255,7 +255,7 @@ class PhysicalProbe(Probe):
             outcome, path, contact, more = Outcome.UNSTABLE, None, None, {"reason": str(exc)}
         extras.update(more)
         if str(more.get("reason", "")).startswith("no IK solution for the pre-approach"):
-            pre, d = self._pre_approach(np.reshape(target, (1, 3)), np.reshape(approach, (1, 3)))
+            pre, d = pre_approach(self.grid, self._frame(), target, approach, self.standoff)
             self.unreachable.add(pre[0], d[0])
         pose_after = self.scene.object_pose()
         moved_mm, moved_deg = pose_change(pose_before, pose_after)
@@ -290,15 +290,14 @@ class PhysicalProbe(Probe):
         """Cheap geometric pre-check for many touches, before a strategy chooses
         (:func:`sim.reach.feasible_lines`: pre-approach point above the table, the
         arm's wrist clear of it). True does not promise the arm can reach."""
-        pose = self.scene.object_pose() if self.track_object else self.grid_pose
-        ok = feasible_lines(self.grid, pose, targets, approaches, standoff=self.standoff,
-                            tip_radius=self.tip_radius, arm=self.scene.fingertip == Fingertip.ARM,
-                            wrist=self.wrist)  # fmt: skip
-        return ok & ~self.unreachable.near(*self._pre_approach(targets, approaches))
+        return feasible_lines(self.grid, self._frame(), targets, approaches,
+                              standoff=self.standoff, tip_radius=self.tip_radius,
+                              arm=self.scene.fingertip == Fingertip.ARM, wrist=self.wrist,
+                              unreachable=self.unreachable)  # fmt: skip
 
-    def _pre_approach(self, targets: ArrayLike, approaches: ArrayLike) -> tuple[Any, Any]:
-        pose = self.scene.object_pose() if self.track_object else self.grid_pose
-        return pre_approach(self.grid, pose, targets, approaches, self.standoff)
+    def _frame(self) -> NDArray[np.float64]:
+        """The object -> world pose a touch's line is placed with (4, 4)."""
+        return self.scene.object_pose() if self.track_object else self.grid_pose
 
     def _line_world(
         self, target: ArrayLike, approach: ArrayLike
@@ -310,7 +309,7 @@ class PhysicalProbe(Probe):
         with np.errstate(divide="ignore", invalid="ignore"):
             tf = np.where(a > 0, (s - entry_u) / a, np.where(a < 0, -entry_u / a, np.inf))
         length = float(tf.min()) * g.pitch
-        pose = self.scene.object_pose() if self.track_object else self.grid_pose
+        pose = self._frame()
         p = pose[:3, :3] @ g.from_voxel_coords(entry_u) + pose[:3, 3]
         dw = pose[:3, :3] @ a
         return p, dw / np.linalg.norm(dw), length, pose

@@ -39,6 +39,7 @@ def feasible_lines(
     tip_radius: float,
     arm: bool,
     wrist: Wrist | None = None,
+    unreachable: UnreachablePoses | None = None,
 ) -> NDArray[np.bool_]:
     """(M,) bool: which lines (targets (M, 3) voxel indices, unit approaches (M, 3) in
     object axes) pass the pre-check.
@@ -51,6 +52,7 @@ def feasible_lines(
         arm: Also check the arm's wrist clearance.
         wrist: The arm's wrist points that must clear the table (:class:`Wrist`; default:
             the built-in arm's).
+        unreachable: Pre-approach poses the IK failed on this run; lines near one fail.
     """
     t = np.asarray(targets).reshape(-1, 3)
     pre, d = pre_approach(grid, pose, t, approaches, standoff)
@@ -59,6 +61,8 @@ def feasible_lines(
         w = BUILTIN_WRIST if wrist is None else wrist
         tip = grid.indices_to_points(t) @ pose[:3, :3].T + pose[:3, 3]
         ok &= w.margin(tip[:, 2], d[:, 2])[0] >= w.clearance
+    if unreachable is not None:
+        ok &= ~unreachable.near(pre, d)
     return ok
 
 
