@@ -193,11 +193,19 @@ def near_truth(truth: PartialTruth, radius: float = NEAR_RADIUS) -> NDArray[np.i
     out = state.copy()
     if radius == 0 or len(truth) == 0:
         return out
-    unseen = (state < 0).reshape(truth.shape)
+    # only voxels within ``radius`` of an observed one change: the box around the observed
+    # voxels, ``radius`` wider, holds them all and every observed voxel (the same transform)
+    seen = np.argwhere((state >= 0).reshape(truth.shape))
+    pad = int(np.ceil(radius)) + 1
+    lo = np.maximum(seen.min(axis=0) - pad, 0)
+    hi = np.minimum(seen.max(axis=0) + pad + 1, truth.shape)
+    box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+    unseen = (state < 0).reshape(truth.shape)[box]
     dist, idx = ndimage.distance_transform_edt(unseen, return_indices=True)
     near = unseen & (dist <= radius + 1e-9)
-    nearest = np.ravel_multi_index(tuple(i[near] for i in idx), truth.shape)
-    out[np.flatnonzero(near.reshape(-1))] = state[nearest]
+    where = tuple(i + lo[a] for a, i in enumerate(np.nonzero(near)))
+    nearest = np.ravel_multi_index(tuple(i[near] + lo[a] for a, i in enumerate(idx)), truth.shape)
+    out[np.ravel_multi_index(where, truth.shape)] = state[nearest]
     return out
 
 

@@ -149,12 +149,10 @@ def make_run_strategy(name: str, **run_options: Any) -> Strategy:
 
 
 # ---------------------------------------------------------------------- ties
-def best_candidate(*criteria: NDArray[np.floating[Any]]) -> int:
-    """Index of the best candidate: largest first criterion, ties by the next ones.
-
-    Values within 1e-12 (relative) of the best count as tied; after the last
-    criterion the lowest index (lowest flat index) decides.
-    """
+def tied(*criteria: NDArray[np.floating[Any]]) -> NDArray[np.int64]:
+    """Indices (ascending) of the candidates still tied for best after ``criteria``: the
+    largest first criterion, ties by the next ones, values within 1e-12 (relative) of the
+    best counting as tied."""
     alive = np.ones(np.asarray(criteria[0]).shape[0], dtype=bool)
     for c in criteria:
         v = np.asarray(c, dtype=np.float64)
@@ -162,7 +160,14 @@ def best_candidate(*criteria: NDArray[np.floating[Any]]) -> int:
         alive &= v >= best - 1e-12 * max(1.0, abs(best))
         if np.count_nonzero(alive) == 1:
             break
-    return int(np.flatnonzero(alive)[0])
+    return np.flatnonzero(alive)
+
+
+def best_candidate(*criteria: NDArray[np.floating[Any]]) -> int:
+    """Index of the best candidate: largest first criterion, ties by the next ones
+    (:func:`tied`); after the last criterion the lowest index (lowest flat index) decides.
+    """
+    return int(tied(*criteria)[0])
 
 
 # ---------------------------------------------------------------------- candidates

@@ -9,7 +9,9 @@ Two ways to score a candidate (``score``):
   observe, ``sum_k reach_k u_k`` over the line's voxels (``aggregate="max"``:
   the largest term), ``reach_k`` the weighted hypotheses' probability that the
   touch gets to voxel ``k``, known voxels (observed, or next to an observation)
-  counting zero and a line ending at an observed-occupied voxel;
+  counting zero and a line ending at an observed-occupied voxel; computed
+  exactly only for the lines whose bound can beat the best
+  (:func:`core.line_scores.line_scores`);
 * ``"target"``: the thesis's rule, the uncertainty at the target voxel alone.
 
 Ties break by the target's own value, then the other measure of uncertainty
@@ -27,12 +29,14 @@ from numpy.typing import NDArray
 
 from core.belief import BINS, Belief
 from core.errors import ConfigError
+from core.line_scores import line_scores
 from core.lines import (
     AGGREGATES,
     NEAR_RADIUS,
     LineCache,
     check_radius,
-    expected_observation,
+    near_truth,
+    packed_full,
 )
 from core.strategies.base import (
     Selection,
@@ -42,6 +46,7 @@ from core.strategies.base import (
     check_score,
     make_selection,
     register,
+    tied,
 )
 from core.truth import PartialTruth
 
@@ -86,14 +91,19 @@ class MetricStrategy(Strategy):
         p, cand = candidate_targets(belief, exclude, truth)
         metric = self.metric(belief).reshape(-1)
         m = metric[cand]
-        tie = self.tie_break(belief).reshape(-1)[cand]
+
+        def last_tie_break(alive: NDArray[np.int64]) -> int:
+            # the other measure decides only among candidates still tied (rarely computed)
+            if alive.size == 1:
+                return int(alive[0])
+            return int(alive[best_candidate(self.tie_break(belief).reshape(-1)[cand[alive]])])
+
         if self.score == "target":
-            i = best_candidate(m, tie)
+            i = last_tie_break(tied(m))
             return make_selection(p, int(cand[i]), score=float(m[i]), informative=bool(m[i] > 0))
-        pred = self._lines.predict(belief, truth, p, cand, self.radius)
-        lines = pred.lines
-        s = expected_observation(pred.reach, lines, metric, pred.known, self.aggregate)
-        i = best_candidate(s, m, tie)
+        lines = self._lines.lines(p, cand, stop=packed_full(belief))
+        s = line_scores(belief, lines, metric, near_truth(truth, self.radius), self.aggregate)
+        i = last_tie_break(tied(s, m))
         return make_selection(
             p,
             int(cand[i]),
