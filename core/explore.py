@@ -115,6 +115,7 @@ def explore(
     step_size: float = 1.0,
     max_retries: int = 3,
     update: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
+    evidence_step: float = 0.0,
     hidden: ArrayLike | None = None,
     exhausted: str = "fallback",
     surface: Callable[[NDArray[np.bool_]], tuple[float, float]] | None = None,
@@ -142,7 +143,9 @@ def explore(
     observation adds nothing); the projected shape is scored against the ground
     truth (and, with a ``hidden`` mask, the voxels the view did not observe,
     as ``jaccard_hidden``: what the touches taught beyond the view). The
-    weights are re-fitted by ``update`` (:func:`core.optimise.update_weights`).
+    weights are re-fitted by ``update`` (:func:`core.optimise.update_belief`; with
+    ``evidence_step`` > 0, least-change starts from weights tempered by the errors of each
+    hypothesis on the touch's newly observed voxels).
     ``surface(projected) -> (chamfer_mm, fscore)`` (e.g.
     :class:`core.surface_metrics.SurfaceScorer`) scores every projected shape
     against the mesh surface too.
@@ -251,6 +254,7 @@ def explore(
         tried.update(exclude - infeasible)
         tried.add(int(np.ravel_multi_index(tuple(sel.target), belief.shape)))
         before = len(truth)
+        seen_before = truth.state >= 0
         conflicts = truth.add(obs)
         changed = len(truth) != before or conflicts > 0  # new voxels or flipped values
         update_s = 0.0
@@ -258,7 +262,10 @@ def explore(
         w_before = ex.belief.weights
         if changed:
             t3 = time.perf_counter()
-            upd = update_belief(ex.belief, truth, step_size=step, method=method)
+            upd = update_belief(
+                ex.belief, truth, step_size=step, method=method, evidence_step=evidence_step,
+                new_voxels=np.flatnonzero((truth.state >= 0) & ~seen_before),
+            )  # fmt: skip
             ex.belief, status = upd.belief, upd.status
             update_s = time.perf_counter() - t3
         target_flat = int(np.ravel_multi_index(tuple(sel.target), belief.shape))

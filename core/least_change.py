@@ -319,3 +319,33 @@ def least_change_weights(
         if e1 > e0:
             return LeastChange(w, status, o.size - e1, j0, partial_jaccard(s @ w, o), e0, e1)
     return LeastChange(w0.copy(), LeastChangeStatus.KEPT, o.size - e0, j0, j0, e0, e0)
+
+
+def tempered_weights(
+    w_old: ArrayLike,
+    s_new: ArrayLike,
+    observed_new: ArrayLike,
+    evidence_step: float,
+    mode: WeightMode | str,
+) -> NDArray[np.float64]:
+    """``w_i exp(-beta e_i)`` (normalised in normalised mode): a tempered likelihood step on
+    a touch's new evidence, the start of the least change with ``--evidence-step beta``.
+
+    ``e_i`` is the share of the M newly observed voxels where hypothesis ``i``
+    (``S_i >= 0.5``, ``s_new`` (N, M)) disagrees with the observation (``observed_new``
+    (M,), true = occupied). A hypothesis wrong on all of them keeps ``exp(-beta)`` of its
+    weight, one right on all keeps all of it (before normalising).
+    """
+    w = np.asarray(w_old, dtype=np.float64).reshape(-1)
+    s = np.asarray(s_new)
+    o = np.asarray(observed_new, dtype=bool).reshape(-1)
+    if s.shape != (w.size, o.size):
+        raise WeightError(f"s_new must be (N, M) = ({w.size}, {o.size}), got {s.shape}")
+    if not np.isfinite(evidence_step) or evidence_step < 0:
+        raise WeightError(f"evidence step must be a finite number >= 0, got {evidence_step!r}")
+    if o.size == 0 or evidence_step == 0:
+        return w.copy()
+    t = w * np.exp(-float(evidence_step) * ((s >= 0.5) != o[None, :]).mean(axis=1))
+    if WeightMode(mode) == WeightMode.NORMALIZED:
+        t = t / t.sum() if t.sum() > 0 else w.copy()
+    return np.asarray(t, dtype=np.float64)

@@ -40,7 +40,7 @@ from core.belief import Belief, check_mode
 from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, WeightError
 from core.lazy import lazy_getattr
-from core.least_change import LeastChangeStatus, least_change_weights
+from core.least_change import LeastChangeStatus, least_change_weights, tempered_weights
 from core.truth import PartialTruth
 
 if TYPE_CHECKING:  # the deprecated re-exports, resolved lazily by __getattr__ below
@@ -374,8 +374,15 @@ def update_belief(
     *,
     method: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     anneal: Anneal = DEFAULT_ANNEAL,
+    evidence_step: float = 0.0,
+    new_voxels: ArrayLike | None = None,
 ) -> WeightUpdate:
-    """:func:`update_weights` with the update's status (:class:`WeightUpdate`)."""
+    """:func:`update_weights` with the update's status (:class:`WeightUpdate`).
+
+    ``evidence_step`` > 0 (least-change only): the least change is taken from
+    :func:`core.least_change.tempered_weights` of the touch's ``new_voxels`` (flat indices)
+    instead of from the old weights, and kept only if it explains at least as many observed
+    voxels as the old weights (else they stay, ``kept``)."""
     method = UpdateMethod(method)
     step = check_step_size(step_size)
     if tuple(truth.shape) != tuple(belief.shape):
@@ -387,7 +394,25 @@ def update_belief(
     s_obs = belief.flat_hypotheses[:, truth.indices].astype(np.float64)
     observed = truth.values
     w_old = belief.weights
-    if method == UpdateMethod.LEAST_CHANGE:
+    fresh = np.zeros(0, np.int64) if new_voxels is None else np.asarray(new_voxels, np.int64)
+    start = w_old
+    if method == UpdateMethod.LEAST_CHANGE and evidence_step > 0 and fresh.size:
+        s_new = belief.flat_hypotheses[:, fresh]
+        start = tempered_weights(w_old, s_new, truth.state[fresh] == 1, evidence_step, belief.mode)
+    if start is not w_old:
+        res = least_change_weights(s_obs.T, observed, start, mode=belief.mode)
+        right = (s_obs.T @ np.stack([w_old, res.weights], axis=1) >= 0.5) == (observed >= 0.5)[
+            :, None
+        ]
+        if right[:, 1].sum() < right[:, 0].sum() or np.array_equal(res.weights, w_old):
+            return WeightUpdate(belief, LeastChangeStatus.KEPT.value)
+        w_p = res.weights
+        status = (
+            LeastChangeStatus.EXPLAINED.value
+            if res.status == LeastChangeStatus.UNCHANGED
+            else res.status.value
+        )
+    elif method == UpdateMethod.LEAST_CHANGE:
         res = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode)
         if res.status in (LeastChangeStatus.UNCHANGED, LeastChangeStatus.KEPT):
             return WeightUpdate(belief, res.status.value)  # no evidence, no change

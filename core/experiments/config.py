@@ -105,11 +105,9 @@ class RunConfig:
         sweepable=True,
     )
     probe: ProbeKind = option(
-        ProbeKind.IDEAL,
-        "ideal voxel ray cast, or physical MuJoCo fingertip",
-        choices=ProbeKind,
-        sweepable=True,
-    )
+        ProbeKind.IDEAL, "ideal voxel ray cast, or physical MuJoCo fingertip",
+        choices=ProbeKind, sweepable=True,
+    )  # fmt: skip
     strategy: str = option(
         DEFAULT_STRATEGY,
         "target strategy (variance: the strongest in our measurements; "
@@ -139,12 +137,9 @@ class RunConfig:
         choices=("fallback", "stop"),
     )
     step_size: float = option(
-        1.0,
-        "weight step size delta in (0, 1]",
-        metavar="D",
-        sweepable=True,
+        1.0, "weight step size delta in (0, 1]", metavar="D", sweepable=True,
         bounds=Bounds(0.0, 1.0, lo_open=True),
-    )
+    )  # fmt: skip
     weights: WeightMode = option(
         WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
     )
@@ -155,6 +150,13 @@ class RunConfig:
         choices=UpdateMethod,
         sweepable=True,
     )
+    evidence_step: float = option(
+        0.0,
+        "least-change update: first take weight off the hypotheses a touch's new voxels "
+        "contradict, w_i exp(-BETA x their error rate there), then the least change from "
+        "there that explains every observation; 0: least change from the old weights",
+        metavar="BETA", bounds=Bounds(0.0, 50.0),
+    )  # fmt: skip
     n: int = option(100, "number of generated hypotheses", bounds=Bounds(1, 10_000, "hypotheses"))
     resolution: int = option(
         40, "grid resolution R", metavar="R", bounds=Bounds(8, 160, "voxels per axis")
@@ -163,11 +165,9 @@ class RunConfig:
         0, "seed of hypotheses and exploration", sweepable=True, bounds=Bounds(0, 2**32 - 1)
     )
     hypotheses_seed: int | None = option(
-        None,
-        "seed of the hypothesis generator (default: --seed)",
-        metavar="S",
+        None, "seed of the hypothesis generator (default: --seed)", metavar="S",
         bounds=Bounds(0, 2**32 - 1),
-    )
+    )  # fmt: skip
     max_retries: int = option(
         3, "next-best targets tried after an unreachable one", bounds=Bounds(0, 100, "retries")
     )
@@ -190,11 +190,9 @@ class RunConfig:
         bounds=Bounds(0.0, 0.1, "m", lo_open=True, hi_open=True),
     )
     bounds: bool = option(
-        True,
-        "skip the upper bounds (best single hypothesis, oracle weights): the run's numbers "
-        "are the same, summary.json's upper_bounds is empty",
-        flag="--no-bounds",
-    )
+        True, "skip the upper bounds (best single hypothesis, oracle weights): the run's "
+        "numbers are the same, summary.json's upper_bounds is empty", flag="--no-bounds",
+    )  # fmt: skip
     snapshots: bool = option(
         False, "physical probe: save an offscreen picture at each contact", cli=False
     )
@@ -261,6 +259,8 @@ class RunConfig:
                 f"their tables would need about {_gibibytes(need)}, this machine has "
                 f"{_gibibytes(memory_bytes())}; at most --n {fits} fits"
             )
+        if self.evidence_step > 0 and self.update != UpdateMethod.LEAST_CHANGE:
+            raise ConfigError(f"--evidence-step {self.evidence_step:g} needs --update least-change")
         p = self.physical
         # the sensing options are checked where the simulator checks them: one set of rules
         SensingModel(**p.sensing.model_kwargs()).check(p.fingertip)

@@ -15,13 +15,17 @@ PRIOR_MARK = " · "
 def strategy_label(cfg: dict[str, Any]) -> str:
     """The strategy's name, with its scoring rule for the strategies that take one
     (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
-    target rule), and the prior when it is not the generator (``variance [line] · learned``;
+    target rule), the evidence step when it is not 0 (``variance [line] {evidence-step 1}``),
+    and the prior when it is not the generator (``variance [line] · learned``;
     ``learned@<first 8 hex of its sha256>`` for a model other than the shipped one), so runs
     scored differently or on other priors are never averaged together."""
     strategy = str(cfg.get("strategy"))
     label = strategy
     if takes_option(strategy, "score"):
         label = f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
+    step = float(cfg.get("evidence_step", compatible_value("evidence_step")) or 0.0)
+    if step > 0:  # another update: never averaged with the least change from the old weights
+        label += f" {{evidence-step {step:g}}}"
     prior = str(cfg.get("prior", compatible_value("prior")))
     if prior == "learned":
         # runs of another model than the shipped one are another prior: learned@<sha>
@@ -34,7 +38,7 @@ def strategy_label(cfg: dict[str, Any]) -> str:
 
 def base_strategy(label: str) -> str:
     """The registry name in a :func:`strategy_label`."""
-    return label.split(PRIOR_MARK, 1)[0].split(" [", 1)[0].split(" (", 1)[0]
+    return label.split(PRIOR_MARK, 1)[0].split(" [", 1)[0].split(" (", 1)[0].split(" {", 1)[0]
 
 
 def score_of(label: str) -> str:
@@ -46,6 +50,14 @@ def score_of(label: str) -> str:
 def prior_of(label: str) -> str:
     """The prior in a :func:`strategy_label` (``generator`` where it names none)."""
     return label.split(PRIOR_MARK, 1)[1].split(" (", 1)[0] if PRIOR_MARK in label else "generator"
+
+
+def evidence_step_of(label: str) -> float:
+    """The evidence step in a :func:`strategy_label` (0 where it names none)."""
+    head = label.split(PRIOR_MARK, 1)[0]
+    if " {evidence-step " not in head:
+        return 0.0
+    return float(head.split(" {evidence-step ", 1)[1].split("}", 1)[0])
 
 
 def without_prior(label: str) -> str:

@@ -218,6 +218,7 @@ def run_loop(
         step_size=float(config.step_size),
         max_retries=int(config.max_retries),
         update=config.update,
+        evidence_step=float(config.evidence_step),
         hidden=inputs.hidden,
         exhausted=config.exhausted,
         surface=scorer,
