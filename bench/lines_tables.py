@@ -3,7 +3,8 @@
     python bench/lines_tables.py results/study_lines results/study_lines_unnormalized \
         [--baseline "variance [target]"] [--default "variance [line]"]
 
-Per (weights, strategy [score]) over runs (scan x seed): repeats (share of touches whose
+Per (weights, strategy [score], and the update where it is not least-change) over runs
+(scan x seed): repeats (share of touches whose
 contact lay within 2 voxels of an earlier one with approaches < 25 deg apart), the share of
 touches that moved the weights, the mean gain at touch 1 (J_1 - J_0), over touches 2..K
 (J_K - J_1) and in all (J_K - J_0), each with a 95% Student-t interval. Then, paired on
@@ -40,7 +41,9 @@ def load(folders: list[Path]) -> dict[tuple[str, str], dict[tuple[str, int], dic
             cfg = data.get("config", {})
             if cfg.get("command", "run") != "run":
                 continue
-            key = (str(cfg["weights"]), strategy_label(cfg))
+            update = str(cfg.get("update", "least-change"))
+            label = strategy_label(cfg) + ("" if update == "least-change" else f" ({update})")
+            key = (str(cfg["weights"]), label)
             groups[key][(str(cfg["object"]), int(cfg["seed"]))] = data
     return groups
 

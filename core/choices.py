@@ -45,6 +45,7 @@ class UpdateMethod(StrEnum):
 
     LEAST_CHANGE = "least-change"  # the closest weights that explain the observations
     THESIS = "thesis"  # the thesis's annealed soft-Jaccard SQP
+    TEMPERED = "tempered"  # least change from weights tempered by the touch's new evidence
 
 
 def values(choice: type[StrEnum]) -> tuple[str, ...]:

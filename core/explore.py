@@ -115,7 +115,7 @@ def explore(
     step_size: float = 1.0,
     max_retries: int = 3,
     update: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
-    evidence_step: float = 0.0,
+    evidence_step: float = 1.0,
     hidden: ArrayLike | None = None,
     exhausted: str = "fallback",
     surface: Callable[[NDArray[np.bool_]], tuple[float, float]] | None = None,
@@ -143,9 +143,9 @@ def explore(
     observation adds nothing); the projected shape is scored against the ground
     truth (and, with a ``hidden`` mask, the voxels the view did not observe,
     as ``jaccard_hidden``: what the touches taught beyond the view). The
-    weights are re-fitted by ``update`` (:func:`core.optimise.update_belief`; with
-    ``evidence_step`` > 0, least-change starts from weights tempered by the errors of each
-    hypothesis on the touch's newly observed voxels).
+    weights are re-fitted by ``update`` (:func:`core.optimise.update_belief`; ``tempered``:
+    the least change from weights tempered by each hypothesis's errors on the touch's newly
+    observed voxels, ``w_i exp(-evidence_step e_i)``).
     ``surface(projected) -> (chamfer_mm, fscore)`` (e.g.
     :class:`core.surface_metrics.SurfaceScorer`) scores every projected shape
     against the mesh surface too.

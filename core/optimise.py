@@ -374,12 +374,13 @@ def update_belief(
     *,
     method: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     anneal: Anneal = DEFAULT_ANNEAL,
-    evidence_step: float = 0.0,
+    evidence_step: float = 1.0,
     new_voxels: ArrayLike | None = None,
 ) -> WeightUpdate:
     """:func:`update_weights` with the update's status (:class:`WeightUpdate`).
 
-    ``evidence_step`` > 0 (least-change only): the least change is taken from
+    ``method="tempered"`` (with ``evidence_step`` > 0 and new voxels; else it is
+    ``least-change``): the least change is taken from
     :func:`core.least_change.tempered_weights` of the touch's ``new_voxels`` (flat indices)
     instead of from the old weights, and kept only if it explains at least as many observed
     voxels as the old weights (else they stay, ``kept``)."""
@@ -396,7 +397,7 @@ def update_belief(
     w_old = belief.weights
     fresh = np.zeros(0, np.int64) if new_voxels is None else np.asarray(new_voxels, np.int64)
     start = w_old
-    if method == UpdateMethod.LEAST_CHANGE and evidence_step > 0 and fresh.size:
+    if method == UpdateMethod.TEMPERED and evidence_step > 0 and fresh.size:
         s_new = belief.flat_hypotheses[:, fresh]
         start = tempered_weights(w_old, s_new, truth.state[fresh] == 1, evidence_step, belief.mode)
     if start is not w_old:
@@ -412,7 +413,7 @@ def update_belief(
             if res.status == LeastChangeStatus.UNCHANGED
             else res.status.value
         )
-    elif method == UpdateMethod.LEAST_CHANGE:
+    elif method in (UpdateMethod.LEAST_CHANGE, UpdateMethod.TEMPERED):
         res = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode)
         if res.status in (LeastChangeStatus.UNCHANGED, LeastChangeStatus.KEPT):
             return WeightUpdate(belief, res.status.value)  # no evidence, no change
@@ -451,7 +452,9 @@ def update_weights(
       leaves the weights unchanged;
     * ``"least-change"``: :func:`core.least_change.least_change_weights`, the
       weights closest to the old ones that explain the observations (unchanged
-      when the old ones already do; never fewer observed voxels explained).
+      when the old ones already do; never fewer observed voxels explained);
+    * ``"tempered"``: the same here (no new voxels are given); :func:`update_belief`
+      with ``new_voxels`` starts the least change from the tempered weights.
 
     An empty partial truth leaves the weights unchanged. :func:`update_belief`
     also says how the update ended.

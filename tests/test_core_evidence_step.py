@@ -54,7 +54,7 @@ def test_a_confirming_touch_moves_weight_off_the_hypotheses_it_contradicts():
     truth.add(Observation(np.array([[0, 0, 0], [0, 0, 1]]), np.array([0, 0, 2]), Outcome.CONTACT))
     new = np.flatnonzero(truth.state >= 0)
     plain = update_belief(b, truth)
-    stepped = update_belief(b, truth, evidence_step=3.0, new_voxels=new)
+    stepped = update_belief(b, truth, method="tempered", evidence_step=3.0, new_voxels=new)
     # least change from the old weights: w_0 up to 0.5 + margin 0.02, the others down alike
     np.testing.assert_allclose(plain.belief.weights, [0.52, 0.34, 0.14], atol=1e-9)
     # the tempered start (errors 0, 1/3, 1/3 on the three new voxels) explains the contact
@@ -70,7 +70,9 @@ def test_a_confirming_touch_moves_weight_off_the_hypotheses_it_contradicts():
     truth2.add(Observation(np.zeros((0, 3), np.int64), np.array([0, 0, 3]), Outcome.CONTACT))
     fresh = np.flatnonzero((truth2.state >= 0) & ~(truth.state >= 0))
     assert update_belief(plain.belief, truth2).status == "unchanged"
-    again = update_belief(stepped.belief, truth2, evidence_step=3.0, new_voxels=fresh)
+    again = update_belief(
+        stepped.belief, truth2, method="tempered", evidence_step=3.0, new_voxels=fresh
+    )
     w2 = again.belief.weights
     expect = w * np.exp(-3.0 * np.array([0.0, 0.0, 1.0]))
     np.testing.assert_allclose(w2, expect / expect.sum())
@@ -83,10 +85,13 @@ def test_zero_is_the_least_change_and_the_guarantees_hold(mode):
     b = Belief(h, weights=w if mode == "normalized" else w * 3 / w.max() / 4, mode=mode)
     probe = IdealProbe(gt)
     plain = explore(b, gt, probe, make_strategy("variance"), touches=5, seed=3)
-    zero = explore(b, gt, probe, make_strategy("variance"), touches=5, seed=3, evidence_step=0.0)
+    zero = explore(
+        b, gt, probe, make_strategy("variance"), touches=5, seed=3, update="tempered",
+        evidence_step=0.0,
+    )  # fmt: skip
     for a, c in zip(plain.weights_history, zero.weights_history, strict=True):
         np.testing.assert_array_equal(a, c)
-    stepped = explore(b, gt, probe, make_strategy("variance"), touches=5, seed=3, evidence_step=1.0)
+    stepped = explore(b, gt, probe, make_strategy("variance"), touches=5, seed=3, update="tempered")
     # never explains fewer observed voxels than the weights before it, at every touch
     truth = PartialTruth(b.shape)
     for rec, w_before, w_after in zip(
@@ -110,27 +115,49 @@ def test_zero_is_the_least_change_and_the_guarantees_hold(mode):
     )
 
 
-def test_the_evidence_step_needs_the_least_change_update():
+def test_the_evidence_step_needs_the_tempered_update():
     out = subprocess.run(
         [sys.executable, "-m", "core.cli", "run", "--object", "cup", "--update", "thesis",
-         "--evidence-step", "1", "--out", "/nonexistent/never"],
+         "--evidence-step", "2", "--out", "/nonexistent/never"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == [
-        "tactile-glances run: error: --evidence-step 1 needs --update least-change"
+        "tactile-glances run: error: --evidence-step 2 needs --update tempered"
     ]
 
 
 def test_runs_with_an_evidence_step_are_their_own_group():
     from core.experiments.labels import base_strategy, evidence_step_of, score_of, strategy_label
 
-    plain = strategy_label({"strategy": "variance", "score": "line"})
-    stepped = strategy_label({"strategy": "variance", "score": "line", "evidence_step": 1.0})
-    assert plain == "variance [line]"
-    assert stepped == "variance [line] {evidence-step 1}"
-    assert base_strategy(stepped) == "variance" and score_of(stepped) == "line"
-    assert evidence_step_of(stepped) == 1.0 and evidence_step_of(plain) == 0.0
-    assert (
-        strategy_label({"strategy": "random", "evidence_step": 0.5}) == "random {evidence-step 0.5}"
+    plain = strategy_label({"strategy": "variance", "score": "line", "update": "tempered"})
+    stepped = strategy_label(
+        {"strategy": "variance", "score": "line", "update": "tempered", "evidence_step": 2.0}
     )
+    assert plain == "variance [line]"  # the update is a group key of its own
+    assert stepped == "variance [line] {evidence-step 2}"
+    assert base_strategy(stepped) == "variance" and score_of(stepped) == "line"
+    assert evidence_step_of(stepped) == 2.0 and evidence_step_of(plain) == 1.0
+
+
+def test_the_report_pairs_tempered_with_least_change():
+    from dataclasses import dataclass
+
+    from core.experiments.comparisons import paired_markdown
+
+    @dataclass
+    class G:
+        probe: str
+        weights: str
+        step_size: float
+        strategy: str
+        update: str
+        gains: dict
+
+    keys = [("mug", s) for s in range(6)]
+    lc = G("ideal", "normalized", 1.0, "variance [line]", "least-change", dict.fromkeys(keys, 0.1))
+    tm = G("ideal", "normalized", 1.0, "variance [line]", "tempered",
+           {k: 0.1 + 0.01 * (i + 1) for i, k in enumerate(keys)})  # fmt: skip
+    lines = paired_markdown([lc, tm])
+    row = [x for x in lines if x.startswith("| tempered - least-change")]
+    assert len(row) == 1 and "| 6 | +0.035" in row[0]

@@ -2,7 +2,8 @@
 
 Which pairs: each physical set-up against the ideal probe (same strategy,
 weights, step size, update), each strategy against ``random`` (same probe and
-setting), each update against ``thesis`` (same probe, strategy, setting), line against
+setting), each update against ``thesis`` and ``tempered`` against ``least-change`` (same
+probe, strategy, setting), line against
 target scoring, and the learned prior against the generator (same everything else).
 """
 
@@ -51,6 +52,12 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
                     (f"{prior_of(strategy)} - generator prior | {without_prior(strategy)}, "
                      f"{probe}, {setting}", r, by_key[key])
                 )  # fmt: skip
+        if update == "tempered" and (probe, weights, step, strategy, "least-change") in by_key:
+            other = by_key[(probe, weights, step, strategy, "least-change")]
+            comparisons.append(
+                (f"tempered - least-change | {probe}, {strategy}, {weights}, step {step:g}", r,
+                 other)
+            )  # fmt: skip
         if update != "thesis" and (probe, weights, step, strategy, "thesis") in by_key:
             other = by_key[(probe, weights, step, strategy, "thesis")]
             comparisons.append(

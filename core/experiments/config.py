@@ -144,17 +144,15 @@ class RunConfig:
         WeightMode.NORMALIZED, "weight mode", choices=WeightMode, sweepable=True
     )
     update: UpdateMethod = option(
-        UpdateMethod.LEAST_CHANGE,
-        "weight update: least-change (move only as far as the evidence requires) or thesis "
-        "(annealed soft-Jaccard SQP)",
-        choices=UpdateMethod,
-        sweepable=True,
-    )
+        UpdateMethod.TEMPERED,
+        "weight update: tempered (least-change from weights tempered by the touch's new "
+        "evidence), least-change (move only as far as the evidence requires) or thesis "
+        "(annealed soft-Jaccard SQP)", choices=UpdateMethod, sweepable=True,
+    )  # fmt: skip
     evidence_step: float = option(
-        0.0,
-        "least-change update: first take weight off the hypotheses a touch's new voxels "
-        "contradict, w_i exp(-BETA x their error rate there), then the least change from "
-        "there that explains every observation; 0: least change from the old weights",
+        1.0,
+        "--update tempered: the least change is taken from w_i exp(-BETA x hypothesis i's "
+        "error rate on the touch's newly observed voxels); 0 is --update least-change",
         metavar="BETA", bounds=Bounds(0.0, 50.0),
     )  # fmt: skip
     n: int = option(100, "number of generated hypotheses", bounds=Bounds(1, 10_000, "hypotheses"))
@@ -259,8 +257,8 @@ class RunConfig:
                 f"their tables would need about {_gibibytes(need)}, this machine has "
                 f"{_gibibytes(memory_bytes())}; at most --n {fits} fits"
             )
-        if self.evidence_step > 0 and self.update != UpdateMethod.LEAST_CHANGE:
-            raise ConfigError(f"--evidence-step {self.evidence_step:g} needs --update least-change")
+        if self.evidence_step != 1.0 and self.update != UpdateMethod.TEMPERED:
+            raise ConfigError(f"--evidence-step {self.evidence_step:g} needs --update tempered")
         p = self.physical
         # the sensing options are checked where the simulator checks them: one set of rules
         SensingModel(**p.sensing.model_kwargs()).check(p.fingertip)

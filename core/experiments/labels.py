@@ -15,7 +15,8 @@ PRIOR_MARK = " · "
 def strategy_label(cfg: dict[str, Any]) -> str:
     """The strategy's name, with its scoring rule for the strategies that take one
     (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
-    target rule), the evidence step when it is not 0 (``variance [line] {evidence-step 1}``),
+    target rule), the tempered update's evidence step when it is not its default 1
+    (``variance [line] {evidence-step 2}``),
     and the prior when it is not the generator (``variance [line] · learned``;
     ``learned@<first 8 hex of its sha256>`` for a model other than the shipped one), so runs
     scored differently or on other priors are never averaged together."""
@@ -23,8 +24,8 @@ def strategy_label(cfg: dict[str, Any]) -> str:
     label = strategy
     if takes_option(strategy, "score"):
         label = f"{strategy} [{cfg.get('score', compatible_value('score'))}]"
-    step = float(cfg.get("evidence_step", compatible_value("evidence_step")) or 0.0)
-    if step > 0:  # another update: never averaged with the least change from the old weights
+    step = float(cfg.get("evidence_step", compatible_value("evidence_step")))
+    if cfg.get("update") == "tempered" and step != 1.0:  # another step, another update
         label += f" {{evidence-step {step:g}}}"
     prior = str(cfg.get("prior", compatible_value("prior")))
     if prior == "learned":
@@ -53,10 +54,11 @@ def prior_of(label: str) -> str:
 
 
 def evidence_step_of(label: str) -> float:
-    """The evidence step in a :func:`strategy_label` (0 where it names none)."""
+    """The tempered update's evidence step in a :func:`strategy_label` (its default 1 where
+    the label names none)."""
     head = label.split(PRIOR_MARK, 1)[0]
     if " {evidence-step " not in head:
-        return 0.0
+        return 1.0
     return float(head.split(" {evidence-step ", 1)[1].split("}", 1)[0])
 
 

@@ -353,7 +353,7 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "strategy": base_strategy(r.strategy),
             "score": score_of(r.strategy),
             "prior": prior_of(r.strategy),
-            "evidence_step": evidence_step_of(r.strategy),
+            "evidence_step": evidence_step_of(r.strategy) if r.update == "tempered" else "",
             "n_objects": r.n_objects,
             "n_runs": r.n_runs,
             "touches": r.touches,

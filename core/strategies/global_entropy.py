@@ -316,7 +316,8 @@ class GlobalEntropyStrategy(Strategy):
     ) -> NDArray[np.float64]:
         """``H_all`` after this strategy's update for each scenario: the least-change
         update exactly, or the thesis update by the batched look-ahead."""
-        if self.update == UpdateMethod.LEAST_CHANGE:
+        if self.update in (UpdateMethod.LEAST_CHANGE, UpdateMethod.TEMPERED):
+            # the tempered update is simulated by the least change from the old weights
             return least_change_global_entropy(belief, truth, scenarios, step_size=self.step_size)
         return lookahead_global_entropy(
             belief,
