@@ -174,10 +174,10 @@ def explore(
     if hidden_mask is not None and hidden_mask.shape != g.shape:
         raise GridError(f"hidden mask has shape {hidden_mask.shape}, expected {g.shape}")
 
-    def hidden_jaccard(b: Belief) -> float:
+    def hidden_jaccard(projected: NDArray[np.bool_]) -> float:
         if hidden_mask is None:
             return float("nan")
-        return jaccard(b.projected()[hidden_mask], g[hidden_mask])
+        return jaccard(projected[hidden_mask], g[hidden_mask])
 
     if exhausted not in ("fallback", "stop"):
         raise ConfigError(f"exhausted must be 'fallback' or 'stop', got {exhausted!r}")
@@ -191,7 +191,7 @@ def explore(
         truth=truth,
         outcomes={},
         weights_history=[belief.weights.copy()],
-        jaccard_hidden=[hidden_jaccard(belief)],
+        jaccard_hidden=[hidden_jaccard(belief.projected())],
     )
     nan2 = (float("nan"), float("nan"))
     c0, f0 = surface(belief.projected()) if surface is not None else nan2
@@ -277,7 +277,7 @@ def explore(
         j = jaccard(projected, g)
         chamfer, fscore = surface(projected) if surface is not None else nan2
         h = ex.belief.global_entropy()
-        j_hidden = hidden_jaccard(ex.belief)
+        j_hidden = hidden_jaccard(projected)
         ex.metrics_s += time.perf_counter() - t4
         rec = TouchRecord(
             touch=n,

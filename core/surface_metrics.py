@@ -17,6 +17,7 @@ An empty projected shape has no surface: Chamfer is infinite and F is 0.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,14 +33,15 @@ SURFACE_SAMPLES = 4096
 
 
 def chamfer_and_fscore(
-    points_a: ArrayLike, points_b: ArrayLike, threshold: float
+    points_a: ArrayLike, points_b: ArrayLike, threshold: float, tree_b: cKDTree | None = None
 ) -> tuple[float, float]:
-    """Symmetric Chamfer distance (same unit as the points) and F-score at ``threshold``."""
+    """Symmetric Chamfer distance (same unit as the points) and F-score at ``threshold``
+    (``tree_b``: a k-d tree of ``points_b`` already built)."""
     a = np.asarray(points_a, dtype=np.float64).reshape(-1, 3)
     b = np.asarray(points_b, dtype=np.float64).reshape(-1, 3)
     if a.shape[0] == 0 or b.shape[0] == 0:
         return float("inf"), 0.0
-    d_ab, _ = cKDTree(b).query(a)
+    d_ab, _ = (cKDTree(b) if tree_b is None else tree_b).query(a)
     d_ba, _ = cKDTree(a).query(b)
     chamfer = 0.5 * (float(d_ab.mean()) + float(d_ba.mean()))
     precision = float(np.mean(d_ab <= threshold))
@@ -74,5 +76,10 @@ class SurfaceScorer:
     def __call__(self, projected: NDArray[np.bool_]) -> tuple[float, float]:
         """``(chamfer_mm, fscore)`` of a projected shape (R, R, R) bool."""
         centres = self.grid.indices_to_points(np.argwhere(surface_voxels(projected)))
-        chamfer, f = chamfer_and_fscore(centres, self.surface, self.threshold_m)
+        chamfer, f = chamfer_and_fscore(centres, self.surface, self.threshold_m, self._tree)
         return chamfer * 1000.0, f
+
+    @functools.cached_property
+    def _tree(self) -> cKDTree:
+        """The surface points' k-d tree, built once per scorer (every touch queries it)."""
+        return cKDTree(self.surface)

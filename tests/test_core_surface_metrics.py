@@ -33,6 +33,13 @@ def test_a_box_voxelised_exactly_is_within_half_a_voxel():
     assert 1.0 < chamfer < 3.5
     assert f > 0.9
     assert SurfaceScorer.of(box, grid)(np.zeros_like(gt))[1] == 0.0
+    # the scorer's k-d tree of the surface, built once, answers as a fresh one does
+    scorer = SurfaceScorer.of(box, grid)
+    for shape in (gt, np.roll(gt, 2, axis=0), np.roll(gt, 1, axis=2)):
+        pts = grid.indices_to_points(np.argwhere(shape))
+        want = chamfer_and_fscore(pts, scorer.surface, scorer.threshold_m)
+        got = chamfer_and_fscore(pts, scorer.surface, scorer.threshold_m, scorer._tree)
+        assert got == want
 
 
 def test_chamfer_falls_and_fscore_rises_with_the_jaccard(shared_objects):
