@@ -207,13 +207,17 @@ class ArmDriver(Driver):
         *,
         position_tol: float,
         angle_tol: float,
+        fixed_seeds: bool = False,
     ) -> Reach:
+        """IK for a pre-approach pose; ``fixed_seeds``: without the run's last solution as the
+        first seed (the same answer whatever came before: the reach map's)."""
         orientation = None
         if self.scene.arm is not None and self.wrist is not None:  # the roll that lifts the wrist
             roll = self.wrist.margin(np.array([point[2]]), np.array([direction[2]]))[1][0]
             orientation = roll_frame(direction, float(roll))
+        seeds = self._seeds(point)
         r = self.ik.solve_from_seeds(
-            self._seeds(point),
+            seeds[1:] if fixed_seeds else seeds,
             point,
             direction,
             orientation=orientation,

@@ -79,6 +79,7 @@ from sim.decompose import Decomposition, decompose
 from sim.drivers import ArmDriver, Driver, check_motion, make_driver
 from sim.evidence import implausible, path_voxels, pose_change, reset_reason
 from sim.reach import UnreachablePoses, arm_record, feasible_lines, pre_approach, wrist_from_model
+from sim.reach_map import arm_reach_map
 from sim.render import Snapshots, TouchFilm
 from sim.robots import arm_model
 from sim.scene import Scene, build_scene
@@ -195,6 +196,7 @@ class PhysicalProbe(Probe):
         self.driver: Driver = make_driver(s)  # the arm solves and stores its home pose here
         self.wrist = self.driver.wrist = wrist_from_model(s)  # the arm's roll follows it
         self.unreachable = UnreachablePoses()  # pre-approach poses the IK failed on
+        self.reach_map = arm_reach_map(s, self.driver, self.position_tol, self.angle_tol)
         self.driver.park()
         self.settle_s, self.settled = 0.0, True
         if s.object_mode == ObjectMode.FREE:
@@ -283,8 +285,8 @@ class PhysicalProbe(Probe):
         return Observation(path, contact, outcome, extras)
 
     def arm_info(self) -> dict[str, Any] | None:
-        """The arm that carries the fingertip (:func:`sim.reach.arm_record`)."""
-        return arm_record(self.scene, self.wrist)
+        """The arm that carries the fingertip (:func:`sim.reach.arm_record`), with its reach map."""
+        return arm_record(self.scene, self.wrist, self.reach_map)
 
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
         """Cheap geometric pre-check for many touches, before a strategy chooses
@@ -293,7 +295,7 @@ class PhysicalProbe(Probe):
         return feasible_lines(self.grid, self._frame(), targets, approaches,
                               standoff=self.standoff, tip_radius=self.tip_radius,
                               arm=self.scene.fingertip == Fingertip.ARM, wrist=self.wrist,
-                              unreachable=self.unreachable)  # fmt: skip
+                              unreachable=self.unreachable, reach=self.reach_map)  # fmt: skip
 
     def _frame(self) -> NDArray[np.float64]:
         """The object -> world pose a touch's line is placed with (4, 4)."""
@@ -484,6 +486,8 @@ class PhysicalProbe(Probe):
         return ok
 
     def close(self) -> None:
+        if self.reach_map is not None:
+            self.reach_map.save()
         if self._snapshots is not None:
             self._snapshots.close()
             self._snapshots = None

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from core.choices import Fingertip
 from core.geometry import approach_lines
 from core.grid import Grid
+from sim.reach_map import ReachMap
 from sim.scene import Scene
 
 #: Arm: distances behind the fingertip (along the stylus) of the wrist link's near end and
@@ -40,6 +41,7 @@ def feasible_lines(
     arm: bool,
     wrist: Wrist | None = None,
     unreachable: UnreachablePoses | None = None,
+    reach: ReachMap | None = None,
 ) -> NDArray[np.bool_]:
     """(M,) bool: which lines (targets (M, 3) voxel indices, unit approaches (M, 3) in
     object axes) pass the pre-check.
@@ -53,6 +55,8 @@ def feasible_lines(
         wrist: The arm's wrist points that must clear the table (:class:`Wrist`; default:
             the built-in arm's).
         unreachable: Pre-approach poses the IK failed on this run; lines near one fail.
+        reach: The arm's reach map (:mod:`sim.reach_map`): lines whose pre-approach pose
+            cell the arm cannot reach fail (asked only for the lines every other check passed).
     """
     t = np.asarray(targets).reshape(-1, 3)
     pre, d = pre_approach(grid, pose, t, approaches, standoff)
@@ -63,6 +67,9 @@ def feasible_lines(
         ok &= w.margin(tip[:, 2], d[:, 2])[0] >= w.clearance
     if unreachable is not None:
         ok &= ~unreachable.near(pre, d)
+    if reach is not None and ok.any():
+        idx = np.flatnonzero(ok)
+        ok[idx] = reach.reachable(pre[idx], d[idx])
     return ok
 
 
@@ -216,16 +223,20 @@ def _descends(m: mujoco.MjModel, body: int, ancestor: int) -> bool:
     return False
 
 
-def arm_record(scene: Scene, wrist: Wrist) -> dict[str, Any] | None:
+def arm_record(scene: Scene, wrist: Wrist, reach: ReachMap | None = None) -> dict[str, Any] | None:
     """What carries the fingertip, for ``summary.json``: the arm's name, source, version,
-    joint count and the pre-check's wrist points (``None`` for the floating fingertip)."""
+    joint count, the pre-check's wrist points and reach map (``None`` for the floating
+    fingertip)."""
     if scene.fingertip != Fingertip.ARM:
         return None
     arm = scene.arm
-    return {
+    out: dict[str, Any] = {
         "name": "builtin" if arm is None else arm.name,
         "source": "scenes/arm.xml" if arm is None else arm.source,
         "version": None if arm is None else arm.version,
         "joints": len(scene.arm_qpos),
         "wrist": wrist.to_dict(),
     }
+    if reach is not None:
+        out["reach_map"] = reach.to_dict()
+    return out
