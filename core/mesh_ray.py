@@ -10,6 +10,8 @@ physical probe's contact normals.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +40,31 @@ class MeshHit:
     face: int
 
 
+#: ray intersectors by mesh content, newest last: the runs of one object in a process build its
+#: ray tree once (about 0.1 s for a 16k-face scan, then 0.6 ms a query); at most this many kept
+_INTERSECTORS: OrderedDict[str, RayMeshIntersector] = OrderedDict()
+INTERSECTORS_KEPT = 8
+
+
+def intersector(mesh: trimesh.Trimesh) -> RayMeshIntersector:
+    """A ray intersector of ``mesh`` as it is now (of a copy, shared by every mesh with the
+    same vertices and faces in this process: a pure memo of the geometry, so the same
+    answers; a mesh changed afterwards is a new geometry)."""
+    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    key = hashlib.sha1(v.tobytes() + f.tobytes() + bytes(str(v.shape + f.shape), "ascii"))
+    k = key.hexdigest()
+    found = _INTERSECTORS.get(k)
+    if found is None:
+        found = RayMeshIntersector(trimesh.Trimesh(v.copy(), f.copy(), process=False))
+        _INTERSECTORS[k] = found
+        while len(_INTERSECTORS) > INTERSECTORS_KEPT:
+            _INTERSECTORS.popitem(last=False)
+    else:
+        _INTERSECTORS.move_to_end(k)
+    return found
+
+
 class MeshRay:
     """Exact ray casts against a triangle mesh (trimesh's pure-numpy intersector).
 
@@ -49,7 +76,7 @@ class MeshRay:
     def __init__(self, mesh: trimesh.Trimesh, grid: Grid) -> None:
         self.mesh = mesh
         self.grid = grid
-        self._ray = RayMeshIntersector(mesh)
+        self._ray = intersector(mesh)
 
     def first_hit(self, origin: ArrayLike, direction: ArrayLike) -> MeshHit | None:
         """The first hit of the half-line ``origin + t * direction`` (t > 0, object frame, m)."""

@@ -118,6 +118,30 @@ def test_mesh_ray_first_hit_is_exact(box_setup):
     np.testing.assert_allclose(ray.face_normals_at([[0.043, 0.0, 0.0]]), [[1, 0, 0]], atol=1e-12)
 
 
+def test_mesh_rays_of_one_geometry_share_their_ray_tree(box_setup):
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    from core.mesh_ray import intersector
+
+    mesh, grid, _ = box_setup
+    same = trimesh.Trimesh(mesh.vertices.copy(), mesh.faces.copy(), process=False)
+    assert intersector(mesh) is intersector(same)  # one tree per geometry in a process
+    moved = same.copy()
+    moved.apply_translation([0.01, 0.0, 0.0])
+    assert intersector(moved) is not intersector(mesh)
+    # the shared tree answers as a fresh intersector of the mesh does
+    rng = np.random.default_rng(0)
+    o = rng.uniform(-0.2, 0.2, size=(50, 3)) + [0, 0, 0.5]
+    d = np.tile([0.0, 0.0, -1.0], (50, 1)) + rng.normal(scale=0.2, size=(50, 3))
+    fresh = RayMeshIntersector(mesh).intersects_location(o, d, multiple_hits=True)
+    shared = intersector(same).intersects_location(o, d, multiple_hits=True)
+    for a, b in zip(fresh, shared, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for k in range(10):
+        a, b = MeshRay(mesh, grid).first_hit(o[k], d[k]), MeshRay(same, grid).first_hit(o[k], d[k])
+        assert (a is None and b is None) or (a.point.tolist() == b.point.tolist())
+
+
 def test_ideal_patch_on_a_box_face_is_true_evidence(box_setup):
     mesh, grid, gt = box_setup
     ideal = IdealProbe(gt, MeshRay(mesh, grid))
