@@ -40,7 +40,12 @@ from core.belief import Belief, check_mode
 from core.choices import UpdateMethod
 from core.errors import ConfigError, GridError, WeightError
 from core.lazy import lazy_getattr
-from core.least_change import LeastChangeStatus, least_change_weights, tempered_weights
+from core.least_change import (
+    LeastChangeStatus,
+    explained,
+    least_change_weights,
+    tempered_weights,
+)
 from core.truth import PartialTruth
 
 if TYPE_CHECKING:  # the deprecated re-exports, resolved lazily by __getattr__ below
@@ -402,10 +407,8 @@ def update_belief(
         start = tempered_weights(w_old, s_new, truth.state[fresh] == 1, evidence_step, belief.mode)
     if start is not w_old:
         res = least_change_weights(s_obs.T, observed, start, mode=belief.mode)
-        right = (s_obs.T @ np.stack([w_old, res.weights], axis=1) >= 0.5) == (observed >= 0.5)[
-            :, None
-        ]
-        if right[:, 1].sum() < right[:, 0].sum() or np.array_equal(res.weights, w_old):
+        before = int(np.count_nonzero(explained(s_obs.T @ w_old, observed)))
+        if res.explained_after < before or np.array_equal(res.weights, w_old):
             return WeightUpdate(belief, LeastChangeStatus.KEPT.value)
         w_p = res.weights
         status = (

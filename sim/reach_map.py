@@ -18,12 +18,19 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from core.io import atomic_write_json, cache_dir, content_key
+from core.io import DiskCache, content_key
+
+if TYPE_CHECKING:  # sim.drivers imports sim.reach, which imports this module
+    from sim.drivers import Driver
+    from sim.scene import Scene
+
+#: ``cache_dir()/reach/<key>.json``: one file of cells per arm set-up
+REACH_CACHE = DiskCache("reach", ".json")
 
 #: edge of a cell (m) and number of directions
 CELL_M = 0.03
@@ -74,7 +81,7 @@ class ReachMap:
 
     @property
     def path(self) -> Path:
-        return cache_dir() / "reach" / f"{self.key}.json"
+        return REACH_CACHE.path(self.key)
 
     def cells(self, points: ArrayLike, directions: ArrayLike) -> NDArray[np.int64]:
         """(M, 4) int64: each pose's cell (the cube's integer corner, the direction's index)."""
@@ -101,13 +108,15 @@ class ReachMap:
         return out[np.asarray(inverse).reshape(-1)]
 
     def _read(self) -> dict[tuple[int, int, int, int], bool]:
-        try:
-            data = json.loads(self.path.read_text())
+        """The cache file's cells ({} when absent, unreadable or another key's: solved again)."""
+
+        def read(path: Path) -> dict[tuple[int, int, int, int], bool]:
+            data = json.loads(path.read_text())
             if data.get("key") != self.key:
                 return {}
             return {(int(a), int(b), int(c), int(d)): bool(v) for a, b, c, d, v in data["cells"]}
-        except (OSError, ValueError, KeyError, TypeError):
-            return {}  # absent or unreadable: solved again, never fatal
+
+        return REACH_CACHE.load(self.key, read) or {}
 
     def save(self) -> None:
         """Merge this map's cells into the cache file (atomic replace; a failed write is
@@ -118,9 +127,8 @@ class ReachMap:
         merged.update(self.values)
         cells = [[*k, int(v)] for k, v in sorted(merged.items())]
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            atomic_write_json(
-                self.path, {"key": self.key, "version": REACH_VERSION, "cells": cells}
+            REACH_CACHE.save_json(
+                self.key, {"key": self.key, "version": REACH_VERSION, "cells": cells}
             )
         except OSError:
             pass
@@ -136,15 +144,15 @@ class ReachMap:
 
 
 def arm_reach_map(
-    scene: Any, driver: Any, position_tol: float, angle_tol: float
+    scene: Scene, driver: Driver, position_tol: float, angle_tol: float
 ) -> ReachMap | None:
     """The reach map of an attached arm (``scene.arm`` set: Panda, Jaco, ``--arm-mjcf``), or
     ``None`` (the built-in arm and the floating fingertip: their pre-checks stand as they are).
     Its key names the arm's source and version, its base pose, home posture and the IK
     tolerances."""
-    if getattr(scene, "arm", None) is None or not hasattr(driver, "ik"):
-        return None
     arm = scene.arm
+    if arm is None or not hasattr(driver, "ik"):
+        return None
     key = content_key(
         "reach", REACH_VERSION, arm.name, arm.source, arm.version,
         np.round(np.asarray(scene.base_position, float), 6).tolist(),
@@ -153,7 +161,7 @@ def arm_reach_map(
     )  # fmt: skip
 
     def solve(point: NDArray[np.float64], direction: NDArray[np.float64]) -> bool:
-        r = driver.start(
+        r = driver.start(  # type: ignore[call-arg]  # an ArmDriver: it has the IK
             point, direction, position_tol=position_tol, angle_tol=angle_tol, fixed_seeds=True
         )
         return bool(r.ok)
