@@ -13,9 +13,10 @@
    file), run cold, scaled to the file's runs: (inputs + bounds) per (scan, seed), runs per
    configuration, divided by the workers; printed cold (empty cache) and warm (inputs and
    bounds cached).
-3. **The oracle bound**, ``core.oracle`` against the straightforward solver
-   (``solver="reference"``) on ``--oracle-objects`` (bundled objects), both weight modes:
-   seconds, ratio and the difference of the bound (the issue asks for 20x, within 1e-3); with
+3. **The oracle bound**, ``core.oracle`` (its default economies, and its exact ones:
+   ``solver="exact"``) against the straightforward solver (``solver="reference"``) on
+   ``--oracle-objects`` (bundled objects or ``ycb:`` scans), both weight modes: seconds,
+   ratio and the difference of the bound (the issue asks for 20x, within 1e-3); with
    ``--reversed`` also the reference on the same problem with the hypotheses in reverse order,
    which shows how far the reference's own value moves where its path is chaotic.
 
@@ -120,6 +121,7 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
 
     print("\noracle bound: core.oracle vs the reference solver (one thread, same session)")
     ratios, diffs = [], []
+    totals = [0.0, 0.0, 0.0]  # fast, exact, reference
     with threadpool_limits(limits=1):
         for name in objects:
             inp = Resolver(RunConfig(object=name)).inputs()
@@ -128,6 +130,9 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
                 t0 = time.perf_counter()
                 _, jf = oracle_weights(b, inp.ground_truth)
                 tf = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                _, je = oracle_weights(b, inp.ground_truth, solver="exact")
+                te = time.perf_counter() - t0
                 t0 = time.perf_counter()
                 _, jr = oracle_weights(b, inp.ground_truth, solver="reference")
                 tr = time.perf_counter() - t0
@@ -140,11 +145,14 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
                     extra = f"  (reference, hypotheses reversed: {jrev - jr:+.1e})"
                 ratios.append(tr / tf)
                 diffs.append(jf - jr)
-                print(f"  {name:20s} {mode:12s} fast {tf:6.2f} s  reference {tr:6.2f} s  "
-                      f"x{tr / tf:5.1f}  bound {jf:.5f} - {jr:.5f} = {jf - jr:+.1e}{extra}",
-                      flush=True)  # fmt: skip
-    print(f"  median speed-up x{statistics.median(ratios):.1f} (min x{min(ratios):.1f}); "
-          f"largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
+                totals = [x + y for x, y in zip(totals, (tf, te, tr), strict=True)]
+                print(f"  {name:20s} {mode:12s} fast {tf:6.2f} s  exact {te:6.2f} s  reference "
+                      f"{tr:6.2f} s  x{tr / tf:5.1f}  bound {jf:.5f} - {jr:.5f} = {jf - jr:+.1e}"
+                      f"  (exact {je - jr:+.1e}){extra}", flush=True)  # fmt: skip
+    print(f"  median speed-up x{statistics.median(ratios):.1f} (min x{min(ratios):.1f}, "
+          f"all bounds x{totals[2] / totals[0]:.1f}: fast {totals[0]:.1f} s, exact "
+          f"{totals[1]:.1f} s, reference {totals[2]:.1f} s); largest |difference| "
+          f"{max(abs(d) for d in diffs):.1e}, largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
 
 
 def main() -> None:

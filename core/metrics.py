@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from core.belief import Belief, check_mode
 from core.errors import ConfigError, GridError
 from core.optimise import DEFAULT_ANNEAL, Anneal, optimise_weights
-from core.oracle import anneal_starts
+from core.oracle import EXACT, FAST, anneal_starts
 from core.probe import validate_ground_truth
 
 
@@ -35,13 +35,18 @@ def _check_pair(belief: Belief, ground_truth: ArrayLike) -> NDArray[np.bool_]:
     return g
 
 
-def best_single(belief: Belief, ground_truth: ArrayLike) -> tuple[int, float]:
-    """The best single hypothesis (thresholded at 0.5): ``(index, jaccard)``."""
-    g = _check_pair(belief, ground_truth).reshape(-1)
+def _single_jaccards(belief: Belief, g: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """The Jaccard (N,) of every hypothesis alone (thresholded at 0.5) against flat ``g``."""
     s = belief.flat_hypotheses >= 0.5  # (N, V)
     inter = s[:, g].sum(axis=1)
     union = s.sum(axis=1) + g.sum() - inter
-    j = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+    return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+
+
+def best_single(belief: Belief, ground_truth: ArrayLike) -> tuple[int, float]:
+    """The best single hypothesis (thresholded at 0.5): ``(index, jaccard)``."""
+    g = _check_pair(belief, ground_truth).reshape(-1)
+    j = _single_jaccards(belief, g)
     i = int(np.argmax(j))
     return i, float(j[i])
 
@@ -74,9 +79,12 @@ def oracle_weights(
     weights and the hard Jaccard of their projected shape.
 
     ``solver="fast"`` (default) runs the starts with :func:`core.oracle.anneal_starts`
-    (the same stages and SLSQP calls, evaluated over the free weights and the
-    unsaturated columns only, starts that meet merged); ``"reference"`` with
-    :func:`core.optimise.optimise_weights`, one start after another.
+    and its :data:`core.oracle.FAST` economies (the same stages, evaluated near the
+    boundary in single precision, L-BFGS-B for unnormalised weights, close starts
+    merged: a slightly different path); ``"exact"`` with its exact economies only
+    (:data:`core.oracle.EXACT`: the same SLSQP calls over the free weights and the
+    unsaturated columns); ``"reference"`` with :func:`core.optimise.optimise_weights`,
+    one start after another.
     """
     g = _check_pair(belief, ground_truth).reshape(-1)
     mode = check_mode(mode or belief.mode)
@@ -97,10 +105,11 @@ def oracle_weights(
     w, j = one_hot, j_best
     candidates = candidates[: max(int(starts), 1)]
     observed = g[cols].astype(np.float64)
-    if solver == "fast":
+    if solver in ("fast", "exact"):
         finals = anneal_starts(
-            candidates, s_obs, observed, mode, anneal=anneal, empty_const=int(trivial.sum())
-        )
+            candidates, s_obs, observed, mode, anneal=anneal, empty_const=int(trivial.sum()),
+            economies=FAST if solver == "fast" else EXACT,
+        )  # fmt: skip
     elif solver == "reference":
         finals = [
             optimise_weights(
@@ -109,7 +118,9 @@ def oracle_weights(
             for w0 in candidates
         ]
     else:
-        raise ConfigError(f"oracle solver {solver!r} is unknown, expected 'fast' or 'reference'")
+        raise ConfigError(
+            f"oracle solver {solver!r} is unknown, expected 'fast', 'exact' or 'reference'"
+        )
     for w_k in finals:
         j_k = jaccard((w_k @ flat) >= 0.5, g)
         if j_k > j:

@@ -105,7 +105,7 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
     runs). ``seconds`` is what computing it took, when it was computed.
     """
     key = content_key(
-        "upper_bounds-v4",  # v3: the oracle's best of several starts; v4: core.oracle's solver
+        "upper_bounds-v5",  # v3: best of several starts; v4: core.oracle; v5: its near-boundary economies
         np.ascontiguousarray(belief.hypotheses),
         np.ascontiguousarray(ground_truth, dtype=bool),
         str(belief.mode),
