@@ -9,6 +9,7 @@ byte for byte apart from wall-time columns/keys and ``versions``.
     python bench/check_identity.py --before HEAD~3            # before = a git ref, after = this tree
     python bench/check_identity.py --before-dir /tmp/identity/before --after-dir ...
     python bench/check_identity.py --before HEAD~3 --quick    # also docs/study_quick.toml
+    python bench/check_identity.py --before HEAD~1 --ignore upper_bounds  # a bound change only
     python bench/check_identity.py --ray 127.0.0.1:6379       # local pool vs a Ray cluster
 
 ``--ray ADDRESS`` runs this tree's sweeps (the small one and, with ``--quick``, the
@@ -119,12 +120,17 @@ def compare_backends(address: str, work: Path, jobs: tuple) -> int:
     return compare_trees(work / "pool", work / "ray")
 
 
+#: summary.json keys left out of the comparison by ``--ignore`` (e.g. ``upper_bounds`` after a
+#: change of the bound's solver only), reported separately
+IGNORED: set[str] = set()
+
+
 def _scrub(x: Any) -> Any:
     if isinstance(x, dict):
         return {
             k: _scrub(v)
             for k, v in x.items()
-            if k not in _VOLATILE and not k.endswith("_s") and k != "path"
+            if k not in _VOLATILE and k not in IGNORED and not k.endswith("_s") and k != "path"
         }
     if isinstance(x, list):
         return [_scrub(v) for v in x]
@@ -155,7 +161,11 @@ def compare_trees(a: Path, b: Path) -> int:
             bad += 1
             continue
         if rel.suffix == ".json":
-            same = _scrub(json.loads(pa.read_text())) == _scrub(json.loads(pb.read_text()))
+            ja, jb = json.loads(pa.read_text()), json.loads(pb.read_text())
+            same = _scrub(ja) == _scrub(jb)
+            for key in sorted(IGNORED):
+                if isinstance(ja, dict) and ja.get(key) != jb.get(key):
+                    print(f"ignored  {rel}: {key} {ja.get(key)} -> {jb.get(key)}")
         elif rel.suffix == ".csv":
             same = _csv_rows(pa) == _csv_rows(pb)
         else:
@@ -175,8 +185,12 @@ def main() -> int:
     ap.add_argument("--after-dir", type=Path, help="existing 'after' results (skip running)")
     ap.add_argument("--work", type=Path, default=None, help="folder for outputs (default: temp)")
     ap.add_argument("--quick", action="store_true", help="also run docs/study_quick.toml")
+    ap.add_argument("--ignore", action="append", default=[], metavar="KEY",
+                    help="a summary.json key to leave out of the comparison (printed when it "
+                    "differs), e.g. upper_bounds; repeatable")  # fmt: skip
     ap.add_argument("--ray", metavar="ADDRESS", help="compare the local pool with this Ray cluster")
     args = ap.parse_args()
+    IGNORED.update(args.ignore)
     work = args.work or Path(tempfile.mkdtemp(prefix="tg-identity-"))
     jobs = JOBS + ((QUICK,) if args.quick else ())
     if args.ray:

@@ -96,10 +96,27 @@ def _reader(key: str) -> Callable[[Path], Prepared]:
     return read
 
 
-def run_camera(obj: ObjectMesh) -> Camera:
-    """The camera of a run: aimed at what the fixed survey camera saw of ``obj`` in its rest pose."""
+#: the run cameras (a small JSON each), keyed by the mesh content, rest pose and view version
+CAMERA_CACHE = DiskCache("camera", ".json")
+
+
+def run_camera(obj: ObjectMesh, *, use_cache: bool = True) -> Camera:
+    """The camera of a run: aimed at what the fixed survey camera saw of ``obj`` in its rest pose.
+
+    The survey shot (a ray cast of the whole mesh, ~30 ms for a YCB scan) runs once per mesh
+    and pose: the camera is cached under ``core.io.cache_dir()/camera/`` (its floats written
+    exactly), so a run whose inputs are cached casts no ray before its first touch.
+    """
     pose = np.asarray(obj.rest_pose, dtype=float)
-    return aimed_camera(capture(obj.mesh, survey_camera(pose)).points, pose)
+    key = content_key("run_camera", VIEW_VERSION, obj.sha256, pose)
+    if use_cache:
+        hit = CAMERA_CACHE.load(key, lambda path: Camera.from_dict(json.loads(path.read_text())))
+        if hit is not None:
+            return hit
+    cam = aimed_camera(capture(obj.mesh, survey_camera(pose)).points, pose)
+    if use_cache:
+        CAMERA_CACHE.save_json(key, cam.to_dict())
+    return cam
 
 
 def view_and_truth(
@@ -185,7 +202,7 @@ def prepare(
     span = int(round(0.8 * resolution)) if span is None else int(span)
     pose = np.asarray(obj.rest_pose, dtype=float)
     # a fixed survey view finds the object; the camera is aimed from it
-    cam = run_camera(obj) if camera is None else camera
+    cam = run_camera(obj, use_cache=use_cache) if camera is None else camera
     if prior not in ("generator", "learned"):
         raise ConfigError(f"unknown prior {prior!r}; expected generator or learned")
     if prior == "learned" and model is None:

@@ -8,7 +8,7 @@ import pytest
 from core.cli import main as cli
 from core.hypotheses import load_hypotheses
 from core.objects import list_objects, load_mesh, load_object
-from core.pipeline import prepare
+from core.pipeline import prepare, run_camera
 from core.view import capture, default_camera, view_bounds
 
 
@@ -44,6 +44,21 @@ def test_prepare_is_cached_and_keyed(cache_path):
     assert prepare(load_object("can"), resolution=20, n=8, seed=4).key != a.key
     fresh = prepare(obj, resolution=20, n=8, seed=4, use_cache=False)
     assert not fresh.cache_hit and np.array_equal(fresh.hypotheses, a.hypotheses)
+
+
+def test_the_run_camera_is_cached_exactly_and_recomputed_when_unreadable(cache_path):
+    obj = load_object("banana")
+    fresh = run_camera(obj, use_cache=False)
+    before = set((cache_path / "camera").glob("*.json"))
+    for old in before:
+        old.unlink()  # whatever other tests cached: this one computes and writes
+    first = run_camera(obj)
+    files = list((cache_path / "camera").glob("*.json"))
+    assert len(files) == 1
+    again = run_camera(obj)  # read back
+    assert fresh == first == again  # every float the same
+    files[0].write_text("{not json")
+    assert run_camera(obj) == fresh  # an unreadable entry is computed again
 
 
 def test_objects_command_lists_every_bundled_object(capsys):
