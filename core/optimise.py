@@ -1,6 +1,6 @@
 """Weight update: maximise a soft Jaccard over the partial truth (thesis 3.4, 4.2-4.3).
 
-Over the observed voxels ``v`` (values ``o(v)`` in {0, 1}) and the combined
+The objective and its gradient are :mod:`core.objective`'s. Over the observed voxels ``v`` (values ``o(v)`` in {0, 1}) and the combined
 shape ``c(v) = sum_i w_i S_i(v)``:
 
     r(v) = sigmoid(k (c(v) - 0.5))
@@ -34,17 +34,22 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
-from scipy.special import expit
 
 from core.belief import Belief, check_mode
 from core.choices import UpdateMethod
-from core.errors import ConfigError, GridError, WeightError
+from core.errors import ConfigError, GridError
 from core.lazy import lazy_getattr
 from core.least_change import (
     LeastChangeStatus,
     explained,
     least_change_weights,
     tempered_weights,
+)
+from core.objective import (
+    SoftJaccard,
+    soft_jaccard,
+    soft_jaccard_grad,
+    value_and_grad,
 )
 from core.truth import PartialTruth
 
@@ -94,86 +99,6 @@ def check_step_size(step_size: float) -> float:
     if not (0.0 < s <= 1.0):
         raise ConfigError(f"step size {step_size!r} is out of range, expected a value in (0, 1]")
     return s
-
-
-# ---------------------------------------------------------------------- objective
-_Z_MAX = 40.0  # sigmoid(-40) = 4e-18: clipping the argument avoids subnormal arithmetic
-
-
-def _sigmoid(k: float, c: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``sigmoid(k (c - 0.5))`` with the argument clipped to +-40 (changes r by < 5e-18)."""
-    return expit(np.clip(k * (c - 0.5), -_Z_MAX, _Z_MAX))
-
-
-def value_and_grad(
-    w: NDArray[np.float64],
-    s_obs: NDArray[np.float64],
-    observed: NDArray[np.float64],
-    k: float,
-    *,
-    empty_const: int = 0,
-) -> tuple[float, NDArray[np.float64]]:
-    """Soft Jaccard and its gradient; ``empty_const`` extra observed-empty voxels
-    where every hypothesis is 0 (their ``r = sigmoid(-k/2)`` is a constant in B)."""
-    c = w @ s_obs
-    r = _sigmoid(k, c)
-    a = float(r @ observed)
-    n1 = float(observed.sum())
-    b = n1 + float(r @ (1.0 - observed)) + empty_const * float(_sigmoid(k, np.zeros(1))[0])
-    if b <= 0.0:
-        return 0.0, np.zeros_like(w)
-    g = k * r * (1.0 - r) * (observed * b - (1.0 - observed) * a) / (b * b)
-    return a / b, s_obs @ g
-
-
-def _prepare(
-    weights: ArrayLike, s_obs: ArrayLike, observed: ArrayLike
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    w = np.asarray(weights, dtype=float)
-    s = np.asarray(s_obs, dtype=float)
-    o = np.asarray(observed, dtype=float)
-    if s.ndim != 2 or w.shape != (s.shape[0],) or o.shape != (s.shape[1],):
-        raise WeightError(
-            f"soft Jaccard needs weights (N,), s_obs (N, M), observed (M,); got {w.shape}, {s.shape}, {o.shape}"
-        )
-    return w, s, o
-
-
-def soft_jaccard(
-    weights: ArrayLike,
-    s_obs: ArrayLike,
-    observed: ArrayLike,
-    k: float,
-    *,
-    mode: str | None = None,
-) -> float:
-    """Soft Jaccard of the combined shape against observed values.
-
-    Args:
-        weights: (N,) weights.
-        s_obs: (N, M) hypothesis values at the M observed voxels.
-        observed: (M,) observed values, 0 or 1.
-        k: sigmoid steepness.
-        mode: weight mode; both modes combine without division, so it does not
-            change the value (the modes differ in the optimiser's constraints).
-    """
-    if mode is not None:
-        check_mode(mode)
-    return value_and_grad(*_prepare(weights, s_obs, observed), float(k))[0]
-
-
-def soft_jaccard_grad(
-    weights: ArrayLike,
-    s_obs: ArrayLike,
-    observed: ArrayLike,
-    k: float,
-    *,
-    mode: str | None = None,
-) -> NDArray[np.float64]:
-    """Analytic gradient (N,) of :func:`soft_jaccard` with respect to the weights."""
-    if mode is not None:
-        check_mode(mode)
-    return value_and_grad(*_prepare(weights, s_obs, observed), float(k))[1]
 
 
 # ---------------------------------------------------------------------- SLSQP
@@ -293,6 +218,7 @@ def optimise_weights(
     if observed.sum() == 0:
         return w
     n = w.shape[0]
+    soft = SoftJaccard(s_obs, observed, empty_const)  # value_and_grad, constants once
     for k in anneal.schedule():
         if gradient == "finite-difference" or not working_set:
             if gradient == "analytic":
@@ -300,7 +226,7 @@ def optimise_weights(
                 def fun_grad(
                     x: NDArray[np.float64], k: float = k
                 ) -> tuple[float, NDArray[np.float64]]:
-                    v, g = value_and_grad(x, s_obs, observed, k, empty_const=empty_const)
+                    v, g = soft(x, k)
                     return -v, -g
 
                 w = _slsqp(
@@ -309,11 +235,11 @@ def optimise_weights(
             else:
 
                 def fun(x: NDArray[np.float64], k: float = k) -> float:
-                    return -value_and_grad(x, s_obs, observed, k, empty_const=empty_const)[0]
+                    return -soft(x, k)[0]
 
                 w = _slsqp(fun, w, jac=False, n_free=n, mode=mode, fixed_sum=0.0, maxiter=maxiter)
             continue
-        v, g = value_and_grad(w, s_obs, observed, k, empty_const=empty_const)
+        v, g = soft(w, k)
         free = initial_free(w, g, mode)
         for _ in range(n + 1):
             idx = np.flatnonzero(free)
@@ -329,7 +255,7 @@ def optimise_weights(
             ) -> tuple[float, NDArray[np.float64]]:
                 full = base.copy()
                 full[idx] = x
-                v, g = value_and_grad(full, s_obs, observed, k, empty_const=empty_const)
+                v, g = soft(full, k)
                 return -v, -g[idx]
 
             w = base.copy()
@@ -343,7 +269,7 @@ def optimise_weights(
                 maxiter=maxiter,
             )
             w = _snap(w, mode)
-            v, g = value_and_grad(w, s_obs, observed, k, empty_const=empty_const)
+            v, g = soft(w, k)
             viol = kkt_release(w, g, free, mode)
             if not viol.any():
                 break

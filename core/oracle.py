@@ -12,7 +12,7 @@ nothing but the order of floating-point sums:
    is ``c = c_fixed + x S_free`` and the gradient needs only ``S_free g``: the
    cost per evaluation is ``2 |free| M``.
 2. **Saturated columns are constants.** The sigmoid's argument is clipped at
-   +-40 (:func:`core.optimise._sigmoid`); a column whose combined value cannot
+   +-40 (:func:`core.objective._sigmoid`); a column whose combined value cannot
    leave the clipped region for any feasible ``x`` (its range over the free
    weights' feasible set lies beyond ``0.5 +- 40 / k``) has ``r`` fixed to the
    last bit, so it enters ``A`` and ``B`` as a constant and its gradient (a
@@ -47,11 +47,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.belief import check_mode
+from core.objective import _Z_MAX, _sigmoid
 from core.optimise import (
-    _Z_MAX,
     DEFAULT_ANNEAL,
     Anneal,
-    _sigmoid,
     _slsqp,
     _snap,
     initial_free,

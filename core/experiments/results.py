@@ -413,7 +413,10 @@ def config_diff(
 
 
 # ---------------------------------------------------------------------- versions
+@functools.cache
 def _version(module: str) -> str | None:
+    """The installed version of ``module``'s distribution, read once per process (parsing the
+    metadata costs ~3 ms a package; a worker reports the packages it started with)."""
     try:
         try:
             return version(module)
