@@ -42,6 +42,13 @@ def chamfer_and_fscore(
     if a.shape[0] == 0 or b.shape[0] == 0:
         return float("inf"), 0.0
     d_ab, _ = (cKDTree(b) if tree_b is None else tree_b).query(a)
+    return _chamfer_and_fscore(np.asarray(d_ab, dtype=np.float64), a, b, threshold)
+
+
+def _chamfer_and_fscore(
+    d_ab: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], threshold: float
+) -> tuple[float, float]:
+    """:func:`chamfer_and_fscore` given ``d_ab``, each point of ``a``'s distance to ``b``."""
     d_ba, _ = cKDTree(a).query(b)
     chamfer = 0.5 * (float(d_ab.mean()) + float(d_ba.mean()))
     precision = float(np.mean(d_ab <= threshold))
@@ -74,10 +81,32 @@ class SurfaceScorer:
         return cls(grid, np.asarray(points, dtype=np.float64), tau)
 
     def __call__(self, projected: NDArray[np.bool_]) -> tuple[float, float]:
-        """``(chamfer_mm, fscore)`` of a projected shape (R, R, R) bool."""
-        centres = self.grid.indices_to_points(np.argwhere(surface_voxels(projected)))
-        chamfer, f = chamfer_and_fscore(centres, self.surface, self.threshold_m, self._tree)
+        """``(chamfer_mm, fscore)`` of a projected shape (R, R, R) bool.
+
+        A voxel centre's distance to the surface samples is queried once per scorer and
+        kept: the next touch's projected surface is mostly the same voxels (the same
+        query, the same value).
+        """
+        idx = np.argwhere(surface_voxels(projected))
+        centres = self.grid.indices_to_points(idx)
+        if centres.shape[0] == 0:
+            return float("inf"), 0.0
+        flat = np.asarray(np.ravel_multi_index(tuple(idx.T), projected.shape), dtype=np.int64)
+        known = self._to_surface
+        d_ab = known[flat]
+        new = np.isnan(d_ab)
+        if new.any():
+            d_new, _ = self._tree.query(centres[new])
+            d_ab[new] = d_new
+            known[flat[new]] = d_new
+        chamfer, f = _chamfer_and_fscore(d_ab, centres, self.surface, self.threshold_m)
         return chamfer * 1000.0, f
+
+    @functools.cached_property
+    def _to_surface(self) -> NDArray[np.float64]:
+        """Flat (V,) distance of each voxel centre to the nearest surface sample, NaN until
+        a projected surface first holds the voxel."""
+        return np.full(int(np.prod(self.grid.shape)), np.nan)
 
     @functools.cached_property
     def _tree(self) -> cKDTree:

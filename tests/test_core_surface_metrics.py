@@ -42,6 +42,36 @@ def test_a_box_voxelised_exactly_is_within_half_a_voxel():
         assert got == want
 
 
+def test_the_scorer_keeps_each_voxels_distance_and_answers_as_a_fresh_computation():
+    grid = Grid.cube(20, (0.0025, 0.0025, 0.0025), 0.005)
+    box = trimesh.creation.box(bounds=[[0.02, 0.02, 0.02], [0.07, 0.06, 0.05]])
+    gt = ground_truth_voxels(box, grid)
+    scorer = SurfaceScorer.of(box, grid)
+    from core.geometry import surface_voxels
+
+    queried = []
+    real = type(scorer._tree).query
+
+    class Counting(type(scorer._tree)):  # the same tree, counting the points it is asked
+        def query(self, x, *a, **k):
+            queried.append(len(x))
+            return real(self, x, *a, **k)
+
+    object.__setattr__(scorer, "_tree", Counting(scorer.surface))
+    shapes = (gt, gt, np.roll(gt, 1, axis=2), gt)
+    for shape in shapes:
+        pts = grid.indices_to_points(np.argwhere(surface_voxels(shape)))
+        want = chamfer_and_fscore(pts, scorer.surface, scorer.threshold_m)
+        chamfer, f = scorer(shape)
+        assert (chamfer, f) == (want[0] * 1000.0, want[1])  # every bit
+    n_surface = int(surface_voxels(gt).sum())
+    # the first shape's voxels once; the same shape again: nothing; the rolled one: only the
+    # voxels it has that the box had not; the box again: nothing
+    assert queried[0] == n_surface and len(queried) == 2
+    rolled = surface_voxels(np.roll(gt, 1, axis=2)) & ~surface_voxels(gt)
+    assert queried[1] == int(rolled.sum())
+
+
 def test_chamfer_falls_and_fscore_rises_with_the_jaccard(shared_objects):
     from core import load_mesh, prepare
 
