@@ -137,6 +137,7 @@ class Belief:
             np.full(n, 1.0 / n) if weights is None else weights, n, mode
         )
         self._cache: dict[str, Any] = {}
+        self._combined: tuple[bytes, NDArray[np.float64]] | None = None
 
     # ------------------------------------------------------------------ construction
     def with_weights(self, weights: ArrayLike) -> Belief:
@@ -146,6 +147,7 @@ class Belief:
         new.hypotheses = self.hypotheses
         new.weights = validate_weights(weights, self.n, self.mode)
         new._cache = self._cache  # weight-independent tables only
+        new._combined = None
         return new
 
     # ------------------------------------------------------------------ shape
@@ -194,8 +196,18 @@ class Belief:
         return self.cached("flat64_sq", lambda: np.square(self.flat_hypotheses, dtype=np.float64))
 
     def combined(self) -> NDArray[np.float64]:
-        """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64."""
-        return (self.weights @ self._flat64()).reshape(self.shape)
+        """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64, read-only.
+
+        Computed once per belief and weights (a choice, the metrics and the next choice ask
+        for it several times a touch; ~3 ms at N = 100, R = 40 each); kept with the bytes of
+        the weights it was computed from, so weights changed in place are never served stale.
+        """
+        key = self.weights.tobytes()
+        if self._combined is None or self._combined[0] != key:
+            c = (self.weights @ self._flat64()).reshape(self.shape)
+            c.flags.writeable = False
+            self._combined = (key, c)
+        return self._combined[1]
 
     def projected(self) -> NDArray[np.bool_]:
         """Projected shape ``P = c >= 0.5`` (R, R, R), bool."""

@@ -132,3 +132,21 @@ def test_entropy_tables_group_voxels_by_their_bin_pattern_as_numpys_column_uniqu
     np.testing.assert_array_equal(tables.counts, counts)
     for k, member in zip((1, 2), tables.members, strict=True):
         np.testing.assert_array_equal(member, (uniq == k).astype(np.float32))
+
+
+def test_the_combined_shape_is_computed_once_per_weights_and_read_only():
+    rng = np.random.default_rng(3)
+    h = rng.random((5, 4, 4, 4)).astype(np.float32)
+    b = Belief(h, weights=[0.1, 0.2, 0.3, 0.25, 0.15])
+    c = b.combined()
+    by_hand = np.tensordot(b.weights, h.astype(np.float64), axes=1)
+    np.testing.assert_allclose(c, by_hand, rtol=0, atol=1e-12)
+    assert b.combined() is c  # kept
+    with pytest.raises(ValueError):
+        c[0, 0, 0] = 1.0  # callers cannot change what the next caller reads
+    other = b.with_weights([0.5, 0.0, 0.0, 0.5, 0.0])
+    assert other.combined() is not c
+    np.testing.assert_array_equal(b.combined(), c)  # the first belief's is unchanged
+    # weights changed in place (not an API, but never served stale)
+    b.weights[:] = [0.0, 0.0, 0.0, 0.0, 1.0]
+    np.testing.assert_array_equal(b.combined(), h[4].astype(np.float64))
