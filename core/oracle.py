@@ -75,8 +75,8 @@ class Economies:
 
 #: the bound's solver (items 1-5). The annealed path is chaotic on some problems (on the
 #: bundled cup, unnormalised, two starts 1e-12 apart after a stage end 0.012 apart in
-#: Jaccard), so these economies move the value there either way, by measurement within 1e-3
-#: of the straightforward solver's except where the path is chaotic (bench/bench_study.py)
+#: Jaccard), so these economies can move the value there either way; measured on 24 bounds
+#: (12 objects x 2 modes), all within 8e-4 of the straightforward solver's (bench/bench_study.py)
 FAST = Economies()
 #: the exact economies only (items 1-3): the straightforward solver's values to rounding
 EXACT = Economies(merge_tol=0.0, near_margin=None)
