@@ -35,18 +35,13 @@ def _check_pair(belief: Belief, ground_truth: ArrayLike) -> NDArray[np.bool_]:
     return g
 
 
-def _single_jaccards(belief: Belief, g: NDArray[np.bool_]) -> NDArray[np.float64]:
-    """The Jaccard (N,) of every hypothesis alone (thresholded at 0.5) against flat ``g``."""
-    s = belief.flat_hypotheses >= 0.5  # (N, V)
-    inter = s[:, g].sum(axis=1)
-    union = s.sum(axis=1) + g.sum() - inter
-    return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
-
-
 def best_single(belief: Belief, ground_truth: ArrayLike) -> tuple[int, float]:
     """The best single hypothesis (thresholded at 0.5): ``(index, jaccard)``."""
     g = _check_pair(belief, ground_truth).reshape(-1)
-    j = _single_jaccards(belief, g)
+    s = belief.flat_hypotheses >= 0.5  # (N, V)
+    inter = s[:, g].sum(axis=1)
+    union = s.sum(axis=1) + g.sum() - inter
+    j = np.where(union > 0, inter / np.maximum(union, 1), 1.0)
     i = int(np.argmax(j))
     return i, float(j[i])
 
@@ -79,9 +74,9 @@ def oracle_weights(
     weights and the hard Jaccard of their projected shape.
 
     ``solver="fast"`` (default) runs the starts with :func:`core.oracle.anneal_starts`
-    and its :data:`core.oracle.FAST` economies (the same stages, evaluated near the
-    boundary in single precision, L-BFGS-B for unnormalised weights, close starts
-    merged: a slightly different path); ``"exact"`` with its exact economies only
+    and its :data:`core.oracle.FAST` economies (the same stages and SLSQP, each solve
+    evaluated at the columns near the boundary, close starts merged: a slightly
+    different path); ``"exact"`` with its exact economies only
     (:data:`core.oracle.EXACT`: the same SLSQP calls over the free weights and the
     unsaturated columns); ``"reference"`` with :func:`core.optimise.optimise_weights`,
     one start after another.

@@ -1,7 +1,8 @@
 """Weight update: maximise a soft Jaccard over the partial truth (thesis 3.4, 4.2-4.3).
 
-The objective and its gradient are :mod:`core.objective`'s. Over the observed voxels ``v`` (values ``o(v)`` in {0, 1}) and the combined
-shape ``c(v) = sum_i w_i S_i(v)``:
+Over the observed voxels ``v`` (values ``o(v)`` in {0, 1}) and the combined
+shape ``c(v) = sum_i w_i S_i(v)`` (the objective and its gradient are
+:mod:`core.objective`'s):
 
     r(v) = sigmoid(k (c(v) - 0.5))
     J_soft = sum r o / sum (r + o - r o) = A / B,   A = sum_{o=1} r,  B = n_1 + sum_{o=0} r
