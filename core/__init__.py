@@ -29,6 +29,7 @@ from core.geometry import (  # noqa: E402
     surface_voxels,
     traverse,
     traverse_many,
+    traverse_many_flat,
 )
 from core.grid import Grid  # noqa: E402
 from core.lazy import lazy_getattr  # noqa: E402
@@ -90,6 +91,7 @@ __all__ = [
     "surface_voxels",
     "traverse",
     "traverse_many",
+    "traverse_many_flat",
     "update_weights",
     "upper_bounds",
     "ConfigError",

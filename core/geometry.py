@@ -195,6 +195,105 @@ def _entry_voxels(
     return np.clip(idx, 0, shape - 1).astype(np.int64)
 
 
+def traverse_many_flat(
+    starts: ArrayLike,
+    directions: ArrayLike,
+    shape: ArrayLike,
+    stop: NDArray[np.bool_] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """:func:`traverse_many` as flat voxel indices: ``flats`` (M, K) int64, padded with 0,
+    and ``counts`` (M,); line ``m`` enters ``flats[m, :counts[m]]`` in order.
+
+    The loop is over steps (at most ``sum(shape)``), vectorised over lines. Each step
+    works on the lines still moving plus those that stopped since the working set was
+    last compacted (it is compacted when fewer than half of it still move); the voxel
+    indices are kept as floats (exact integers), so every crossing time is the same
+    ``(plane - start) / d`` to the last bit and the voxels are exactly those of a
+    step-by-step traversal (tests: against one on random lines and lattice corners).
+    """
+    s = _shape3(shape)
+    sf = s.astype(float)
+    p0 = np.asarray(starts, dtype=float).reshape(-1, 3)
+    d = _unit(np.asarray(directions, dtype=float).reshape(-1, 3))
+    m = p0.shape[0]
+    zero = d == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (0.0 - p0) / d
+        t2 = (sf - p0) / d
+    inside0 = (p0 >= 0.0) & (p0 < sf)
+    tlo = np.where(zero, np.where(inside0, -np.inf, np.inf), np.minimum(t1, t2))
+    thi = np.where(zero, np.where(inside0, np.inf, -np.inf), np.maximum(t1, t2))
+    t_enter = np.maximum(tlo.max(axis=1), 0.0)
+    t_exit = thi.min(axis=1)
+    active = t_exit > t_enter + _TIE
+    cur0 = _entry_voxels(p0 + np.where(np.isfinite(t_enter), t_enter, 0.0)[:, None] * d, d, s)
+    strides = np.array([s[1] * s[2], s[2], 1], dtype=np.int64)
+    flat0 = cur0 @ strides
+    counts = active.astype(np.int64)
+    stop_flat = None if stop is None else np.asarray(stop, dtype=bool).reshape(-1)
+    w = np.flatnonzero(active)  # the working set (indices of lines)
+    if stop_flat is not None and w.size:
+        w = w[~stop_flat[flat0[w]]]
+    cur = cur0[w].astype(float)
+    ahead = (d[w] > 0).astype(float)  # the next plane: cur + 1 moving up, cur moving down
+    # a zero component's crossing is (plane + inf) / +0 = +inf, without a select per step
+    pz = np.where(zero[w], -np.inf, p0[w])
+    dz = np.where(zero[w], 0.0, d[w])
+    step = np.sign(dz)
+    beyond = np.where(step > 0, sf, np.where(step < 0, -1.0, -2.0))  # the index past the grid
+    t_last = t_exit[w] - _TIE
+    alive = np.ones(w.size, dtype=bool)
+    ended = np.ones(w.size, dtype=np.int64)  # counts of the lines that stopped in this block
+    stf = strides.astype(float)
+    blocks: list[tuple[NDArray[np.int64], int, NDArray[np.float64]]] = []
+    rec: list[NDArray[np.float64]] = []
+    k0, k = 1, 0
+    for k in range(1, int(s.sum()) + 4):
+        if w.size == 0:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = (cur + ahead - pz) / dz
+        tmin = np.minimum(np.minimum(tn[:, 0], tn[:, 1]), tn[:, 2])
+        go = alive & (tmin < t_last)
+        # every axis crossing at the same time steps together (edges, corners)
+        cur = cur + (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) * step
+        out = cur == beyond
+        go &= ~(out[:, 0] | out[:, 1] | out[:, 2])
+        flat = cur @ stf
+        rec.append(flat)  # stopped lines record garbage here; their count masks it
+        ended[alive & ~go] = k
+        if stop_flat is not None:
+            hit = go & stop_flat[np.where(go, flat, 0.0).astype(np.int64)]
+            ended[hit] = k + 1
+            go &= ~hit
+        alive = go
+        n_alive = int(np.count_nonzero(alive))
+        if 2 * n_alive < w.size:
+            blocks.append((w, k0, np.stack(rec, axis=1)))
+            counts[w] = np.where(alive, k + 1, ended)
+            rec, k0 = [], k + 1
+            keep = np.flatnonzero(alive)
+            w, cur, ahead, pz, dz, step, beyond, t_last = (
+                w[keep], cur[keep], ahead[keep], pz[keep], dz[keep], step[keep],
+                beyond[keep], t_last[keep],
+            )  # fmt: skip
+            alive = np.ones(w.size, dtype=bool)
+            ended = np.ones(w.size, dtype=np.int64)
+    if rec:
+        blocks.append((w, k0, np.stack(rec, axis=1)))
+        counts[w] = np.where(alive, k + 1, ended)
+    width = int(counts.max()) if m else 0
+    flats = np.zeros((m, width), dtype=np.int64)
+    if width:
+        flats[:, 0] = np.where(active, flat0, 0)
+    for rows, ka, block in blocks:
+        kb = min(ka + block.shape[1], width)
+        if kb > ka:
+            valid = (ka + np.arange(kb - ka))[None, :] < counts[rows][:, None]
+            flats[rows, ka:kb] = np.where(valid, block[:, : kb - ka], 0.0).astype(np.int64)
+    return flats, counts
+
+
 def traverse_many(
     starts: ArrayLike,
     directions: ArrayLike,
@@ -219,60 +318,14 @@ def traverse_many(
         the grid. Where the line crosses several voxel planes at once (through
         an edge or a corner) all those axes step together, so voxels the line
         only touches in a point or an edge are not listed (matching dense
-        sampling of the line). The loop is over steps (at most ``sum(shape)``),
-        vectorised over lines.
+        sampling of the line). See :func:`traverse_many_flat` for the loop.
     """
     s = _shape3(shape)
-    sf = s.astype(float)
-    p0 = np.asarray(starts, dtype=float).reshape(-1, 3)
-    d = _unit(np.asarray(directions, dtype=float).reshape(-1, 3))
-    m = p0.shape[0]
-    zero = d == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (0.0 - p0) / d
-        t2 = (sf - p0) / d
-    inside0 = (p0 >= 0.0) & (p0 < sf)
-    tlo = np.where(zero, np.where(inside0, -np.inf, np.inf), np.minimum(t1, t2))
-    thi = np.where(zero, np.where(inside0, np.inf, -np.inf), np.maximum(t1, t2))
-    t_enter = np.maximum(tlo.max(axis=1), 0.0)
-    t_exit = thi.min(axis=1)
-    active = t_exit > t_enter + _TIE
-    cur = _entry_voxels(p0 + np.where(np.isfinite(t_enter), t_enter, 0.0)[:, None] * d, d, s)
-    step = np.sign(d).astype(np.int64)
-    max_steps = int(s.sum()) + 3
-    vox = np.full((m, max_steps + 1, 3), -1, dtype=np.int64)
-    counts = np.zeros(m, dtype=np.int64)
-    vox[active, 0] = cur[active]
-    counts[active] = 1
-    stop_flat = None if stop is None else np.asarray(stop, dtype=bool).reshape(-1)
-    strides = np.array([s[1] * s[2], s[2], 1], dtype=np.int64)
-    live = np.flatnonzero(active)  # the lines still moving: each step works on these only
-    if stop_flat is not None and live.size:
-        live = live[~stop_flat[cur[live] @ strides]]
-    cur, p0, d, zero, step, t_exit = (
-        cur[live], p0[live], d[live], zero[live], step[live], t_exit[live]
-    )  # fmt: skip
-    for k in range(1, max_steps + 1):
-        if live.size == 0:
-            break
-        nb = np.where(d > 0, cur + 1, cur).astype(float)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tn = np.where(zero, np.inf, (nb - p0) / d)
-        tmin = tn.min(axis=1)
-        go = tmin < t_exit - _TIE
-        axes = (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) & go[:, None]
-        cur = cur + np.where(axes, step, 0)
-        go &= np.all((cur >= 0) & (cur < s), axis=1)
-        vox[live[go], k] = cur[go]
-        counts[live[go]] = k + 1
-        if stop_flat is not None:
-            flat = np.where(go, np.clip(cur, 0, s - 1) @ strides, 0)
-            go &= ~stop_flat[flat]
-        live, cur, p0, d, zero, step, t_exit = (
-            live[go], cur[go], p0[go], d[go], zero[go], step[go], t_exit[go]
-        )  # fmt: skip
-    k = max(int(counts.max()) if m else 0, 0)
-    return vox[:, :k], counts
+    flats, counts = traverse_many_flat(starts, directions, s, stop=stop)
+    valid = np.arange(flats.shape[1])[None, :] < counts[:, None]
+    # each voxel's indices (a gather: cheaper than dividing), -1 in the padding
+    index = np.indices(tuple(int(x) for x in s)).reshape(3, -1).T
+    return np.where(valid[:, :, None], index[flats], -1), counts
 
 
 def traverse(start_coords: ArrayLike, direction: ArrayLike, shape: ArrayLike) -> NDArray[np.int64]:

@@ -43,7 +43,7 @@ from scipy import ndimage
 
 from core.belief import Belief
 from core.errors import ConfigError
-from core.geometry import approach_lines, approach_vectors, surface_voxels, traverse_many
+from core.geometry import approach_lines, approach_vectors, surface_voxels, traverse_many_flat
 from core.truth import PartialTruth
 
 #: radius (voxel lengths, Euclidean) within which an observation speaks for its neighbours
@@ -152,7 +152,7 @@ def candidate_lines(
 
     The approach of each is :func:`core.geometry.approach_vectors` on ``p`` unless
     given; the line is :func:`core.geometry.approach_lines` traversed by
-    :func:`core.geometry.traverse_many` (exactly the voxels the ideal probe enters),
+    :func:`core.geometry.traverse_many_flat` (exactly the voxels the ideal probe enters),
     ending at its first voxel of ``stop`` (flat or grid bool, e.g. the voxels every
     hypothesis fills, beyond which no hypothesis reaches) when given.
     """
@@ -161,13 +161,9 @@ def candidate_lines(
     a = approach_vectors(p, targets) if approaches is None else np.asarray(approaches, float)
     entry, d = approach_lines(p.shape, targets, a)
     grid_stop = None if stop is None else np.asarray(stop, dtype=bool).reshape(p.shape)
-    vox, counts = traverse_many(entry, d, p.shape, stop=grid_stop)
-    k = vox.shape[1]
-    valid = np.arange(k)[None, :] < counts[:, None]
-    flats = np.where(
-        valid, np.ravel_multi_index(tuple(np.moveaxis(np.clip(vox, 0, None), -1, 0)), p.shape), 0
-    ).astype(np.int64)
-    return Lines(targets, a, flats, valid, counts.astype(np.int64))
+    flats, counts = traverse_many_flat(entry, d, p.shape, stop=grid_stop)
+    valid = np.arange(flats.shape[1])[None, :] < counts[:, None]
+    return Lines(targets, a, flats, valid, counts)
 
 
 def check_radius(radius: float) -> float:

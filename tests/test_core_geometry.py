@@ -178,3 +178,78 @@ def test_dda_edges_and_corners_step_together():
     assert traverse([0.0, 2.5, 4.0], [1, 0, 0], (4, 4, 4)).shape == (0, 3)
     # a line that misses the box
     assert traverse([-1.0, 5.0, 0.5], [1, 0, 0], (4, 4, 4)).shape == (0, 3)
+
+
+def step_by_step_reference(starts, directions, shape, stop=None):
+    """The traversal one step at a time, every line recomputed at every step (the
+    implementation before the working-set loop): the voxels it must reproduce bit for bit."""
+    from core.geometry import _TIE, _entry_voxels, _shape3, _unit
+
+    s = _shape3(shape)
+    sf = s.astype(float)
+    p0 = np.asarray(starts, dtype=float).reshape(-1, 3)
+    d = _unit(np.asarray(directions, dtype=float).reshape(-1, 3))
+    m = p0.shape[0]
+    zero = d == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (0.0 - p0) / d, (sf - p0) / d
+    inside0 = (p0 >= 0.0) & (p0 < sf)
+    tlo = np.where(zero, np.where(inside0, -np.inf, np.inf), np.minimum(t1, t2))
+    thi = np.where(zero, np.where(inside0, np.inf, -np.inf), np.maximum(t1, t2))
+    t_enter, t_exit = np.maximum(tlo.max(axis=1), 0.0), thi.min(axis=1)
+    active = t_exit > t_enter + _TIE
+    cur = _entry_voxels(p0 + np.where(np.isfinite(t_enter), t_enter, 0.0)[:, None] * d, d, s)
+    step = np.sign(d).astype(np.int64)
+    out = [[tuple(cur[i])] if active[i] else [] for i in range(m)]
+    strides = np.array([s[1] * s[2], s[2], 1])
+    flat_stop = None if stop is None else np.asarray(stop, bool).reshape(-1)
+    for i in np.flatnonzero(active):
+        c = cur[i].copy()
+        if flat_stop is not None and flat_stop[c @ strides]:
+            continue
+        while True:
+            nb = np.where(d[i] > 0, c + 1, c).astype(float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tn = np.where(zero[i], np.inf, (nb - p0[i]) / d[i])
+            tmin = tn.min()
+            if not tmin < t_exit[i] - _TIE:
+                break
+            c = c + np.where(tn <= tmin + _TIE * max(1.0, abs(tmin)), step[i], 0)
+            if np.any((c < 0) | (c >= s)):
+                break
+            out[i].append(tuple(c))
+            if flat_stop is not None and flat_stop[c @ strides]:
+                break
+    return out
+
+
+def test_traverse_many_reproduces_the_step_by_step_traversal_bit_for_bit():
+    from core.geometry import traverse_many_flat
+
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        n = int(rng.integers(1, 120))
+        shape = tuple(int(x) for x in rng.integers(1, 14, 3))
+        starts = rng.uniform(-3, 17, (n, 3))
+        if trial % 3 == 0:
+            starts = np.round(starts * 2) / 2  # on voxel planes, edges and corners
+        dirs = rng.normal(size=(n, 3))
+        if trial % 2 == 0:
+            dirs = np.round(dirs)  # axis-aligned and lattice diagonals
+        if trial % 5 == 0:
+            dirs[rng.random(n) < 0.4, int(rng.integers(3))] = -0.0
+        dirs[np.all(dirs == 0, axis=1)] = [1.0, 0.0, 0.0]
+        stop = rng.random(shape) < rng.choice([0.0, 0.05, 0.3]) if trial % 4 else None
+        expected = step_by_step_reference(starts, dirs, shape, stop)
+        vox, counts = traverse_many(starts, dirs, shape, stop=stop)
+        flats, flat_counts = traverse_many_flat(starts, dirs, shape, stop=stop)
+        assert counts.tolist() == [len(e) for e in expected] == flat_counts.tolist()
+        assert vox.shape == (n, max(counts.max(), 0), 3) == flats.shape + (3,)
+        for i, e in enumerate(expected):
+            assert [tuple(v) for v in vox[i, : counts[i]]] == e
+            assert np.all(vox[i, counts[i] :] == -1) and np.all(flats[i, counts[i] :] == 0)
+            if e:
+                assert (
+                    flats[i, : counts[i]].tolist()
+                    == np.ravel_multi_index(np.array(e).T, shape).tolist()
+                )
