@@ -31,6 +31,7 @@ a metric is a couple of matrix-vector products, never a loop over voxels.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -112,6 +113,36 @@ def validate_weights(weights: ArrayLike, n: int, mode: str) -> NDArray[np.float6
     return w
 
 
+#: the variance's column count is padded to a multiple of this (zero columns), so that
+#: the matrix-vector products run the BLAS kernel's full-width path on every column, the
+#: same arithmetic per column as on the whole grid (whose size, e.g. 40^3, is such a multiple)
+_COLUMN_BLOCK = 64
+
+
+@dataclass(frozen=True)
+class _VarianceColumns:
+    """The hypotheses' columns that the weighted variance needs: those where they differ
+    (``varying``), then one where every hypothesis is exactly 1 (the variance of every
+    such voxel in ``ones``), then zero columns to a multiple of :data:`_COLUMN_BLOCK`.
+    Where every hypothesis is exactly 0 the variance is 0 (as ``p 0 - 0^2`` is)."""
+
+    varying: NDArray[np.int64]  # (V1,) flat voxels
+    ones: NDArray[np.int64]  # (V2,) flat voxels where every S_i = 1
+    values: NDArray[np.float64]  # (N, W) S at the columns
+    squares: NDArray[np.float64]  # (N, W) S^2 there
+
+    @classmethod
+    def build(cls, s: NDArray[np.float64]) -> _VarianceColumns:
+        lo, hi = s.min(axis=0), s.max(axis=0)
+        ones = np.flatnonzero(lo == 1.0)
+        varying = np.flatnonzero(~((lo == 1.0) | (hi == 0.0)))
+        cols = np.concatenate([varying, ones[:1]])
+        width = -(-max(cols.size, 1) // _COLUMN_BLOCK) * _COLUMN_BLOCK
+        values = np.zeros((s.shape[0], width))
+        values[:, : cols.size] = s[:, cols]
+        return cls(varying, ones, values, np.square(values))
+
+
 class Belief:
     """Hypotheses ``(N, R, R, R)`` float32 in [0, 1] plus weights ``(N,)``.
 
@@ -191,9 +222,9 @@ class Belief:
         otherwise convert them on every call; the same numbers either way."""
         return self.cached("flat64", lambda: self.flat_hypotheses.astype(np.float64))
 
-    def _flat64_squared(self) -> NDArray[np.float64]:
-        """``S_i(v)^2`` (N, V) float64 (cached, shared)."""
-        return self.cached("flat64_sq", lambda: np.square(self.flat_hypotheses, dtype=np.float64))
+    def _variance_columns(self) -> _VarianceColumns:
+        """The columns the weighted variance is computed on (cached, shared)."""
+        return self.cached("variance_columns", lambda: _VarianceColumns.build(self._flat64()))
 
     def combined(self) -> NDArray[np.float64]:
         """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64, read-only.
@@ -219,11 +250,18 @@ class Belief:
         return (self.p @ self.flat_hypotheses).reshape(self.shape)
 
     def variance(self) -> NDArray[np.float64]:
-        """Weighted variance ``sum_i p_i (S_i - m)^2`` (eq. 9), (R, R, R)."""
+        """Weighted variance ``sum_i p_i (S_i - m)^2`` (eq. 9), (R, R, R), computed as
+        ``p S^2 - (p S)^2`` on the voxels where the hypotheses differ (and one where all are
+        1, whose value every such voxel takes); 0 where all are 0 (:class:`_VarianceColumns`)."""
+        cols = self._variance_columns()
         p = self.p
-        m = p @ self._flat64()
-        var = p @ self._flat64_squared() - m * m
-        return np.maximum(var, 0.0).reshape(self.shape)
+        m = p @ cols.values
+        var = p @ cols.squares - m * m
+        out = np.zeros(self.size)
+        out[cols.varying] = var[: cols.varying.size]
+        if cols.ones.size:
+            out[cols.ones] = var[cols.varying.size]
+        return np.maximum(out, 0.0).reshape(self.shape)
 
     def entropy_tables(self, bins: int = BINS) -> EntropyTables:
         """Weight-independent bin tables for the ``bins``-bin entropy (computed once, shared)."""

@@ -47,6 +47,26 @@ def test_weighted_mean_and_variance_by_hand():
     assert var == pytest.approx(0.16)
 
 
+def test_variance_on_constant_and_varying_voxels():
+    # voxel 0: all 0; voxel 1: all 1; voxel 2: all 0.5 (a soft constant); voxel 3: 0 / 1 / 1;
+    # more voxels than one column block, so the padded columns and the scatter are exercised
+    rng = np.random.default_rng(3)
+    h = rng.random((3, 5, 5, 6)).astype(np.float32)  # 150 voxels
+    flat = h.reshape(3, -1)
+    flat[:, 0], flat[:, 1], flat[:, 2] = 0.0, 1.0, 0.5
+    flat[:, 3] = [0.0, 1.0, 1.0]
+    flat[:, 4:40] = 1.0  # many all-one voxels: they share one column's value
+    w = np.array([0.25, 0.5, 0.25])
+    var = Belief(h, weights=w).variance().reshape(-1)
+    assert var[0] == 0.0 and var[1] == 0.0 and var[2] == pytest.approx(0.0, abs=1e-15)
+    assert var[3] == pytest.approx(0.25 * 0.75)  # Bernoulli(0.75)
+    assert np.all(var[4:40] == var[1])
+    s = flat.astype(np.float64)
+    m = w @ s
+    brute = np.maximum(w @ (s * s) - m * m, 0.0)
+    np.testing.assert_allclose(var, brute, rtol=0, atol=1e-15)
+
+
 def test_combined_modes():
     # the thesis's union example: three disjoint hypotheses at weight 1 give their union
     h = np.zeros((3, 1, 1, 3), dtype=np.float32)
