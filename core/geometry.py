@@ -86,7 +86,12 @@ def approach_vectors(projected: ArrayLike, targets: ArrayLike) -> NDArray[np.flo
     shape = np.asarray(p.shape)
     t = np.asarray(targets, dtype=np.int64).reshape(-1, 3)
     if t.shape[0] > 64:  # many targets: the sums over every voxel at once (separable)
-        a = _approach_field(p)[t[:, 0], t[:, 1], t[:, 2]]
+        # a target's sums read only its cube of side 5: the box around the targets suffices
+        lo = np.maximum(t.min(axis=0) - APPROACH_RADIUS, 0)
+        hi = np.minimum(t.max(axis=0) + APPROACH_RADIUS + 1, shape)
+        box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi, strict=True))
+        u = t - lo
+        a = _approach_field(p[box])[u[:, 0], u[:, 1], u[:, 2]]
     else:
         q = t[:, None, :] + _OFFSETS[None, :, :]  # (M, 125, 3)
         inside = np.all((q >= 0) & (q < shape), axis=-1)
@@ -248,37 +253,38 @@ def traverse_many_flat(
     blocks: list[tuple[NDArray[np.int64], int, NDArray[np.float64]]] = []
     rec: list[NDArray[np.float64]] = []
     k0, k = 1, 0
-    for k in range(1, int(s.sum()) + 4):
-        if w.size == 0:
-            break
-        with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # once, not per step
+        for k in range(1, int(s.sum()) + 4):
+            if w.size == 0:
+                break
             tn = (cur + ahead - pz) / dz
-        tmin = np.minimum(np.minimum(tn[:, 0], tn[:, 1]), tn[:, 2])
-        go = alive & (tmin < t_last)
-        # every axis crossing at the same time steps together (edges, corners)
-        cur = cur + (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) * step
-        out = cur == beyond
-        go &= ~(out[:, 0] | out[:, 1] | out[:, 2])
-        flat = cur @ stf
-        rec.append(flat)  # stopped lines record garbage here; their count masks it
-        ended[alive & ~go] = k
-        if stop_flat is not None:
-            hit = go & stop_flat[np.where(go, flat, 0.0).astype(np.int64)]
-            ended[hit] = k + 1
-            go &= ~hit
-        alive = go
-        n_alive = int(np.count_nonzero(alive))
-        if 2 * n_alive < w.size:
-            blocks.append((w, k0, np.stack(rec, axis=1)))
-            counts[w] = np.where(alive, k + 1, ended)
-            rec, k0 = [], k + 1
-            keep = np.flatnonzero(alive)
-            w, cur, ahead, pz, dz, step, beyond, t_last = (
-                w[keep], cur[keep], ahead[keep], pz[keep], dz[keep], step[keep],
-                beyond[keep], t_last[keep],
-            )  # fmt: skip
-            alive = np.ones(w.size, dtype=bool)
-            ended = np.ones(w.size, dtype=np.int64)
+            tmin = np.minimum(np.minimum(tn[:, 0], tn[:, 1]), tn[:, 2])
+            go = alive & (tmin < t_last)
+            # every axis crossing at the same time steps together (edges, corners)
+            cur = cur + (tn <= (tmin + _TIE * np.maximum(1.0, np.abs(tmin)))[:, None]) * step
+            out = cur == beyond
+            go &= ~(out[:, 0] | out[:, 1] | out[:, 2])
+            flat = cur @ stf
+            rec.append(flat)  # stopped lines record garbage here; their count masks it
+            ended[alive & ~go] = k
+            if stop_flat is not None:
+                # a stopped line's index may lie off the grid: wrapped, and masked by go
+                hit = go & stop_flat.take(flat.astype(np.int64), mode="wrap")
+                ended[hit] = k + 1
+                go &= ~hit
+            alive = go
+            n_alive = int(np.count_nonzero(alive))
+            if 2 * n_alive < w.size:
+                blocks.append((w, k0, np.stack(rec, axis=1)))
+                counts[w] = np.where(alive, k + 1, ended)
+                rec, k0 = [], k + 1
+                keep = np.flatnonzero(alive)
+                w, cur, ahead, pz, dz, step, beyond, t_last = (
+                    w[keep], cur[keep], ahead[keep], pz[keep], dz[keep], step[keep],
+                    beyond[keep], t_last[keep],
+                )  # fmt: skip
+                alive = np.ones(w.size, dtype=bool)
+                ended = np.ones(w.size, dtype=np.int64)
     if rec:
         blocks.append((w, k0, np.stack(rec, axis=1)))
         counts[w] = np.where(alive, k + 1, ended)

@@ -36,6 +36,8 @@ from core.lines import (
 FIRST = 64
 #: relative slack on the bound (float rounding of the bound against the exact score)
 SLACK = 1e-9
+#: groups of lines of similar length in which the bounds are computed
+BOUND_GROUPS = 4
 #: taken off the float32 weighted occupancy, so that rounding never tightens the bound
 UNDER = 1e-5
 
@@ -46,13 +48,25 @@ def weighted_occupancy(
     """Flat (V,) ``sum_i p_i [S_i(v) >= 0.5]`` (normalised weights ``p``) less
     :data:`UNDER` (it is summed in float32: the bound must not fall short by rounding);
     with ``known`` (flat int8, -1 unknown), 1 at known-occupied and 0 at known-free voxels."""
-    table: NDArray[np.float32] = belief.cached(
-        "occupancy_nv_f32", lambda: (belief.flat_hypotheses >= 0.5).astype(np.float32)
-    )
-    occ = (belief.p.astype(np.float32) @ table).astype(np.float64) - UNDER
+    varying, full, table = belief.cached("occupancy_columns_f32", lambda: _columns(belief))
+    occ = np.full(belief.size, -UNDER)
+    occ[full] = 1.0 - UNDER  # every hypothesis: the whole (normalised) mass
+    occ[varying] = (belief.p.astype(np.float32) @ table).astype(np.float64) - UNDER
     if known is not None:
         occ = np.where(known >= 0, (known == 1).astype(np.float64), occ)
     return occ
+
+
+def _columns(
+    belief: Belief,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float32]]:
+    """The voxels where some but not all hypotheses are occupied, those where all are, and
+    the (N, V') float32 occupancy at the first (the weighted occupancy elsewhere is 0 or 1)."""
+    occupied = belief.flat_hypotheses >= 0.5
+    count = occupied.sum(axis=0)
+    varying = np.flatnonzero((count > 0) & (count < belief.n))
+    full = np.flatnonzero(count == belief.n)
+    return varying, full, np.ascontiguousarray(occupied[:, varying], dtype=np.float32)
 
 
 def reach_bound(occupancy: NDArray[np.float64], lines: Lines) -> NDArray[np.float64]:
@@ -73,11 +87,25 @@ def score_bounds(
     aggregate: str = "sum",
 ) -> NDArray[np.float64]:
     """(C,) upper bounds on :func:`core.lines.expected_observation` (``uncertainty`` flat,
-    already zero on known voxels)."""
-    terms = np.where(lines.valid, reach_bound(occupancy, lines) * uncertainty[lines.flats], 0.0)
-    if terms.shape[1] == 0:
-        return np.zeros(terms.shape[0])
-    return terms.sum(axis=1) if aggregate == "sum" else terms.max(axis=1)
+    already zero on known voxels): ``sum_k`` (or ``max_k``) of :func:`reach_bound` times
+    the uncertainty. Computed in :data:`BOUND_GROUPS` groups of lines of similar length,
+    each only as wide as its longest line (a bound only orders and prunes lines, so the
+    rounding of its sum may differ from the full width's)."""
+    c, k = lines.flats.shape
+    out = np.zeros(c)
+    if k == 0 or c == 0:
+        return out
+    for part in np.array_split(np.argsort(lines.counts, kind="stable"), BOUND_GROUPS):
+        width = int(lines.counts[part].max()) if part.size else 0
+        if width == 0:
+            continue
+        flats = lines.flats[part, :width]
+        o = occupancy[flats]  # past a line's end: masked below
+        before = np.zeros(flats.shape)
+        before[:, 1:] = np.maximum.accumulate(o[:, :-1], axis=1)
+        terms = np.where(lines.valid[part, :width], (1.0 - before) * uncertainty[flats], 0.0)
+        out[part] = terms.sum(axis=1) if aggregate == "sum" else terms.max(axis=1)
+    return out
 
 
 def _rows(lines: Lines, rows: NDArray[np.int64]) -> Lines:

@@ -253,3 +253,18 @@ def test_traverse_many_reproduces_the_step_by_step_traversal_bit_for_bit():
                     flats[i, : counts[i]].tolist()
                     == np.ravel_multi_index(np.array(e).T, shape).tolist()
                 )
+
+
+def test_approach_vectors_of_many_targets_equal_the_gathered_sums():
+    # over 64 targets the sums come from a separable filter on the box around them; a blob
+    # off-centre and against the grid's border, so that the box is a strict part of the grid
+    rng = np.random.default_rng(5)
+    p = np.zeros((20, 18, 16), bool)
+    p[0:9, 3:12, 5:16] = rng.random((9, 9, 11)) < 0.7
+    targets = np.argwhere(surface_voxels(p))
+    assert len(targets) > 64
+    many = approach_vectors(p, targets)
+    few = np.concatenate(
+        [approach_vectors(p, targets[i : i + 50]) for i in range(0, len(targets), 50)]
+    )
+    assert np.array_equal(many, few)
