@@ -113,18 +113,18 @@ def validate_weights(weights: ArrayLike, n: int, mode: str) -> NDArray[np.float6
     return w
 
 
-#: the variance's column count is padded to a multiple of this (zero columns), so that
+#: the products' column count is padded to a multiple of this (zero columns), so that
 #: the matrix-vector products run the BLAS kernel's full-width path on every column, the
 #: same arithmetic per column as on the whole grid (whose size, e.g. 40^3, is such a multiple)
 _COLUMN_BLOCK = 64
 
 
 @dataclass(frozen=True)
-class _VarianceColumns:
-    """The hypotheses' columns that the weighted variance needs: those where they differ
-    (``varying``), then one where every hypothesis is exactly 1 (the variance of every
-    such voxel in ``ones``), then zero columns to a multiple of :data:`_COLUMN_BLOCK`.
-    Where every hypothesis is exactly 0 the variance is 0 (as ``p 0 - 0^2`` is)."""
+class _Columns:
+    """The hypotheses' columns that the weighted products need (the combined shape, the
+    variance): those where they differ (``varying``), then one where every hypothesis is
+    exactly 1 (its value is every such voxel's, ``ones``), then zero columns to a multiple
+    of :data:`_COLUMN_BLOCK`. Where every hypothesis is exactly 0 a product is 0."""
 
     varying: NDArray[np.int64]  # (V1,) flat voxels
     ones: NDArray[np.int64]  # (V2,) flat voxels where every S_i = 1
@@ -132,14 +132,15 @@ class _VarianceColumns:
     squares: NDArray[np.float64]  # (N, W) S^2 there
 
     @classmethod
-    def build(cls, s: NDArray[np.float64]) -> _VarianceColumns:
+    def build(cls, s: NDArray[np.floating[Any]]) -> _Columns:
+        """From the (N, V) hypotheses (float32 or float64; the columns kept as float64)."""
         lo, hi = s.min(axis=0), s.max(axis=0)
         ones = np.flatnonzero(lo == 1.0)
         varying = np.flatnonzero(~((lo == 1.0) | (hi == 0.0)))
         cols = np.concatenate([varying, ones[:1]])
         width = -(-max(cols.size, 1) // _COLUMN_BLOCK) * _COLUMN_BLOCK
         values = np.zeros((s.shape[0], width))
-        values[:, : cols.size] = s[:, cols]
+        values[:, : cols.size] = s[:, cols]  # float64: the same numbers
         return cls(varying, ones, values, np.square(values))
 
 
@@ -217,25 +218,21 @@ class Belief:
             self._cache[key] = value
         return value
 
-    def _flat64(self) -> NDArray[np.float64]:
-        """The (N, V) hypotheses as float64 (cached, shared): the products below would
-        otherwise convert them on every call; the same numbers either way."""
-        return self.cached("flat64", lambda: self.flat_hypotheses.astype(np.float64))
-
-    def _variance_columns(self) -> _VarianceColumns:
-        """The columns the weighted variance is computed on (cached, shared)."""
-        return self.cached("variance_columns", lambda: _VarianceColumns.build(self._flat64()))
+    def _columns(self) -> _Columns:
+        """The columns the weighted products are computed on (cached, shared)."""
+        return self.cached("variance_columns", lambda: _Columns.build(self.flat_hypotheses))
 
     def combined(self) -> NDArray[np.float64]:
         """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64, read-only.
 
-        Computed once per belief and weights (a choice, the metrics and the next choice ask
-        for it several times a touch; ~3 ms at N = 100, R = 40 each); kept with the bytes of
-        the weights it was computed from, so weights changed in place are never served stale.
+        Computed on the voxels where the hypotheses differ (:class:`_Columns`: the same
+        numbers as over the whole grid), once per belief and weights (a choice, the metrics
+        and the next choice ask for it several times a touch); kept with the bytes of the
+        weights it was computed from, so weights changed in place are never served stale.
         """
         key = self.weights.tobytes()
         if self._combined is None or self._combined[0] != key:
-            c = (self.weights @ self._flat64()).reshape(self.shape)
+            c = self._on_grid(self.weights @ self._columns().values).reshape(self.shape)
             c.flags.writeable = False
             self._combined = (key, c)
         return self._combined[1]
@@ -251,17 +248,21 @@ class Belief:
 
     def variance(self) -> NDArray[np.float64]:
         """Weighted variance ``sum_i p_i (S_i - m)^2`` (eq. 9), (R, R, R), computed as
-        ``p S^2 - (p S)^2`` on the voxels where the hypotheses differ (and one where all are
-        1, whose value every such voxel takes); 0 where all are 0 (:class:`_VarianceColumns`)."""
-        cols = self._variance_columns()
+        ``p S^2 - (p S)^2`` on :class:`_Columns` (0 where every hypothesis is 0)."""
+        cols = self._columns()
         p = self.p
         m = p @ cols.values
-        var = p @ cols.squares - m * m
+        return np.maximum(self._on_grid(p @ cols.squares - m * m), 0.0).reshape(self.shape)
+
+    def _on_grid(self, at_columns: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Flat (V,) values from their values at :class:`_Columns`' columns: each
+        all-ones voxel takes the all-ones column's, each all-zero voxel 0."""
+        cols = self._columns()
         out = np.zeros(self.size)
-        out[cols.varying] = var[: cols.varying.size]
+        out[cols.varying] = at_columns[: cols.varying.size]
         if cols.ones.size:
-            out[cols.ones] = var[cols.varying.size]
-        return np.maximum(out, 0.0).reshape(self.shape)
+            out[cols.ones] = at_columns[cols.varying.size]
+        return out
 
     def entropy_tables(self, bins: int = BINS) -> EntropyTables:
         """Weight-independent bin tables for the ``bins``-bin entropy (computed once, shared)."""

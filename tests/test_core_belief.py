@@ -47,7 +47,7 @@ def test_weighted_mean_and_variance_by_hand():
     assert var == pytest.approx(0.16)
 
 
-def test_variance_on_constant_and_varying_voxels():
+def test_variance_and_combined_on_constant_and_varying_voxels():
     # voxel 0: all 0; voxel 1: all 1; voxel 2: all 0.5 (a soft constant); voxel 3: 0 / 1 / 1;
     # more voxels than one column block, so the padded columns and the scatter are exercised
     rng = np.random.default_rng(3)
@@ -65,6 +65,11 @@ def test_variance_on_constant_and_varying_voxels():
     m = w @ s
     brute = np.maximum(w @ (s * s) - m * m, 0.0)
     np.testing.assert_allclose(var, brute, rtol=0, atol=1e-15)
+    # the combined shape from the same columns
+    c = Belief(h, weights=w).combined().reshape(-1)
+    assert c[0] == 0.0 and c[1] == pytest.approx(1.0) and np.all(c[4:40] == c[1])
+    assert c[3] == pytest.approx(0.75) and c[2] == pytest.approx(0.5)
+    np.testing.assert_allclose(c, m, rtol=0, atol=1e-15)
 
 
 def test_combined_modes():
