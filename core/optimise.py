@@ -315,7 +315,9 @@ def update_belief(
     ``least-change``): the least change is taken from
     :func:`core.least_change.tempered_weights` of the touch's ``new_voxels`` (flat indices)
     instead of from the old weights, and kept only if it explains at least as many observed
-    voxels as the old weights (else they stay, ``kept``)."""
+    voxels as the old weights (else they stay, ``kept``). Its status is measured from the old
+    weights: ``kept`` only when they stay; ``relaxed`` also when the tempered start is taken as
+    it is because no weights explain more of the observations."""
     method = UpdateMethod(method)
     step = check_step_size(step_size)
     if tuple(truth.shape) != tuple(belief.shape):
@@ -338,11 +340,13 @@ def update_belief(
         if res.explained_after < before or np.array_equal(res.weights, w_old):
             return WeightUpdate(belief, LeastChangeStatus.KEPT.value)
         w_p = res.weights
-        status = (
-            LeastChangeStatus.EXPLAINED.value
-            if res.status == LeastChangeStatus.UNCHANGED
-            else res.status.value
-        )
+        # measured from the old weights: the tempered start explaining everything is an
+        # ``explained`` update, and one kept as it is because no weights explain more of the
+        # observations (it explains at least as many as the old weights) a ``relaxed`` one
+        status = {
+            LeastChangeStatus.UNCHANGED: LeastChangeStatus.EXPLAINED,
+            LeastChangeStatus.KEPT: LeastChangeStatus.RELAXED,
+        }.get(res.status, res.status).value
     elif method in (UpdateMethod.LEAST_CHANGE, UpdateMethod.TEMPERED):
         res = least_change_weights(s_obs.T, observed, w_old, mode=belief.mode)
         if res.status in (LeastChangeStatus.UNCHANGED, LeastChangeStatus.KEPT):

@@ -161,3 +161,31 @@ def test_the_report_pairs_tempered_with_least_change():
     lines = paired_markdown([lc, tm])
     row = [x for x in lines if x.startswith("| tempered - least-change")]
     assert len(row) == 1 and "| 6 | +0.035" in row[0]
+
+
+def test_kept_means_the_old_weights_stay():
+    # z = 0..3 free, contact at z = 4: z = 3 and z = 4 cannot both be explained (hypotheses 0
+    # and 1 fill both), so 4 of the 5 voxels is the most; the old weights explain 4, and so
+    # does the tempered start (errors 2/5, 1/5, 1/5), which no weights improve on: it is
+    # taken as it is, the weights move, and the status says so (it once said "kept")
+    b = row_belief()
+    truth = PartialTruth(b.shape)
+    path = np.array([[0, 0, 0], [0, 0, 1], [0, 0, 2], [0, 0, 3]])
+    truth.add(Observation(path, np.array([0, 0, 4]), Outcome.CONTACT))
+    new = np.flatnonzero(truth.state >= 0)
+    u = update_belief(b, truth, method="tempered", evidence_step=1.0, new_voxels=new)
+    start = np.array([0.4 * np.exp(-0.4), 0.4 * np.exp(-0.2), 0.2 * np.exp(-0.2)])
+    np.testing.assert_allclose(u.belief.weights, start / start.sum())
+    assert u.status == "relaxed"
+    s = b.flat_hypotheses[:, truth.indices].astype(np.float64)
+    assert explained(u.belief.weights @ s, truth.values).sum() == 4
+    # along a tempered run, "kept" touches move no weight, and every other status is honest
+    h, gt = soft_spheres()
+    b = Belief(h, weights=np.random.default_rng(2).dirichlet(np.ones(h.shape[0])))
+    ex = explore(
+        b, gt, IdealProbe(gt), make_strategy("variance"), touches=8, seed=1, update="tempered"
+    )
+    for rec, w0, w1 in zip(
+        ex.records, ex.weights_history[:-1], ex.weights_history[1:], strict=True
+    ):
+        assert (rec.update_status in ("kept", "unchanged")) == np.array_equal(w0, w1)
