@@ -248,7 +248,7 @@ def traverse_many_flat(
     beyond = np.where(step > 0, sf, np.where(step < 0, -1.0, -2.0))  # the index past the grid
     t_last = t_exit[w] - _TIE
     alive = np.ones(w.size, dtype=bool)
-    ended = np.ones(w.size, dtype=np.int64)  # counts of the lines that stopped in this block
+    cnt = np.ones(w.size, dtype=np.int64)  # voxels each working line has entered so far
     stf = strides.astype(float)
     blocks: list[tuple[NDArray[np.int64], int, NDArray[np.float64]]] = []
     rec: list[NDArray[np.float64]] = []
@@ -266,28 +266,25 @@ def traverse_many_flat(
             go &= ~(out[:, 0] | out[:, 1] | out[:, 2])
             flat = cur @ stf
             rec.append(flat)  # stopped lines record garbage here; their count masks it
-            ended[alive & ~go] = k
+            cnt += go  # a stop voxel is entered (counted), then the line ends
             if stop_flat is not None:
                 # a stopped line's index may lie off the grid: wrapped, and masked by go
-                hit = go & stop_flat.take(flat.astype(np.int64), mode="wrap")
-                ended[hit] = k + 1
-                go &= ~hit
+                go &= ~stop_flat.take(flat.astype(np.int64), mode="wrap")
             alive = go
             n_alive = int(np.count_nonzero(alive))
             if 2 * n_alive < w.size:
                 blocks.append((w, k0, np.stack(rec, axis=1)))
-                counts[w] = np.where(alive, k + 1, ended)
+                counts[w] = cnt
                 rec, k0 = [], k + 1
                 keep = np.flatnonzero(alive)
-                w, cur, ahead, pz, dz, step, beyond, t_last = (
+                w, cur, ahead, pz, dz, step, beyond, t_last, cnt = (
                     w[keep], cur[keep], ahead[keep], pz[keep], dz[keep], step[keep],
-                    beyond[keep], t_last[keep],
+                    beyond[keep], t_last[keep], cnt[keep],
                 )  # fmt: skip
                 alive = np.ones(w.size, dtype=bool)
-                ended = np.ones(w.size, dtype=np.int64)
     if rec:
         blocks.append((w, k0, np.stack(rec, axis=1)))
-        counts[w] = np.where(alive, k + 1, ended)
+        counts[w] = cnt
     width = int(counts.max()) if m else 0
     flats = np.zeros((m, width), dtype=np.int64)
     if width:
