@@ -139,8 +139,13 @@ class _Columns:
         varying = np.flatnonzero(~((lo == 1.0) | (hi == 0.0)))
         cols = np.concatenate([varying, ones[:1]])
         width = -(-max(cols.size, 1) // _COLUMN_BLOCK) * _COLUMN_BLOCK
-        values = np.zeros((s.shape[0], width))
-        values[:, : cols.size] = s[:, cols]  # float64: the same numbers
+        zeros = np.flatnonzero(hi == 0.0)
+        if zeros.size:  # pad with an all-zero voxel's column: one gather, no second copy
+            pad = np.full(width - cols.size, zeros[0], dtype=np.int64)
+            values = np.take(s, np.concatenate([cols, pad]), axis=1).astype(np.float64)
+        else:
+            values = np.zeros((s.shape[0], width))
+            values[:, : cols.size] = np.take(s, cols, axis=1)
         return cls(varying, ones, values, np.square(values))
 
 
