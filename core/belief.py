@@ -225,7 +225,7 @@ class Belief:
 
     def _columns(self) -> _Columns:
         """The columns the weighted products are computed on (cached, shared)."""
-        return self.cached("variance_columns", lambda: _Columns.build(self.flat_hypotheses))
+        return self.cached("product_columns", lambda: _Columns.build(self.flat_hypotheses))
 
     def combined(self) -> NDArray[np.float64]:
         """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64, read-only.
