@@ -70,6 +70,15 @@ def test_variance_and_combined_on_constant_and_varying_voxels():
     assert c[0] == 0.0 and c[1] == pytest.approx(1.0) and np.all(c[4:40] == c[1])
     assert c[3] == pytest.approx(0.75) and c[2] == pytest.approx(0.5)
     np.testing.assert_allclose(c, m, rtol=0, atol=1e-15)
+    # no voxel where every hypothesis is 0: the padding columns are zeros all the same
+    g = np.clip(h, 0.05, 1.0)
+    gs = g.reshape(3, -1).astype(np.float64)
+    gm = w @ gs
+    bg = Belief(g, weights=w)
+    np.testing.assert_allclose(bg.combined().reshape(-1), gm, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        bg.variance().reshape(-1), np.maximum(w @ (gs * gs) - gm * gm, 0.0), rtol=0, atol=1e-15
+    )
 
 
 def test_combined_modes():

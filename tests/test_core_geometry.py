@@ -226,6 +226,9 @@ def step_by_step_reference(starts, directions, shape, stop=None):
 def test_traverse_many_reproduces_the_step_by_step_traversal_bit_for_bit():
     from core.geometry import traverse_many_flat
 
+    empty, empty_counts = traverse_many_flat(np.zeros((0, 3)), np.ones((0, 3)), (4, 4, 4))
+    assert empty.shape == (0, 0) and empty_counts.shape == (0,)
+    assert traverse_many(np.zeros((0, 3)), np.ones((0, 3)), (4, 4, 4))[0].shape == (0, 0, 3)
     rng = np.random.default_rng(7)
     for trial in range(60):
         n = int(rng.integers(1, 120))
