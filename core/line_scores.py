@@ -29,6 +29,7 @@ from core.lines import (
     Lines,
     expected_observation,
     line_masses,
+    occupancy_table,
     reach_probability,
 )
 
@@ -48,7 +49,9 @@ def weighted_occupancy(
     """Flat (V,) ``sum_i p_i [S_i(v) >= 0.5]`` (normalised weights ``p``) less
     :data:`UNDER` (it is summed in float32: the bound must not fall short by rounding);
     with ``known`` (flat int8, -1 unknown), 1 at known-occupied and 0 at known-free voxels."""
-    varying, full, table = belief.cached("occupancy_columns_f32", lambda: _columns(belief))
+    varying, full, table = belief.cached(
+        "occupancy_columns_f32", lambda: _occupancy_columns(belief)
+    )
     occ = np.full(belief.size, -UNDER)
     occ[full] = 1.0 - UNDER  # every hypothesis: the whole (normalised) mass
     occ[varying] = (belief.p.astype(np.float32) @ table).astype(np.float64) - UNDER
@@ -57,27 +60,31 @@ def weighted_occupancy(
     return occ
 
 
-def _columns(
+def _occupancy_columns(
     belief: Belief,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float32]]:
     """The voxels where some but not all hypotheses are occupied, those where all are, and
-    the (N, V') float32 occupancy at the first (the weighted occupancy elsewhere is 0 or 1)."""
-    occupied = belief.flat_hypotheses >= 0.5
-    count = occupied.sum(axis=0)
+    the (N, V') float32 occupancy at the first (the weighted occupancy elsewhere is 0 or 1),
+    from the shared :func:`core.lines.occupancy_table`."""
+    table = occupancy_table(belief)  # (V, N)
+    count = table.sum(axis=1)
     varying = np.flatnonzero((count > 0) & (count < belief.n))
     full = np.flatnonzero(count == belief.n)
-    return varying, full, np.ascontiguousarray(occupied[:, varying], dtype=np.float32)
+    return varying, full, np.ascontiguousarray(table[varying].T, dtype=np.float32)
+
+
+def _one_minus_max_before(o: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(C, K) ``1 - max_{j < k} o[:, j]`` (1 at ``k = 0``)."""
+    before = np.zeros(o.shape)
+    if o.shape[1] > 1:
+        before[:, 1:] = np.maximum.accumulate(o[:, :-1], axis=1)
+    return 1.0 - before
 
 
 def reach_bound(occupancy: NDArray[np.float64], lines: Lines) -> NDArray[np.float64]:
     """(C, K) ``1 - max_{j < k} occupancy(v_j)``: an upper bound on
     :func:`core.lines.reach_probability` of the lines' outcome masses."""
-    c, k = lines.flats.shape
-    o = np.where(lines.valid, occupancy[lines.flats], 0.0)
-    before = np.zeros((c, k))
-    if k > 1:
-        before[:, 1:] = np.maximum.accumulate(o[:, :-1], axis=1)
-    return 1.0 - before
+    return _one_minus_max_before(np.where(lines.valid, occupancy[lines.flats], 0.0))
 
 
 def score_bounds(
@@ -100,10 +107,9 @@ def score_bounds(
         if width == 0:
             continue
         flats = lines.flats[part, :width]
-        o = occupancy[flats]  # past a line's end: masked below
-        before = np.zeros(flats.shape)
-        before[:, 1:] = np.maximum.accumulate(o[:, :-1], axis=1)
-        terms = np.where(lines.valid[part, :width], (1.0 - before) * uncertainty[flats], 0.0)
+        # past a line's end the running max reads padding: those terms are masked
+        bound = _one_minus_max_before(occupancy[flats])
+        terms = np.where(lines.valid[part, :width], bound * uncertainty[flats], 0.0)
         out[part] = terms.sum(axis=1) if aggregate == "sum" else terms.max(axis=1)
     return out
 
