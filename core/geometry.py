@@ -326,9 +326,8 @@ def traverse_many(
     s = _shape3(shape)
     flats, counts = traverse_many_flat(starts, directions, s, stop=stop)
     valid = np.arange(flats.shape[1])[None, :] < counts[:, None]
-    # each voxel's indices (a gather: cheaper than dividing), -1 in the padding
-    index = np.indices(tuple(int(x) for x in s)).reshape(3, -1).T
-    return np.where(valid[:, :, None], index[flats], -1), counts
+    vox = np.stack(np.unravel_index(flats, tuple(int(x) for x in s)), axis=-1).astype(np.int64)
+    return np.where(valid[:, :, None], vox, -1), counts
 
 
 def traverse(start_coords: ArrayLike, direction: ArrayLike, shape: ArrayLike) -> NDArray[np.int64]:
