@@ -210,7 +210,7 @@ def explore(
         select_s = probe_s = 0.0
         t0 = time.perf_counter()
         infeasible: frozenset[int] = frozenset()
-        if pre_check:
+        if pre_check and probe.rules_out_lines:  # else nothing is ruled out: skip the normals
             infeasible = infeasible_candidates(ex.belief, truth, probe.feasible, frozenset(tried))
             exclude |= infeasible
         select_s += time.perf_counter() - t0

@@ -98,6 +98,12 @@ class Probe(abc.ABC):
         """(M,) bool: which candidate lines (targets (M, 3), approaches (M, 3)) can be tried."""
         return np.ones(np.asarray(targets).reshape(-1, 3).shape[0], dtype=bool)
 
+    @property
+    def rules_out_lines(self) -> bool:
+        """Whether :meth:`feasible` can rule out a line (False: it accepts every line, and
+        the loop skips asking it). By default: whether a subclass overrides it."""
+        return type(self).feasible is not Probe.feasible
+
     def begin_touch(self, touch: int, attempt: int) -> None:  # noqa: B027 - default: nothing
         """Told before each call of :meth:`touch`: the touch number (1-based) and the
         attempt within it (1 = first try); probes that name pictures by touch use it."""
@@ -122,6 +128,10 @@ class ProbeWrapper(Probe):
 
     def feasible(self, targets: ArrayLike, approaches: ArrayLike) -> NDArray[np.bool_]:
         return self.probe.feasible(targets, approaches)
+
+    @property
+    def rules_out_lines(self) -> bool:
+        return self.probe.rules_out_lines
 
     def begin_touch(self, touch: int, attempt: int) -> None:
         self.probe.begin_touch(touch, attempt)

@@ -75,6 +75,11 @@ class IdealProbe(Probe):
             return super().feasible(targets, approaches)
         return self.support.feasible(targets, approaches)
 
+    @property
+    def rules_out_lines(self) -> bool:
+        """Only with the table (``support``): without it every line is feasible."""
+        return self.support is not None
+
     def touch(
         self, target: ArrayLike, approach: ArrayLike, start: ArrayLike | None = None
     ) -> Observation:

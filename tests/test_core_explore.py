@@ -22,6 +22,7 @@ from core import (
     oracle_weights,
     upper_bounds,
 )
+from core.observation import ProbeWrapper
 from core.optimise import Anneal
 
 R = 16
@@ -218,6 +219,61 @@ def test_probe_pre_check_rules_out_candidates_before_selection():
     plain = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=6, seed=0)
     assert any(r.approach[2] > 0.2 for r in plain.records)
     assert plain.records[0].extras.get("infeasible_candidates", 0) == 0  # nothing ruled out
+
+
+class Passing(ProbeWrapper):
+    """A wrapper that changes nothing."""
+
+    def touch(self, target, approach, start):
+        return self.probe.touch(target, approach, start)
+
+
+class Counting(IdealProbe):
+    """The ideal probe (no table), counting the pre-check's calls."""
+
+    def __init__(self, gt):
+        super().__init__(gt)
+        self.asked = 0
+
+    def feasible(self, targets, approaches):
+        self.asked += 1
+        return super().feasible(targets, approaches)
+
+
+class AcceptsEveryLine(IdealProbe):
+    """The ideal probe whose pre-check is asked (it overrides ``feasible``) and accepts all."""
+
+    def __init__(self, gt):
+        super().__init__(gt)
+        self.asked = 0
+
+    def feasible(self, targets, approaches):
+        self.asked += 1
+        return np.ones(len(targets), dtype=bool)
+
+    @property
+    def rules_out_lines(self) -> bool:
+        return True
+
+
+def test_a_probe_that_rules_out_nothing_is_not_asked_and_changes_nothing():
+    h, gt, _ = truth_among_distractors(n=8)
+    b = Belief(h)
+    assert not IdealProbe(gt).rules_out_lines and NoApproachFromBelow(gt).rules_out_lines
+    assert Passing(NoApproachFromBelow(gt)).rules_out_lines  # a wrapper forwards it
+    assert not Passing(IdealProbe(gt)).rules_out_lines
+    asked = AcceptsEveryLine(gt)
+    a = explore(b, gt, asked, make_strategy("variance"), touches=4, seed=0, update="tempered")
+    plain = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=4, seed=0,
+                    update="tempered")  # fmt: skip
+    counting = Counting(gt)  # an ideal probe without the table: never asked
+    explore(b, gt, counting, make_strategy("variance"), touches=2, seed=0)
+    assert counting.asked == 0
+    assert asked.asked == 4  # the pre-check path ran every touch ...
+    for x, y in zip(a.records, plain.records, strict=True):  # ... and chose the same lines
+        assert (x.target, x.approach, x.contact_voxel) == (y.target, y.approach, y.contact_voxel)
+        assert x.extras["infeasible_candidates"] == y.extras["infeasible_candidates"] == 0
+    assert np.array_equal(a.belief.weights, plain.belief.weights)
 
 
 def test_explore_bad_inputs():
