@@ -29,7 +29,8 @@ from core.lines import (
     Lines,
     expected_observation,
     line_masses,
-    occupancy_table,
+    occupancy,
+    packed_full,
     reach_probability,
 )
 
@@ -65,12 +66,11 @@ def _occupancy_columns(
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float32]]:
     """The voxels where some but not all hypotheses are occupied, those where all are, and
     the (N, V') float32 occupancy at the first (the weighted occupancy elsewhere is 0 or 1),
-    from the shared :func:`core.lines.occupancy_table`."""
-    table = occupancy_table(belief)  # (V, N)
-    count = table.sum(axis=1)
-    varying = np.flatnonzero((count > 0) & (count < belief.n))
-    full = np.flatnonzero(count == belief.n)
-    return varying, full, np.ascontiguousarray(table[varying].T, dtype=np.float32)
+    from the shared :func:`core.lines.occupancy`."""
+    occ = occupancy(belief)  # (N, V)
+    full = packed_full(belief)
+    varying = np.flatnonzero(occ.any(axis=0) & ~full)
+    return varying, np.flatnonzero(full), np.take(occ, varying, axis=1).astype(np.float32)
 
 
 def _one_minus_max_before(o: NDArray[np.float64]) -> NDArray[np.float64]:

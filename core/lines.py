@@ -205,10 +205,17 @@ def near_truth(truth: PartialTruth, radius: float = NEAR_RADIUS) -> NDArray[np.i
     return out
 
 
+def occupancy(belief: Belief) -> NDArray[np.bool_]:
+    """(N, V) bool ``S_i(v) >= 0.5``, hypothesis-major (cached, shared): what the tables
+    below are built from, each by reductions over hypotheses that run along whole rows."""
+    occ: NDArray[np.bool_] = belief.cached("occupancy_nv", lambda: belief.flat_hypotheses >= 0.5)
+    return occ
+
+
 def occupancy_table(belief: Belief) -> NDArray[np.bool_]:
     """(V, N) bool ``S_i(v) >= 0.5`` (voxel-major for gathering along lines; cached, shared)."""
     table: NDArray[np.bool_] = belief.cached(
-        "occupancy_vn", lambda: np.ascontiguousarray((belief.flat_hypotheses >= 0.5).T)
+        "occupancy_vn", lambda: np.ascontiguousarray(occupancy(belief).T)
     )
     return table
 
@@ -246,10 +253,24 @@ def packed_occupancy(belief: Belief) -> NDArray[np.uint8]:
     """(V, B) uint8, ``B = ceil(N / 8)``: bit ``b`` of byte ``j`` is ``S_{8j+b}(v) >= 0.5``
     (cached, shared)."""
     table: NDArray[np.uint8] = belief.cached(
-        "occupancy_packed",
-        lambda: np.packbits(occupancy_table(belief), axis=1, bitorder="little"),
+        "occupancy_packed", lambda: _pack_hypotheses(occupancy(belief))
     )
     return table
+
+
+def _pack_hypotheses(occ: NDArray[np.bool_]) -> NDArray[np.uint8]:
+    """``np.packbits(occ.T, axis=1, bitorder="little")`` of (N, V) bool ``occ``, built by
+    shifting whole rows of 8 hypotheses into bytes (packbits across the short axis of the
+    voxel-major table, or along the long one, is several times slower)."""
+    n, v = occ.shape
+    nbytes = -(-n // 8)
+    bits = np.zeros((nbytes * 8, v), dtype=np.uint8)
+    bits[:n] = occ
+    bits = bits.reshape(nbytes, 8, v)
+    packed = bits[:, 0].copy()
+    for b in range(1, 8):
+        packed |= bits[:, b] << np.uint8(b)
+    return np.ascontiguousarray(packed.T)
 
 
 _BITS = ((np.arange(256)[:, None] >> np.arange(8)[None, :]) & 1).astype(np.float64)  # (256, 8)
@@ -306,7 +327,7 @@ def line_masses(
 def packed_full(belief: Belief) -> NDArray[np.bool_]:
     """Flat (V,) bool: every hypothesis has ``S_i(v) >= 0.5`` (cached, shared)."""
     full: NDArray[np.bool_] = belief.cached(
-        "occupancy_full", lambda: np.asarray(occupancy_table(belief).all(axis=1), dtype=bool)
+        "occupancy_full", lambda: np.asarray(occupancy(belief).all(axis=0), dtype=bool)
     )
     return full
 

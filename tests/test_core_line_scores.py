@@ -136,3 +136,31 @@ def test_cropped_near_truth_equals_the_whole_grid_transform():
             np.testing.assert_array_equal(
                 near_truth(truth, radius), whole_grid_near_truth(truth, radius)
             )
+
+
+@pytest.mark.parametrize("n", [1, 7, 8, 13, 100])
+def test_occupancy_tables_by_their_definitions(n):
+    """The packed bits, the all-occupied voxels and the weighted-occupancy columns, built
+    from the hypothesis-major table, against their direct definitions on (V, N)."""
+    from core.line_scores import _occupancy_columns
+    from core.lines import occupancy_table, packed_occupancy
+
+    rng = np.random.default_rng(n)
+    h = rng.random((n, 6, 5, 4)).astype(np.float32)
+    h[:, 0] = 1.0  # a slab every hypothesis fills
+    h[:, 1] = 0.0  # one none fills
+    h[:, 2, 0, 0] = 0.5  # exactly at the threshold: occupied
+    b = Belief(h)
+    vn = (h.reshape(n, -1) >= 0.5).T
+    assert np.array_equal(occupancy_table(b), vn)
+    assert np.array_equal(packed_occupancy(b), np.packbits(vn, axis=1, bitorder="little"))
+    assert np.array_equal(packed_full(b), vn.all(axis=1))
+    varying, full, table = _occupancy_columns(b)
+    count = vn.sum(axis=1)
+    assert np.array_equal(varying, np.flatnonzero((count > 0) & (count < n)))
+    assert np.array_equal(full, np.flatnonzero(count == n))
+    assert table.dtype == np.float32 and table.flags.c_contiguous
+    assert np.array_equal(table, vn[varying].T.astype(np.float32))
+    bits = packed_occupancy(b)  # hypothesis i's bit, read back
+    i = rng.integers(n)
+    assert np.array_equal((bits[:, i // 8] >> (i % 8)) & 1, vn[:, i].astype(np.uint8))
