@@ -15,7 +15,8 @@
    bounds cached).
 3. **The oracle bound**, ``core.oracle`` (its default economies, and its exact ones:
    ``solver="exact"``) against the straightforward solver (``solver="reference"``) on
-   ``--oracle-objects`` (bundled objects or ``ycb:`` scans), both weight modes: seconds,
+   ``--oracle-objects`` (bundled objects or ``ycb:`` scans), both weight modes (the
+   reference through ``scipy.optimize.minimize``, as before ``core.slsqp``): seconds,
    ratio and the difference of the bound (the issue asks for 20x, within 1e-3); with
    ``--reversed`` also the reference on the same problem with the hypotheses in reverse order,
    which shows how far the reference's own value moves where its path is chaotic.
@@ -27,6 +28,8 @@ Run: ``python bench/bench_study.py [--config docs/study_quick.toml] [--project d
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import json
 import os
 import statistics
@@ -35,6 +38,7 @@ import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 
 STAGES = ("select_s", "probe_s", "update_s", "metrics_s", "write_s")
@@ -111,6 +115,22 @@ def _sample_config(project: Path, k: int, folder: Path) -> tuple[Path, int, int]
     return path, n_inputs * per_input, n_inputs
 
 
+@contextlib.contextmanager
+def _minimize_slsqp() -> Iterator[None]:
+    """Every SLSQP solve through ``scipy.optimize.minimize`` (``core.slsqp.solve(...,
+    direct=False)``): the reference is timed as it was before the direct driver (the same
+    weights bit for bit, tests/test_core_slsqp.py), so its ratio is against the solver the
+    issue measured, not against a reference that got faster too."""
+    from core import slsqp
+
+    solve = slsqp.solve
+    slsqp.solve = functools.partial(solve, direct=False)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        slsqp.solve = solve  # type: ignore[assignment]
+
+
 def _oracle(objects: list[str], reversed_too: bool = False) -> None:
     from threadpoolctl import threadpool_limits
 
@@ -134,7 +154,8 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
                 _, je = oracle_weights(b, inp.ground_truth, solver="exact")
                 te = time.perf_counter() - t0
                 t0 = time.perf_counter()
-                _, jr = oracle_weights(b, inp.ground_truth, solver="reference")
+                with _minimize_slsqp():  # the straightforward solver as the issue found it
+                    _, jr = oracle_weights(b, inp.ground_truth, solver="reference")
                 tr = time.perf_counter() - t0
                 # the same problem with the hypotheses in reverse order: what the reference's
                 # own value is worth where its annealed path is sensitive to rounding
