@@ -47,9 +47,22 @@ def solve(
     ``direct=False`` (or a scipy without the C entry point) calls
     ``scipy.optimize.minimize(method="SLSQP")`` with the same problem: the reference.
     """
-    if not direct or _c_slsqp is None:
-        return _with_minimize(fun_grad, x0, upper=upper, total=total, maxiter=maxiter, ftol=ftol)
     n = int(x0.size)
+    if not direct or _c_slsqp is None:
+        cons: list[dict[str, Any]] = []
+        if total is not None:
+            ones = np.ones(n)
+            cons = [{"type": "eq", "fun": lambda x: x.sum() - total, "jac": lambda x: ones}]
+        res = minimize(
+            fun_grad,
+            x0,
+            jac=True,
+            method="SLSQP",
+            bounds=[(0.0, upper)] * n,
+            constraints=cons,
+            options={"maxiter": maxiter, "ftol": ftol},
+        )
+        return np.asarray(res.x, dtype=np.float64)
     x = np.clip(
         np.asarray(x0, dtype=np.float64).reshape(-1), 0.0, np.inf if upper is None else upper
     )
@@ -93,29 +106,3 @@ def solve(
         else:
             g = np.atleast_1d(g_last)
     return x
-
-
-def _with_minimize(
-    fun_grad: FunGrad,
-    x0: NDArray[np.float64],
-    *,
-    upper: float | None,
-    total: float | None,
-    maxiter: int,
-    ftol: float,
-) -> NDArray[np.float64]:
-    n = int(x0.size)
-    cons: list[dict[str, Any]] = []
-    if total is not None:
-        ones = np.ones(n)
-        cons = [{"type": "eq", "fun": lambda x: x.sum() - total, "jac": lambda x: ones}]
-    res = minimize(
-        fun_grad,
-        x0,
-        jac=True,
-        method="SLSQP",
-        bounds=[(0.0, upper)] * n,
-        constraints=cons,
-        options={"maxiter": maxiter, "ftol": ftol},
-    )
-    return np.asarray(res.x, dtype=np.float64)

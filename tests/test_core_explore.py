@@ -229,31 +229,21 @@ class Passing(ProbeWrapper):
 
 
 class Counting(IdealProbe):
-    """The ideal probe (no table), counting the pre-check's calls."""
+    """The ideal probe (no table: every line feasible), counting its pre-check's calls;
+    ``claims``: what it says of ``rules_out_lines`` (None: the ideal probe's own answer)."""
 
-    def __init__(self, gt):
+    def __init__(self, gt, claims=None):
         super().__init__(gt)
         self.asked = 0
+        self.claims = claims
 
     def feasible(self, targets, approaches):
         self.asked += 1
         return super().feasible(targets, approaches)
 
-
-class AcceptsEveryLine(IdealProbe):
-    """The ideal probe whose pre-check is asked (it overrides ``feasible``) and accepts all."""
-
-    def __init__(self, gt):
-        super().__init__(gt)
-        self.asked = 0
-
-    def feasible(self, targets, approaches):
-        self.asked += 1
-        return np.ones(len(targets), dtype=bool)
-
     @property
     def rules_out_lines(self) -> bool:
-        return True
+        return super().rules_out_lines if self.claims is None else self.claims
 
 
 def test_a_probe_that_rules_out_nothing_is_not_asked_and_changes_nothing():
@@ -262,7 +252,7 @@ def test_a_probe_that_rules_out_nothing_is_not_asked_and_changes_nothing():
     assert not IdealProbe(gt).rules_out_lines and NoApproachFromBelow(gt).rules_out_lines
     assert Passing(NoApproachFromBelow(gt)).rules_out_lines  # a wrapper forwards it
     assert not Passing(IdealProbe(gt)).rules_out_lines
-    asked = AcceptsEveryLine(gt)
+    asked = Counting(gt, claims=True)  # asked every touch, accepts every line
     a = explore(b, gt, asked, make_strategy("variance"), touches=4, seed=0, update="tempered")
     plain = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=4, seed=0,
                     update="tempered")  # fmt: skip
