@@ -6,11 +6,12 @@ each). ``scipy.optimize.minimize`` spends about three times the solver's own wor
 each call (validating bounds and constraints, building a ``ScalarFunction`` with its
 memoising wrappers, copying ``x`` on every evaluation). :func:`solve` drives the very
 same solver, scipy's C port of Kraft's SLSQP (``scipy.optimize._slsqplib.slsqp``,
-scipy >= 1.16), with the same state, workspace, start (``x0`` clipped to the box), the
+scipy 1.17), with the same state, workspace, start (``x0`` clipped to the box), the
 same evaluations at the same points in the same order and the same stopping rule, so it
 returns the same weights bit for bit (tested against ``minimize`` on random problems of
-both kinds). Where that private entry point is missing or has another form (older or
-newer scipy), :func:`solve` calls ``minimize`` itself: the same answer, only slower.
+both kinds). On a scipy release it was not read from (:data:`TESTED_SCIPY`), where that
+private entry point may be missing or take another form, :func:`solve` calls ``minimize``
+itself: the same answer, only slower.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import scipy
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
@@ -26,6 +28,13 @@ try:  # scipy >= 1.16: the C port, called with a state dict
     from scipy.optimize._slsqplib import slsqp as _c_slsqp
 except ImportError:  # pragma: no cover - older scipy: its Fortran routine has another form
     _c_slsqp = None
+
+#: scipy releases whose ``minimize`` this driver reproduces (its state dict, workspace and
+#: evaluation rules read from 1.17.1); any other release takes the ``minimize`` path
+TESTED_SCIPY = ((1, 17),)
+DIRECT = _c_slsqp is not None and tuple(int(x) for x in scipy.__version__.split(".")[:2]) in (
+    TESTED_SCIPY
+)
 
 #: ``fun_grad(x) -> (value, gradient)``: the objective to minimise and its gradient (n,)
 FunGrad = Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64]]]
@@ -44,11 +53,11 @@ def solve(
     """Minimise ``fun_grad`` over ``0 <= x <= upper`` (``None``: no upper bound) and, with
     ``total``, ``sum x = total``; returns SLSQP's last iterate (not clipped).
 
-    ``direct=False`` (or a scipy without the C entry point) calls
+    ``direct=False`` (or a scipy release outside :data:`TESTED_SCIPY`) calls
     ``scipy.optimize.minimize(method="SLSQP")`` with the same problem: the reference.
     """
     n = int(x0.size)
-    if not direct or _c_slsqp is None:
+    if not direct or not DIRECT:
         cons: list[dict[str, Any]] = []
         if total is not None:
             ones = np.ones(n)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy
 
 from core import slsqp
 from core.objective import SoftJaccard
@@ -61,3 +62,21 @@ def test_direct_slsqp_finds_a_known_optimum() -> None:
     c[:] = [0.8, 0.5, -1.0]
     x = slsqp.solve(fun_grad, np.full(3, 1 / 3), upper=None, total=1.0, maxiter=100, ftol=1e-12)
     np.testing.assert_allclose(x, [0.65, 0.35, 0.0], atol=1e-8)
+
+
+def test_the_direct_path_does_not_call_minimize(monkeypatch) -> None:
+    """Where the driver applies (this scipy is one it was read from), ``minimize`` is never
+    called, so the bit-for-bit test above compares two different code paths."""
+    if not slsqp.DIRECT:
+        pytest.skip(f"scipy {scipy.__version__} is not in core.slsqp.TESTED_SCIPY")
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("minimize was called")
+
+    monkeypatch.setattr(slsqp, "minimize", refuse)
+    fun_grad, n = _problem(3)
+    x = slsqp.solve(fun_grad, np.full(n, 1.0 / n), upper=None, total=1.0, maxiter=50, ftol=1e-9)
+    assert x.shape == (n,)
+    with pytest.raises(AssertionError, match="minimize was called"):
+        slsqp.solve(fun_grad, np.full(n, 0.5), upper=1.0, total=None, maxiter=50, ftol=1e-9,
+                    direct=False)  # fmt: skip
