@@ -34,7 +34,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize
 
 from core import slsqp
 from core.belief import Belief, check_mode
@@ -119,32 +118,19 @@ def _slsqp(
 ) -> NDArray[np.float64]:
     """One SLSQP solve over ``n_free`` variables in [0, 1] (normalized: sum = 1 - fixed_sum);
     ``jac``: ``fun`` returns the value and its gradient, else the value only."""
-    if jac:  # scipy's SLSQP driven directly (core.slsqp): minimize's answer, bit for bit
-        # normalized: w >= 0 and sum w = 1 already imply w <= 1, and SLSQP is cheaper per
-        # iteration without the redundant upper bound rows
-        x = slsqp.solve(
-            fun,
-            x0,
-            upper=None if mode == "normalized" else 1.0,
-            total=1.0 - fixed_sum if mode == "normalized" else None,
-            maxiter=maxiter,
-            ftol=1e-9,
-        )
-        return np.clip(x, 0.0, 1.0)
-    cons: list[dict[str, Any]] = []
-    if mode == "normalized":
-        ones = np.ones(n_free)
-        target = 1.0 - fixed_sum
-        cons = [{"type": "eq", "fun": lambda x: x.sum() - target, "jac": lambda x: ones}]
-    res = minimize(
+    # scipy's SLSQP driven directly where the gradient is given (core.slsqp: minimize's
+    # answer, bit for bit). normalized: w >= 0 and sum w = 1 already imply w <= 1, and SLSQP
+    # is cheaper per iteration without the redundant upper bound rows
+    x = slsqp.solve(
         fun,
         x0,
-        method="SLSQP",
-        bounds=[(0.0, None if mode == "normalized" else 1.0)] * n_free,
-        constraints=cons,
-        options={"maxiter": maxiter, "ftol": 1e-9},
+        upper=None if mode == "normalized" else 1.0,
+        total=1.0 - fixed_sum if mode == "normalized" else None,
+        maxiter=maxiter,
+        ftol=1e-9,
+        gradient=jac,
     )
-    return np.clip(res.x, 0.0, 1.0)
+    return np.clip(x, 0.0, 1.0)
 
 
 def _kkt_violators(

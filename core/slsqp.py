@@ -37,7 +37,8 @@ DIRECT = _c_slsqp is not None and tuple(int(x) for x in scipy.__version__.split(
 )
 
 #: ``fun_grad(x) -> (value, gradient)``: the objective to minimise and its gradient (n,)
-FunGrad = Callable[[NDArray[np.float64]], tuple[float, NDArray[np.float64]]]
+#: (the value alone with ``gradient=False``)
+FunGrad = Callable[[NDArray[np.float64]], Any]
 
 
 def solve(
@@ -49,15 +50,18 @@ def solve(
     maxiter: int,
     ftol: float,
     direct: bool = True,
+    gradient: bool = True,
 ) -> NDArray[np.float64]:
     """Minimise ``fun_grad`` over ``0 <= x <= upper`` (``None``: no upper bound) and, with
     ``total``, ``sum x = total``; returns SLSQP's last iterate (not clipped).
 
     ``direct=False`` (or a scipy release outside :data:`TESTED_SCIPY`) calls
     ``scipy.optimize.minimize(method="SLSQP")`` with the same problem: the reference.
+    ``gradient=False``: ``fun_grad`` returns the value only and ``minimize`` estimates the
+    gradient by finite differences (always through ``minimize``: the thesis's fmincon port).
     """
     n = int(x0.size)
-    if not direct or not DIRECT:
+    if not direct or not DIRECT or not gradient:
         cons: list[dict[str, Any]] = []
         if total is not None:
             ones = np.ones(n)
@@ -65,7 +69,7 @@ def solve(
         res = minimize(
             fun_grad,
             x0,
-            jac=True,
+            jac=True if gradient else None,
             method="SLSQP",
             bounds=[(0.0, upper)] * n,
             constraints=cons,
