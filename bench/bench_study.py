@@ -19,10 +19,13 @@
    reference through ``scipy.optimize.minimize``, as before ``core.slsqp``): seconds,
    ratio and the difference of the bound (the issue asks for 20x, within 1e-3); with
    ``--reversed`` also the reference on the same problem with the hypotheses in reverse order,
-   which shows how far the reference's own value moves where its path is chaotic.
+   which shows how far the reference's own value moves where its path is chaotic; with
+   ``--filed REV`` also the bound as the tree at commit ``REV`` computes it (checked out in a
+   temporary git worktree, run in a subprocess on the same hypotheses and truth, one thread):
+   issue 17 asks for 20x against the bound of the day it was filed (c3aad06).
 
 Run: ``python bench/bench_study.py [--config docs/study_quick.toml] [--project docs/study.toml]
-[--sample 2] [--oracle-objects mug,banana,bowl] [--workers 2]``.
+[--sample 2] [--oracle-objects mug,banana,bowl] [--workers 2] [--filed c3aad06]``.
 """
 
 from __future__ import annotations
@@ -131,7 +134,58 @@ def _minimize_slsqp() -> Iterator[None]:
         slsqp.solve = solve  # type: ignore[assignment]
 
 
-def _oracle(objects: list[str], reversed_too: bool = False) -> None:
+#: what the worktree's subprocess runs: its own ``core.metrics.oracle_weights`` on the saved
+#: problem, one thread, timed around the call only (imports and loading are not counted)
+_FILED_SCRIPT = """
+import json, sys, time
+import numpy as np
+from threadpoolctl import threadpool_limits
+from core.belief import Belief
+from core.metrics import oracle_weights
+d = np.load(sys.argv[1])
+b = Belief(d["h"], mode=sys.argv[2])
+with threadpool_limits(limits=1):
+    t0 = time.perf_counter()
+    _, j = oracle_weights(b, d["g"])
+    t = time.perf_counter() - t0
+print(json.dumps({"j": float(j), "t": t}))
+"""
+
+
+@contextlib.contextmanager
+def _worktree(rev: str) -> Iterator[Path]:
+    """The tree at ``rev`` checked out in a temporary git worktree (removed afterwards)."""
+    repo = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", "--quiet",
+                        str(tree), rev], check=True)  # fmt: skip
+        try:
+            yield tree
+        finally:
+            subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(tree)],
+                           check=False)  # fmt: skip
+
+
+def _filed_bound(tree: Path, problem: Path, mode: str) -> tuple[float, float]:
+    """(bound, seconds) of the tree at ``tree`` on the saved ``problem``."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1"}  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", _FILED_SCRIPT, str(problem), mode], cwd=tree,
+                         env=env, check=True, capture_output=True, text=True).stdout  # fmt: skip
+    row = json.loads(out.strip().splitlines()[-1])
+    return float(row["j"]), float(row["t"])
+
+
+def _oracle(objects: list[str], reversed_too: bool = False, filed: str | None = None) -> None:
+    with contextlib.ExitStack() as stack:
+        tree = stack.enter_context(_worktree(filed)) if filed else None
+        _oracle_in(objects, reversed_too, tree, filed)
+
+
+def _oracle_in(
+    objects: list[str], reversed_too: bool, tree: Path | None, filed: str | None
+) -> None:
     from threadpoolctl import threadpool_limits
 
     from core.belief import Belief
@@ -140,8 +194,12 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
     from core.metrics import oracle_weights
 
     print("\noracle bound: core.oracle vs the reference solver (one thread, same session)")
+    import numpy as np
+
     ratios, diffs = [], []
     totals = [0.0, 0.0, 0.0]  # fast, exact, reference
+    filed_ratios, filed_diffs, filed_total = [], [], 0.0
+    scratch = Path(tempfile.mkdtemp(prefix="bench_oracle_"))
     with threadpool_limits(limits=1):
         for name in objects:
             inp = Resolver(RunConfig(object=name)).inputs()
@@ -164,6 +222,15 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
                     rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
                     _, jrev = oracle_weights(rev, inp.ground_truth, solver="reference")
                     extra = f"  (reference, hypotheses reversed: {jrev - jr:+.1e})"
+                if tree is not None:
+                    problem = scratch / "problem.npz"
+                    np.savez(problem, h=inp.hypotheses, g=np.asarray(inp.ground_truth))
+                    jd, td = _filed_bound(tree, problem, mode)
+                    filed_ratios.append(td / tf)
+                    filed_diffs.append(jf - jd)
+                    filed_total += td
+                    extra += (f"  (filed {filed}: {td:6.2f} s, x{td / tf:5.1f}, bound "
+                              f"{jf - jd:+.1e})")  # fmt: skip
                 ratios.append(tr / tf)
                 diffs.append(jf - jr)
                 totals = [x + y for x, y in zip(totals, (tf, te, tr), strict=True)]
@@ -174,6 +241,14 @@ def _oracle(objects: list[str], reversed_too: bool = False) -> None:
           f"all bounds x{totals[2] / totals[0]:.1f}: fast {totals[0]:.1f} s, exact "
           f"{totals[1]:.1f} s, reference {totals[2]:.1f} s); largest |difference| "
           f"{max(abs(d) for d in diffs):.1e}, largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
+    if filed_ratios:
+        print(f"  against the tree at {filed} (the bound when issue 17 was filed): median "
+              f"x{statistics.median(filed_ratios):.1f} (min x{min(filed_ratios):.1f}, all bounds "
+              f"x{filed_total / totals[0]:.1f}: {filed_total:.1f} s against {totals[0]:.1f} s); "
+              f"largest |difference| {max(abs(d) for d in filed_diffs):.1e}")  # fmt: skip
+    for f in scratch.glob("*"):
+        f.unlink()
+    scratch.rmdir()
 
 
 def main() -> None:
@@ -188,6 +263,8 @@ def main() -> None:
     )
     ap.add_argument("--reversed", action="store_true",
                     help="also the reference on the hypotheses in reverse order (its own spread)")  # fmt: skip
+    ap.add_argument("--filed", default=None, metavar="REV",
+                    help="also time the bound of the tree at commit REV (issue 17: c3aad06)")  # fmt: skip
     args = ap.parse_args()
     skip = set(filter(None, args.skip.split(",")))
 
@@ -220,7 +297,7 @@ def main() -> None:
                   f"(a run {per_run:.2f} s of a worker, all included; an input "
                   f"{per_input:.2f} s)")  # fmt: skip
     if "oracle" not in skip:
-        _oracle([o for o in args.oracle_objects.split(",") if o], args.reversed)
+        _oracle([o for o in args.oracle_objects.split(",") if o], args.reversed, args.filed)
 
 
 if __name__ == "__main__":
