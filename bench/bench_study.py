@@ -158,8 +158,11 @@ def _worktree(rev: str) -> Iterator[Path]:
     repo = Path(__file__).resolve().parent.parent
     with tempfile.TemporaryDirectory() as tmp:
         tree = Path(tmp) / "tree"
-        subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", "--quiet",
-                        str(tree), rev], check=True)  # fmt: skip
+        made = subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", "--quiet",
+                               str(tree), rev], capture_output=True, text=True)  # fmt: skip
+        if made.returncode != 0:
+            raise SystemExit(f"--filed {rev}: git could not check it out in a worktree "
+                             f"({made.stderr.strip().splitlines()[-1] if made.stderr.strip() else 'no message'})")  # fmt: skip
         try:
             yield tree
         finally:
