@@ -182,13 +182,23 @@ def _filed_bound(tree: Path, problem: Path, mode: str) -> tuple[float, float]:
 
 def _oracle(objects: list[str], reversed_too: bool = False, filed: str | None = None) -> None:
     with contextlib.ExitStack() as stack:
-        tree = stack.enter_context(_worktree(filed)) if filed else None
-        _oracle_in(objects, reversed_too, tree, filed)
+        tree = scratch = None
+        if filed:
+            tree = stack.enter_context(_worktree(filed))
+            scratch = Path(stack.enter_context(tempfile.TemporaryDirectory()))
+        _oracle_in(objects, reversed_too, filed, tree, scratch)
 
 
 def _oracle_in(
-    objects: list[str], reversed_too: bool, tree: Path | None, filed: str | None
+    objects: list[str],
+    reversed_too: bool,
+    filed: str | None,
+    tree: Path | None,
+    scratch: Path | None,
 ) -> None:
+    """The oracle table; with ``tree`` (the ``filed`` revision's worktree) also its bound,
+    on problems saved under ``scratch``."""
+    import numpy as np
     from threadpoolctl import threadpool_limits
 
     from core.belief import Belief
@@ -197,15 +207,15 @@ def _oracle_in(
     from core.metrics import oracle_weights
 
     print("\noracle bound: core.oracle vs the reference solver (one thread, same session)")
-    import numpy as np
-
     ratios, diffs = [], []
     totals = [0.0, 0.0, 0.0]  # fast, exact, reference
     filed_ratios, filed_diffs, filed_total = [], [], 0.0
-    scratch = Path(tempfile.mkdtemp(prefix="bench_oracle_"))
     with threadpool_limits(limits=1):
         for name in objects:
             inp = Resolver(RunConfig(object=name)).inputs()
+            if tree is not None and scratch is not None:  # one problem file, both modes
+                problem = scratch / "problem.npz"
+                np.savez(problem, h=inp.hypotheses, g=np.asarray(inp.ground_truth))
             for mode in ("normalized", "unnormalized"):
                 b = Belief(inp.hypotheses, mode=mode)
                 t0 = time.perf_counter()
@@ -225,9 +235,7 @@ def _oracle_in(
                     rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
                     _, jrev = oracle_weights(rev, inp.ground_truth, solver="reference")
                     extra = f"  (reference, hypotheses reversed: {jrev - jr:+.1e})"
-                if tree is not None:
-                    problem = scratch / "problem.npz"
-                    np.savez(problem, h=inp.hypotheses, g=np.asarray(inp.ground_truth))
+                if tree is not None and scratch is not None:
                     jd, td = _filed_bound(tree, problem, mode)
                     filed_ratios.append(td / tf)
                     filed_diffs.append(jf - jd)
@@ -249,9 +257,6 @@ def _oracle_in(
               f"x{statistics.median(filed_ratios):.1f} (min x{min(filed_ratios):.1f}, all bounds "
               f"x{filed_total / totals[0]:.1f}: {filed_total:.1f} s against {totals[0]:.1f} s); "
               f"largest |difference| {max(abs(d) for d in filed_diffs):.1e}")  # fmt: skip
-    for f in scratch.glob("*"):
-        f.unlink()
-    scratch.rmdir()
 
 
 def main() -> None:
