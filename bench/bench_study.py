@@ -22,7 +22,11 @@
    which shows how far the reference's own value moves where its path is chaotic; with
    ``--filed REV`` also the bound as the tree at commit ``REV`` computes it (checked out in a
    temporary git worktree, run in a subprocess on the same hypotheses and truth, one thread):
-   issue 17 asks for 20x against the bound of the day it was filed (c3aad06).
+   issue 17 asks for 20x against the bound of the day it was filed (c3aad06). The fast bound
+   is timed with its coordinate steps on the hard Jaccard (``core.hard_jaccard``, the default)
+   and without them; the exact and reference solvers run without them (the annealed path as
+   the issue measured it), so "bound" compares the default bound with the old one (it may
+   only be higher, by what the steps add) and "annealed" the two annealed paths.
 
 Run: ``python bench/bench_study.py [--config docs/study_quick.toml] [--project docs/study.toml]
 [--sample 2] [--oracle-objects mug,banana,bowl] [--workers 2] [--filed c3aad06]``.
@@ -207,8 +211,9 @@ def _oracle_in(
     from core.metrics import oracle_weights
 
     print("\noracle bound: core.oracle vs the reference solver (one thread, same session)")
-    ratios, diffs = [], []
+    ratios, diffs, path_diffs, rises = [], [], [], []
     totals = [0.0, 0.0, 0.0]  # fast, exact, reference
+    annealed_total = 0.0
     filed_ratios, filed_diffs, filed_total = [], [], 0.0
     with threadpool_limits(limits=1):
         for name in objects:
@@ -222,18 +227,23 @@ def _oracle_in(
                 _, jf = oracle_weights(b, inp.ground_truth)
                 tf = time.perf_counter() - t0
                 t0 = time.perf_counter()
-                _, je = oracle_weights(b, inp.ground_truth, solver="exact")
+                _, ja = oracle_weights(b, inp.ground_truth, polish=False)
+                ta = time.perf_counter() - t0
+                t0 = time.perf_counter()
+                _, je = oracle_weights(b, inp.ground_truth, solver="exact", polish=False)
                 te = time.perf_counter() - t0
                 t0 = time.perf_counter()
                 with _minimize_slsqp():  # the straightforward solver as the issue found it
-                    _, jr = oracle_weights(b, inp.ground_truth, solver="reference")
+                    _, jr = oracle_weights(b, inp.ground_truth, solver="reference", polish=False)
                 tr = time.perf_counter() - t0
                 # the same problem with the hypotheses in reverse order: what the reference's
                 # own value is worth where its annealed path is sensitive to rounding
                 extra = ""
                 if reversed_too:
                     rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
-                    _, jrev = oracle_weights(rev, inp.ground_truth, solver="reference")
+                    _, jrev = oracle_weights(
+                        rev, inp.ground_truth, solver="reference", polish=False
+                    )
                     extra = f"  (reference, hypotheses reversed: {jrev - jr:+.1e})"
                 if tree is not None and scratch is not None:
                     jd, td = _filed_bound(tree, problem, mode)
@@ -244,19 +254,27 @@ def _oracle_in(
                               f"{jf - jd:+.1e})")  # fmt: skip
                 ratios.append(tr / tf)
                 diffs.append(jf - jr)
+                path_diffs.append(ja - jr)
+                rises.append(jf - ja)
+                annealed_total += ta
                 totals = [x + y for x, y in zip(totals, (tf, te, tr), strict=True)]
-                print(f"  {name:20s} {mode:12s} fast {tf:6.2f} s  exact {te:6.2f} s  reference "
-                      f"{tr:6.2f} s  x{tr / tf:5.1f}  bound {jf:.5f} - {jr:.5f} = {jf - jr:+.1e}"
-                      f"  (exact {je - jr:+.1e}){extra}", flush=True)  # fmt: skip
+                print(f"  {name:20s} {mode:12s} fast {tf:6.2f} s (annealed {ta:6.2f} s)  exact "
+                      f"{te:6.2f} s  reference {tr:6.2f} s  x{tr / tf:5.1f}  bound {jf:.5f} - "
+                      f"{jr:.5f} = {jf - jr:+.1e}  (steps {jf - ja:+.1e}; annealed "
+                      f"{ja - jr:+.1e}, exact {je - jr:+.1e}){extra}", flush=True)  # fmt: skip
     print(f"  median speed-up x{statistics.median(ratios):.1f} (min x{min(ratios):.1f}, "
-          f"all bounds x{totals[2] / totals[0]:.1f}: fast {totals[0]:.1f} s, exact "
-          f"{totals[1]:.1f} s, reference {totals[2]:.1f} s); largest |difference| "
-          f"{max(abs(d) for d in diffs):.1e}, largest shortfall {min(0.0, min(diffs)):+.1e}")  # fmt: skip
+          f"all bounds x{totals[2] / totals[0]:.1f}: fast {totals[0]:.1f} s (annealed only "
+          f"{annealed_total:.1f} s), exact {totals[1]:.1f} s, reference {totals[2]:.1f} s); "
+          f"largest shortfall {min(0.0, min(diffs)):+.1e}, of the annealed path "
+          f"{min(0.0, min(path_diffs)):+.1e}; the coordinate steps raised "
+          f"{sum(r > 0 for r in rises)} of {len(rises)} bounds, by up to {max(rises):+.1e} "
+          f"(mean {statistics.mean(rises):+.1e})")  # fmt: skip
     if filed_ratios:
         print(f"  against the tree at {filed} (the bound when issue 17 was filed): median "
               f"x{statistics.median(filed_ratios):.1f} (min x{min(filed_ratios):.1f}, all bounds "
               f"x{filed_total / totals[0]:.1f}: {filed_total:.1f} s against {totals[0]:.1f} s); "
-              f"largest |difference| {max(abs(d) for d in filed_diffs):.1e}")  # fmt: skip
+              f"largest shortfall {min(0.0, min(filed_diffs)):+.1e}, largest rise "
+              f"{max(filed_diffs):+.1e}")  # fmt: skip
 
 
 def main() -> None:

@@ -7,6 +7,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.belief import Belief, check_mode
 from core.errors import ConfigError, GridError
+from core.hard_jaccard import coordinate_ascent
 from core.optimise import DEFAULT_ANNEAL, Anneal, optimise_weights
 from core.oracle import EXACT, FAST, anneal_starts
 from core.probe import validate_ground_truth
@@ -59,6 +60,7 @@ def oracle_weights(
     starts: int = ORACLE_STARTS,
     seed: int = 0,
     solver: str = "fast",
+    polish: bool = True,
 ) -> tuple[NDArray[np.float64], float]:
     """Weights optimised against the full ground truth (every voxel observed).
 
@@ -80,7 +82,28 @@ def oracle_weights(
     (:data:`core.oracle.EXACT`: the same SLSQP calls over the free weights and the
     unsaturated columns); ``"reference"`` with :func:`core.optimise.optimise_weights`,
     one start after another.
+
+    ``polish`` (default): every start's annealed weights are then raised by exact
+    coordinate steps on the hard Jaccard itself (:func:`core.hard_jaccard.coordinate_ascent`),
+    which the annealed soft index only approximates; never lower, and on some
+    objects several hundredths higher (``bench/bench_study.py``).
     """
+    w, j, _ = _oracle(belief, ground_truth, mode, anneal, starts, seed, solver, polish)
+    return w, j
+
+
+def _oracle(
+    belief: Belief,
+    ground_truth: ArrayLike,
+    mode: str | None,
+    anneal: Anneal,
+    starts: int,
+    seed: int,
+    solver: str,
+    polish: bool,
+) -> tuple[NDArray[np.float64], float, float]:
+    """:func:`oracle_weights`'s weights and hard Jaccard, and the best hard Jaccard of the
+    annealed weights before the coordinate steps."""
     g = _check_pair(belief, ground_truth).reshape(-1)
     mode = check_mode(mode or belief.mode)
     flat = belief.flat_hypotheses
@@ -116,18 +139,33 @@ def oracle_weights(
         raise ConfigError(
             f"oracle solver {solver!r} is unknown, expected 'fast', 'exact' or 'reference'"
         )
+    j_annealed = j
+    done: list[NDArray[np.float64]] = []  # starts that merged end on the same weights
     for w_k in finals:
+        if any(np.array_equal(w_k, seen) for seen in done):
+            continue
+        done.append(w_k)
         j_k = jaccard((w_k @ flat) >= 0.5, g)
+        j_annealed = max(j_annealed, j_k)
+        if polish:
+            w_k, _ = coordinate_ascent(w_k, s_obs, observed.astype(bool), mode)
+            j_k = jaccard((w_k @ flat) >= 0.5, g)
         if j_k > j:
             w, j = w_k, j_k
-    return w, float(j)
+    return w, float(j), float(j_annealed)
 
 
 def upper_bounds(belief: Belief, ground_truth: ArrayLike) -> dict[str, float]:
-    """``{"best_single": J, "oracle_weights": J, "oracle_starts": k}`` for this belief
-    and ground truth (``oracle_starts``: how many starting points the oracle tried)."""
+    """``{"best_single": J, "oracle_weights": J, "oracle_annealed": J, "oracle_starts": k}``
+    for this belief and ground truth (``oracle_annealed``: the oracle's annealed weights
+    before its coordinate steps on the hard Jaccard; ``oracle_starts``: how many starting
+    points the oracle tried)."""
+    _, j, j_annealed = _oracle(
+        belief, ground_truth, None, DEFAULT_ANNEAL, ORACLE_STARTS, 0, "fast", True
+    )
     return {
         "best_single": best_single(belief, ground_truth)[1],
-        "oracle_weights": oracle_weights(belief, ground_truth)[1],
+        "oracle_weights": j,
+        "oracle_annealed": j_annealed,
         "oracle_starts": float(ORACLE_STARTS),
     }

@@ -297,7 +297,8 @@ def test_upper_bounds():
     others = np.delete(h, true_i, axis=0)
     b2 = Belief(others, mode="unnormalized")
     ub = upper_bounds(b2, gt)
-    assert set(ub) == {"best_single", "oracle_weights", "oracle_starts"}
+    assert set(ub) == {"best_single", "oracle_weights", "oracle_annealed", "oracle_starts"}
+    assert ub["oracle_weights"] >= ub["oracle_annealed"] >= ub["best_single"]
     assert ub["oracle_starts"] == 3
     assert ub["best_single"] < 1.0
     assert ub["oracle_weights"] >= ub["best_single"]

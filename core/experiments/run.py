@@ -105,7 +105,9 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
     runs). ``seconds`` is what computing it took, when it was computed.
     """
     key = content_key(
-        "upper_bounds-v5",  # v3: best of several starts; v4: core.oracle; v5: its near-boundary economies
+        # v3: best of several starts; v4: core.oracle; v5: its near-boundary economies;
+        # v6: coordinate steps on the hard Jaccard after the annealing
+        "upper_bounds-v6",
         np.ascontiguousarray(belief.hypotheses),
         np.ascontiguousarray(ground_truth, dtype=bool),
         str(belief.mode),
@@ -116,6 +118,7 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
         return {
             "best_single": float(cached["best_single"]),
             "oracle_weights": float(cached["oracle_weights"]),
+            "oracle_annealed": float(cached["oracle_annealed"]),
             "oracle_starts": int(cached["oracle_starts"]),
             "seconds": float(cached.get("seconds", float("nan"))),
         }
@@ -128,6 +131,7 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
     out = {
         "best_single": float(ub["best_single"]),
         "oracle_weights": float(ub["oracle_weights"]),
+        "oracle_annealed": float(ub["oracle_annealed"]),
         "oracle_starts": int(ub["oracle_starts"]),
         "seconds": time.perf_counter() - t0,
     }
