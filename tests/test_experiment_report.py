@@ -135,6 +135,10 @@ def test_report_errors_name_the_folder(tmp_path):
         find_runs(tmp_path)
     with pytest.raises(ResultsError, match="no such results folder"):
         find_runs(tmp_path / "missing")
+    (tmp_path / "a_file.json").write_text("{}")
+    with pytest.raises(ResultsError, match="a_file.json: is a file, expected a results folder"):
+        find_runs(tmp_path / "a_file.json")
+    (tmp_path / "a_file.json").unlink()
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "summary.json").write_text("{oops")
     with pytest.raises(ResultsError, match=r"no finished runs.*x/summary.json: not valid JSON"):

@@ -54,6 +54,8 @@ def find_runs(root: str | Path, skipped: list[str] | None = None) -> list[RunSum
     (``name@sha256[:8]``).
     """
     root = Path(root)
+    if root.exists() and not root.is_dir():
+        raise ResultsError(f"{root}: is a file, expected a results folder")
     if not root.is_dir():
         raise ResultsError(f"{root}: no such results folder")
     runs = []
