@@ -7,7 +7,7 @@ A run's folder holds (a stable contract; outside scripts read these):
     (list, index 0 = before any touch), ``jaccard_hidden`` (the same on the
     voxels the view did not observe; NaN without view masks), ``chamfer_mm``
     and ``fscore`` (lists like ``jaccard``) with ``fscore_threshold_mm``, ``upper_bounds`` (``best_single``,
-    ``oracle_weights``), ``outcomes`` (counts per outcome), ``global_entropy``
+    ``oracle_weights``, ``oracle_annealed``, ``oracle_starts``), ``outcomes`` (counts per outcome), ``global_entropy``
     (list like ``jaccard``), ``repeats`` (per touch, 1 where it repeated an earlier one,
     index 0 = touch 1) and ``effective_hypotheses`` (list like ``jaccard``: ``1 / sum(w_hat^2)``),
     ``timings`` (seconds), ``grid``, ``object`` and,
