@@ -71,21 +71,20 @@ def line_search(
         reached (so no column lies on 0.5 there).
     """
     n1 = int(np.count_nonzero(observed))
-    cols = np.flatnonzero(d != 0.0)
-    crossing = (0.5 - c[cols]) / d[cols]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossing = (0.5 - c) / d  # +-inf or nan where d == 0: never inside (lo, hi)
+    rising = d > 0.0
     # just above t = lo: a still column is on where c >= 0.5; a moving one where it
     # rises and has crossed by lo, or falls and crosses later
-    on_lo = c >= 0.5
-    rising = d[cols] > 0.0
-    on_lo[cols] = np.where(rising, crossing <= lo, crossing > lo)
-    inside = (crossing > lo) & (crossing < hi)
-    cols, crossing = cols[inside], crossing[inside]
+    on_lo = np.where(rising, crossing <= lo, np.where(d < 0.0, crossing > lo, c >= 0.5))
+    cols = np.flatnonzero((crossing > lo) & (crossing < hi))
+    crossing = crossing[cols]
     order = np.argsort(crossing)
     cols, crossing = cols[order], crossing[order]
     # each crossing turns its column on (d > 0) or off (d < 0) for every larger t
     inter0 = int(np.count_nonzero(on_lo & observed))
     false0 = int(np.count_nonzero(on_lo & ~observed))
-    sign = np.where(d[cols] > 0.0, 1, -1)
+    sign = np.where(rising[cols], 1, -1)
     hit = observed[cols]
     inter = np.concatenate(([inter0], inter0 + np.cumsum(np.where(hit, sign, 0))))
     false = np.concatenate(([false0], false0 + np.cumsum(np.where(hit, 0, sign))))
