@@ -154,3 +154,28 @@ def test_on_a_bundled_object_the_steps_raise_the_bound_to_a_coordinate_optimum()
     assert hard_jaccard(c, truth) == pytest.approx(j)
     for i in range(b.n):
         assert _brute_line(c, s[i], truth, -w[i], 1 - w[i]) <= j + 1e-12
+
+
+@pytest.mark.parametrize("mode", ["normalized", "unnormalized"])
+def test_coordinate_ascent_edge_cases(mode):
+    # an empty truth: the best is nothing on (J = 1 once no column is on)
+    s = np.array([[0.9, 0.8, 0.1], [0.2, 0.7, 0.6]])
+    empty = np.zeros(3, bool)
+    w0 = np.array([0.5, 0.5])
+    w, j = coordinate_ascent(w0, s, empty, mode)
+    assert j == hard_jaccard(w @ s, empty)
+    assert j >= hard_jaccard(w0 @ s, empty)
+    if mode == "unnormalized":
+        assert j == 1.0  # every weight can go to 0
+    # one hypothesis; all-zero hypotheses (no direction moves any column)
+    truth = np.array([True, False, True])
+    w, j = coordinate_ascent(np.ones(1), s[:1], truth, mode)
+    # w = 1: columns 0 and 1 on, J = 1/3; the box lets w fall into [0.5 / 0.9, 0.5 / 0.8),
+    # where only column 0 is on: J = 1/2; the simplex holds w at 1
+    assert w.shape == (1,)
+    if mode == "unnormalized":
+        assert j == pytest.approx(0.5) and 0.5 / 0.9 <= w[0] < 0.5 / 0.8
+    else:
+        assert j == pytest.approx(1 / 3) and w[0] == 1.0
+    w, j = coordinate_ascent(np.full(2, 0.5), np.zeros((2, 3)), truth, mode)
+    assert j == 0.0 and np.array_equal(w, np.full(2, 0.5))
