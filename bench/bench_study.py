@@ -15,7 +15,8 @@
    bounds cached).
 3. **The oracle bound**, ``core.oracle`` (its default economies, and its exact ones:
    ``solver="exact"``) against the straightforward solver (``solver="reference"``) on
-   ``--oracle-objects`` (bundled objects or ``ycb:`` scans), both weight modes (the
+   ``--oracle-objects`` (bundled objects or ``ycb:`` scans; ``issue``: every bundled object
+   and the 12 scans of ``docs/study_physical.toml``, the set issue 17 names), both weight modes (the
    reference through ``scipy.optimize.minimize``, as before ``core.slsqp``): seconds,
    ratio and the difference of the bound (the issue asks for 20x, within 1e-3); with
    ``--reversed`` also the reference on the same problem with the hypotheses in reverse order,
@@ -277,6 +278,22 @@ def _oracle_in(
               f"{max(filed_diffs):+.1e}")  # fmt: skip
 
 
+def _oracle_objects(spec: str) -> list[str]:
+    """The comma list of ``--oracle-objects``; ``issue`` stands for every bundled object and
+    the scans of docs/study_physical.toml."""
+    names: list[str] = []
+    for item in (s.strip() for s in spec.split(",")):
+        if item == "issue":
+            from core.objects import list_objects
+
+            repo = Path(__file__).resolve().parent.parent
+            physical = tomllib.loads((repo / "docs" / "study_physical.toml").read_text())
+            names += list(list_objects()) + list(physical["objects"])
+        elif item:
+            names.append(item)
+    return names
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--config", default="docs/study_quick.toml")
@@ -323,7 +340,7 @@ def main() -> None:
                   f"(a run {per_run:.2f} s of a worker, all included; an input "
                   f"{per_input:.2f} s)")  # fmt: skip
     if "oracle" not in skip:
-        _oracle([o for o in args.oracle_objects.split(",") if o], args.reversed, args.filed)
+        _oracle(_oracle_objects(args.oracle_objects), args.reversed, args.filed)
 
 
 if __name__ == "__main__":
