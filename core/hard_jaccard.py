@@ -41,7 +41,10 @@ _RISE = 1e-12
 
 
 def hard_jaccard(c: NDArray[np.float64], observed: NDArray[np.bool_]) -> float:
-    """Hard Jaccard of ``c >= 0.5`` against ``observed`` (both (M,); both empty -> 1.0)."""
+    """Hard Jaccard of ``c >= 0.5`` against ``observed`` (both (M,); both empty -> 1.0).
+
+    :func:`core.metrics.jaccard` of the projected shape, without its checks (it is called on
+    every step); not that function itself, which imports this module."""
     on = c >= 0.5
     union = int(np.count_nonzero(observed)) + int(np.count_nonzero(on & ~observed))
     if union == 0:

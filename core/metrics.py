@@ -88,19 +88,21 @@ def oracle_weights(
     which the annealed soft index only approximates; never lower, and on some
     objects several hundredths higher (``bench/bench_study.py``).
     """
-    w, j, _ = _oracle(belief, ground_truth, mode, anneal, starts, seed, solver, polish)
+    w, j, _ = _oracle(belief, ground_truth, mode=mode, anneal=anneal, starts=starts, seed=seed,
+                      solver=solver, polish=polish)  # fmt: skip
     return w, j
 
 
 def _oracle(
     belief: Belief,
     ground_truth: ArrayLike,
-    mode: str | None,
-    anneal: Anneal,
-    starts: int,
-    seed: int,
-    solver: str,
-    polish: bool,
+    *,
+    mode: str | None = None,
+    anneal: Anneal = DEFAULT_ANNEAL,
+    starts: int = ORACLE_STARTS,
+    seed: int = 0,
+    solver: str = "fast",
+    polish: bool = True,
 ) -> tuple[NDArray[np.float64], float, float]:
     """:func:`oracle_weights`'s weights and hard Jaccard, and the best hard Jaccard of the
     annealed weights before the coordinate steps."""
@@ -148,8 +150,8 @@ def _oracle(
         j_k = jaccard((w_k @ flat) >= 0.5, g)
         j_annealed = max(j_annealed, j_k)
         if polish:
-            w_k, _ = coordinate_ascent(w_k, s_obs, observed.astype(bool), mode)
-            j_k = jaccard((w_k @ flat) >= 0.5, g)
+            # its Jaccard on the columns is the grid's: the left-out voxels stay empty
+            w_k, j_k = coordinate_ascent(w_k, s_obs, observed.astype(bool), mode)
         if j_k > j:
             w, j = w_k, j_k
     return w, float(j), float(j_annealed)
@@ -160,9 +162,7 @@ def upper_bounds(belief: Belief, ground_truth: ArrayLike) -> dict[str, float]:
     for this belief and ground truth (``oracle_annealed``: the oracle's annealed weights
     before its coordinate steps on the hard Jaccard; ``oracle_starts``: how many starting
     points the oracle tried)."""
-    _, j, j_annealed = _oracle(
-        belief, ground_truth, None, DEFAULT_ANNEAL, ORACLE_STARTS, 0, "fast", True
-    )
+    _, j, j_annealed = _oracle(belief, ground_truth)
     return {
         "best_single": best_single(belief, ground_truth)[1],
         "oracle_weights": j,

@@ -142,11 +142,10 @@ def test_on_a_bundled_object_the_steps_raise_the_bound_to_a_coordinate_optimum()
     from core.experiments.config import RunConfig
     from core.experiments.inputs import Resolver
     from core.metrics import _oracle
-    from core.optimise import DEFAULT_ANNEAL
 
     inp = Resolver(RunConfig(object="cup", resolution=20, n=20)).inputs()
     b = Belief(inp.hypotheses, mode="unnormalized")
-    w, j, j_annealed = _oracle(b, inp.ground_truth, None, DEFAULT_ANNEAL, 3, 0, "fast", True)
+    w, j, j_annealed = _oracle(b, inp.ground_truth)
     assert j > j_annealed + 0.01
     truth = np.asarray(inp.ground_truth, bool).reshape(-1)
     s = b.flat_hypotheses.astype(np.float64)
