@@ -56,7 +56,7 @@ def test_missing_unreadable_and_missing_keys(tmp_path):
     with pytest.raises(HypothesisError, match="nope.npz: no such"):
         load_hypotheses(tmp_path / "nope.npz")
     (tmp_path / "junk.npz").write_bytes(b"not a zip file")
-    with pytest.raises(HypothesisError, match="junk.npz: unreadable"):
+    with pytest.raises(HypothesisError, match="junk.npz: not an .npz or .npy file"):
         load_hypotheses(tmp_path / "junk.npz")
     np.savez(tmp_path / "nokeys.npz", hypotheses=_h())
     with pytest.raises(HypothesisError, match="missing key.*origin"):
@@ -114,3 +114,20 @@ def test_pickled_object_arrays_are_a_one_line_error(tmp_path):
         load_hypotheses(tmp_path / "pickled.npz")
     except HypothesisError as exc:
         assert "\n" not in str(exc) and "numeric" in str(exc)
+
+
+def test_a_file_that_is_neither_npz_nor_npy_is_named_for_what_it_is(tmp_path):
+    # numpy calls any file without a zip or NPY header "pickled (object) data"; the
+    # message says what the file is not instead
+    (tmp_path / "text.npz").write_text("hypotheses = [0, 1]\n")
+    (tmp_path / "empty.npy").write_bytes(b"")
+    for name in ("text.npz", "empty.npy"):
+        with pytest.raises(HypothesisError, match=rf"{name}: not an .npz or .npy file") as err:
+            load_hypotheses(tmp_path / name, grid=G)
+        assert "\n" not in str(err.value) and "pickled" not in str(err.value)
+    # a truncated archive still has the zip header: numpy's own reason, on one line
+    good = tmp_path / "good.npz"
+    np.savez(good, hypotheses=_h(), origin=np.zeros(3), pitch=0.01)
+    (tmp_path / "cut.npz").write_bytes(good.read_bytes()[:40])
+    with pytest.raises(HypothesisError, match=r"cut.npz: unreadable as .npz/.npy"):
+        load_hypotheses(tmp_path / "cut.npz")

@@ -24,6 +24,8 @@ from core.view import DepthView
 
 _PICKLED = "Object arrays cannot be loaded"  # numpy: an object array, allow_pickle=False
 _NUMERIC = "a numeric (not object) array"
+_ZIP_MAGIC = b"PK"  # .npz: a zip archive (local file header or an empty archive)
+_NPY_MAGIC = b"\x93NUMPY"
 
 
 @dataclass
@@ -101,6 +103,14 @@ def load_hypotheses(path: str | os.PathLike[str], grid: Grid | None = None) -> H
     p = Path(path)
     if not p.is_file():
         raise HypothesisError(f"{p}: no such hypothesis file")
+    with p.open("rb") as fh:
+        magic = fh.read(6)
+    if not (magic.startswith(_ZIP_MAGIC) or magic.startswith(_NPY_MAGIC)):
+        # numpy would call any other file "pickled (object) data"
+        raise HypothesisError(
+            f"{p}: not an .npz or .npy file (no zip or NPY header), expected {_NUMERIC}"
+            " of hypotheses (N, R, R, R)"
+        )
     try:
         data = np.load(p, allow_pickle=False)
     except Exception as exc:
