@@ -222,20 +222,28 @@ def _oracle_in(
             if tree is not None and scratch is not None:  # one problem file, both modes
                 problem = scratch / "problem.npz"
                 np.savez(problem, h=inp.hypotheses, g=np.asarray(inp.ground_truth))
+            w_simplex = None
             for mode in ("normalized", "unnormalized"):
                 b = Belief(inp.hypotheses, mode=mode)
+                # the box bound takes the normalised oracle's weights as a sweep does (from
+                # the bound cache, computed once for both modes); the paths below without them
                 t0 = time.perf_counter()
-                _, jf = oracle_weights(b, inp.ground_truth)
+                w_fast, jf = oracle_weights(b, inp.ground_truth, normalized_weights=w_simplex)
                 tf = time.perf_counter() - t0
+                w_simplex = w_fast
                 t0 = time.perf_counter()
-                _, ja = oracle_weights(b, inp.ground_truth, polish=False)
+                _, ja = oracle_weights(b, inp.ground_truth, polish=False, from_simplex=False)
                 ta = time.perf_counter() - t0
                 t0 = time.perf_counter()
-                _, je = oracle_weights(b, inp.ground_truth, solver="exact", polish=False)
+                _, je = oracle_weights(
+                    b, inp.ground_truth, solver="exact", polish=False, from_simplex=False
+                )
                 te = time.perf_counter() - t0
                 t0 = time.perf_counter()
                 with _minimize_slsqp():  # the straightforward solver as the issue found it
-                    _, jr = oracle_weights(b, inp.ground_truth, solver="reference", polish=False)
+                    _, jr = oracle_weights(
+                        b, inp.ground_truth, solver="reference", polish=False, from_simplex=False
+                    )
                 tr = time.perf_counter() - t0
                 # the same problem with the hypotheses in reverse order: what the reference's
                 # own value is worth where its annealed path is sensitive to rounding
@@ -243,8 +251,9 @@ def _oracle_in(
                 if reversed_too:
                     rev = Belief(inp.hypotheses[::-1].copy(), mode=mode)
                     _, jrev = oracle_weights(
-                        rev, inp.ground_truth, solver="reference", polish=False
-                    )
+                        rev, inp.ground_truth, solver="reference", polish=False,
+                        from_simplex=False,
+                    )  # fmt: skip
                     extra = f"  (reference, hypotheses reversed: {jrev - jr:+.1e})"
                 if tree is not None and scratch is not None:
                     jd, td = _filed_bound(tree, problem, mode)
@@ -267,7 +276,8 @@ def _oracle_in(
           f"all bounds x{totals[2] / totals[0]:.1f}: fast {totals[0]:.1f} s (annealed only "
           f"{annealed_total:.1f} s), exact {totals[1]:.1f} s, reference {totals[2]:.1f} s); "
           f"largest shortfall {min(0.0, min(diffs)):+.1e}, of the annealed path "
-          f"{min(0.0, min(path_diffs)):+.1e}; the coordinate steps raised "
+          f"{min(0.0, min(path_diffs)):+.1e}; the coordinate steps (unnormalised: and the "
+          f"normalised oracle's weights, given as a sweep's cache gives them) raised "
           f"{sum(r > 0 for r in rises)} of {len(rises)} bounds, by up to {max(rises):+.1e} "
           f"(mean {statistics.mean(rises):+.1e})")  # fmt: skip
     if filed_ratios:

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from core.belief import Belief, check_mode
-from core.errors import ConfigError, GridError
+from core.errors import ConfigError, GridError, WeightError
 from core.hard_jaccard import coordinate_ascent
 from core.optimise import DEFAULT_ANNEAL, Anneal, optimise_weights
 from core.oracle import EXACT, FAST, anneal_starts
@@ -61,6 +61,8 @@ def oracle_weights(
     seed: int = 0,
     solver: str = "fast",
     polish: bool = True,
+    normalized_weights: ArrayLike | None = None,
+    from_simplex: bool = True,
 ) -> tuple[NDArray[np.float64], float]:
     """Weights optimised against the full ground truth (every voxel observed).
 
@@ -87,10 +89,33 @@ def oracle_weights(
     coordinate steps on the hard Jaccard itself (:func:`core.hard_jaccard.coordinate_ascent`),
     which the annealed soft index only approximates; never lower, and on some
     objects several hundredths higher (``bench/bench_study.py``).
+
+    In the unnormalised mode the simplex lies inside the box, so the normalised
+    oracle's weights are a box weighting with the same Jaccard: they are a candidate
+    too (then the box's coordinate steps), and the unnormalised bound is never below
+    the normalised one (the box's annealed path alone ended below it on about a third
+    of the study's objects, by up to 0.05). ``normalized_weights`` gives them (N,) when
+    they are known (the normalised oracle of the same hypotheses and truth, e.g. from a
+    cache); without them they are computed here with the same settings.
+    ``from_simplex=False``: the box's own annealed starts only (what the bound was before;
+    ``bench/bench_study.py`` compares those paths).
     """
     w, j, _ = _oracle(belief, ground_truth, mode=mode, anneal=anneal, starts=starts, seed=seed,
-                      solver=solver, polish=polish)  # fmt: skip
+                      solver=solver, polish=polish,
+                      normalized_weights=normalized_weights,
+                      from_simplex=from_simplex)  # fmt: skip
     return w, j
+
+
+def _simplex_weights(w: ArrayLike, n: int) -> NDArray[np.float64]:
+    """``w`` as normalised weights of ``n`` hypotheses, else a one-line WeightError."""
+    x = np.asarray(w, dtype=np.float64).reshape(-1)
+    if x.size != n or not np.all(np.isfinite(x)) or np.any(x < 0) or abs(x.sum() - 1.0) > 1e-6:
+        raise WeightError(
+            f"normalized_weights must be {n} finite weights >= 0 summing to 1, got shape "
+            f"{np.shape(w)} (sum {float(np.nansum(x)):.6g})"
+        )
+    return x
 
 
 def _oracle(
@@ -103,11 +128,23 @@ def _oracle(
     seed: int = 0,
     solver: str = "fast",
     polish: bool = True,
+    normalized_weights: ArrayLike | None = None,
+    from_simplex: bool = True,
 ) -> tuple[NDArray[np.float64], float, float]:
     """:func:`oracle_weights`'s weights and hard Jaccard, and the best hard Jaccard of the
-    annealed weights before the coordinate steps."""
+    annealed weights before the coordinate steps (in the unnormalised mode, of the box's
+    own starts: the normalised oracle's weights are not annealed in the box)."""
     g = _check_pair(belief, ground_truth).reshape(-1)
     mode = check_mode(mode or belief.mode)
+    w_simplex = None
+    if mode == "unnormalized" and from_simplex:
+        if normalized_weights is None:
+            w_simplex, _, _ = _oracle(
+                belief, ground_truth, mode="normalized", anneal=anneal, starts=starts,
+                seed=seed, solver=solver, polish=polish,
+            )  # fmt: skip
+        else:
+            w_simplex = _simplex_weights(normalized_weights, belief.n)
     flat = belief.flat_hypotheses
     trivial = (flat.max(axis=0) == 0.0) & ~g
     cols = np.flatnonzero(~trivial)
@@ -154,18 +191,36 @@ def _oracle(
             w_k, j_k = coordinate_ascent(w_k, s_obs, observed.astype(bool), mode)
         if j_k > j:
             w, j = w_k, j_k
+    if w_simplex is not None:  # a box weighting too: the box's steps from there
+        j_k = jaccard((w_simplex @ flat) >= 0.5, g)
+        w_k = w_simplex
+        if polish:
+            w_k, j_k = coordinate_ascent(w_simplex, s_obs, observed.astype(bool), mode)
+        if j_k > j:
+            w, j = w_k, j_k
     return w, float(j), float(j_annealed)
 
 
-def upper_bounds(belief: Belief, ground_truth: ArrayLike) -> dict[str, float]:
+def upper_bounds(
+    belief: Belief, ground_truth: ArrayLike, *, normalized_weights: ArrayLike | None = None
+) -> dict[str, float]:
     """``{"best_single": J, "oracle_weights": J, "oracle_annealed": J, "oracle_starts": k}``
     for this belief and ground truth (``oracle_annealed``: the oracle's annealed weights
     before its coordinate steps on the hard Jaccard; ``oracle_starts``: how many starting
-    points the oracle tried)."""
-    _, j, j_annealed = _oracle(belief, ground_truth)
-    return {
+    points the oracle annealed). ``normalized_weights``: see :func:`oracle_weights`."""
+    return upper_bounds_and_weights(belief, ground_truth, normalized_weights=normalized_weights)[0]
+
+
+def upper_bounds_and_weights(
+    belief: Belief, ground_truth: ArrayLike, *, normalized_weights: ArrayLike | None = None
+) -> tuple[dict[str, float], NDArray[np.float64]]:
+    """:func:`upper_bounds` and the oracle's weights (N,) (in the normalised mode, what
+    the unnormalised bound of the same hypotheses and truth takes as ``normalized_weights``)."""
+    w, j, j_annealed = _oracle(belief, ground_truth, normalized_weights=normalized_weights)
+    bounds = {
         "best_single": best_single(belief, ground_truth)[1],
         "oracle_weights": j,
         "oracle_annealed": j_annealed,
         "oracle_starts": float(ORACLE_STARTS),
     }
+    return bounds, w

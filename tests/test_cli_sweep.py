@@ -252,13 +252,13 @@ def test_a_sweep_computes_its_bounds_once_and_every_run_reads_them(tmp_path, mon
             "--resolution", "16", "--n", "8", "--touches", "2", "--no-plots", "--no-progress",
             "--workers", "1", "--out", str(out)]  # fmt: skip
     computed = []
-    real = run_mod.upper_bounds
+    real = run_mod.upper_bounds_and_weights
 
     def counting(*a, **k):
         computed.append(1)
         return real(*a, **k)
 
-    monkeypatch.setattr(run_mod, "upper_bounds", counting)
+    monkeypatch.setattr(run_mod, "upper_bounds_and_weights", counting)
     assert main(args) == 0
     assert len(computed) == 1  # two runs, one (inputs, mode): one computation
     for summary in out.rglob("summary.json"):

@@ -52,7 +52,7 @@ from core.experiments.same_line import (
 from core.explore import Exploration, TouchRecord, explore
 from core.grid import Grid
 from core.io import DiskCache, atomic_save_npz, content_key
-from core.metrics import upper_bounds
+from core.metrics import upper_bounds_and_weights
 from core.observation import Probe
 from core.probe import IdealProbe
 from core.strategies import RandomStrategy, make_run_strategy
@@ -102,32 +102,49 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
     The oracle-weights bound optimises the weights against the full ground
     truth (about a second at N = 100, R = 40); every run of a sweep on the same
     object and weight mode shares it (a sweep computes it once, before the
-    runs). ``seconds`` is what computing it took, when it was computed.
+    runs). ``seconds`` is what computing it took, when it was computed (for the
+    unnormalised mode, with the normalised oracle it starts from when that was not
+    cached yet).
     """
+    return _cached_bounds(belief, ground_truth)[0]
+
+
+def _cached_bounds(
+    belief: Belief, ground_truth: NDArray[np.bool_]
+) -> tuple[dict[str, Any], NDArray[np.float64]]:
+    """:func:`cached_upper_bounds` and the oracle's weights (N,), kept in the same entry:
+    the unnormalised bound takes the normalised oracle's weights from its entry."""
     key = content_key(
         # v3: best of several starts; v4: core.oracle; v5: its near-boundary economies;
-        # v6: coordinate steps on the hard Jaccard after the annealing
-        "upper_bounds-v6",
+        # v6: coordinate steps on the hard Jaccard after the annealing; v7: the weights
+        # kept, the unnormalised bound from the normalised oracle's weights too
+        "upper_bounds-v7",
         np.ascontiguousarray(belief.hypotheses),
         np.ascontiguousarray(ground_truth, dtype=bool),
         str(belief.mode),
     )
 
-    def read(path: Path) -> dict[str, float]:
+    def read(path: Path) -> tuple[dict[str, Any], NDArray[np.float64]]:
         cached = json.loads(path.read_text())
+        weights = np.asarray(cached["weights"], dtype=np.float64)
+        if weights.shape != (belief.n,):
+            raise ValueError(f"{weights.shape} weights, expected ({belief.n},)")
         return {
             "best_single": float(cached["best_single"]),
             "oracle_weights": float(cached["oracle_weights"]),
             "oracle_annealed": float(cached["oracle_annealed"]),
             "oracle_starts": int(cached["oracle_starts"]),
             "seconds": float(cached.get("seconds", float("nan"))),
-        }
+        }, weights
 
     hit = UPPER_BOUNDS_CACHE.load(key, read)
     if hit is not None:
         return hit
     t0 = time.perf_counter()
-    ub = upper_bounds(belief, ground_truth)
+    simplex = None
+    if belief.mode == "unnormalized":
+        simplex = _cached_bounds(Belief(belief.hypotheses, mode="normalized"), ground_truth)[1]
+    ub, weights = upper_bounds_and_weights(belief, ground_truth, normalized_weights=simplex)
     out = {
         "best_single": float(ub["best_single"]),
         "oracle_weights": float(ub["oracle_weights"]),
@@ -135,8 +152,9 @@ def cached_upper_bounds(belief: Belief, ground_truth: NDArray[np.bool_]) -> dict
         "oracle_starts": int(ub["oracle_starts"]),
         "seconds": time.perf_counter() - t0,
     }
-    UPPER_BOUNDS_CACHE.save_json(key, out)
-    return out
+    # the weights round-trip through JSON exactly (repr of a float64)
+    UPPER_BOUNDS_CACHE.save_json(key, {**out, "weights": [float(x) for x in weights]})
+    return out, weights
 
 
 def single_threaded_blas() -> contextlib.AbstractContextManager[Any]:
