@@ -93,8 +93,8 @@ def oracle_weights(
     In the unnormalised mode the simplex lies inside the box, so the normalised
     oracle's weights are a box weighting with the same Jaccard: they are a candidate
     too (then the box's coordinate steps), and the unnormalised bound is never below
-    the normalised one (the box's annealed path alone ended below it on about a third
-    of the study's objects, by up to 0.05). ``normalized_weights`` gives them (N,) when
+    the normalised one (the box's annealed path alone ended below it on 90 of the main
+    study's 234 (scan, seed) pairs, by up to 0.061). ``normalized_weights`` gives them (N,) when
     they are known (the normalised oracle of the same hypotheses and truth, e.g. from a
     cache); without them they are computed here with the same settings.
     ``from_simplex=False``: the box's own annealed starts only (what the bound was before;
