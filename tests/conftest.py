@@ -70,6 +70,22 @@ def box_mesh(extents=(0.05, 0.04, 0.03)) -> trimesh.Trimesh:
     return trimesh.creation.box(extents)
 
 
+def soft_blobs(seed: int, r: int = 12, n: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` soft spheres of random centre (4-8 voxels) and radius (2-4.5) on an r^3 grid as
+    hypotheses (N, r, r, r) float32 (steepness 2 per voxel), and the sphere of radius 3.5
+    about (6, 6, 6) as the ground truth: problems where the oracle's annealed path can end
+    on a poor vertex."""
+    rng = np.random.default_rng(seed)
+    ax = np.arange(r) + 0.5
+    x, y, z = np.meshgrid(ax, ax, ax, indexing="ij")
+    centres = rng.uniform(4, 8, size=(n, 3))
+    radii = rng.uniform(2, 4.5, size=n)
+    d = np.sqrt((x - centres[:, 0, None, None, None]) ** 2 + (y - centres[:, 1, None, None, None]) ** 2
+                + (z - centres[:, 2, None, None, None]) ** 2)  # fmt: skip
+    h = (1.0 / (1.0 + np.exp(2.0 * (d - radii[:, None, None, None])))).astype(np.float32)
+    return h, np.sqrt((x - 6) ** 2 + (y - 6) ** 2 + (z - 6) ** 2) < 3.5
+
+
 def soft_spheres(r: int = 12, n: int = 10, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """``n`` soft spheres of different radii and centres on an r^3 grid as hypotheses
     (N, r, r, r) float32, and a sphere ground truth (r, r, r) bool."""

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import voxel_centres
+from conftest import soft_blobs, voxel_centres
 
 from core import (
     Belief,
@@ -311,16 +311,7 @@ def test_upper_bounds():
 def test_oracle_is_never_below_the_best_single_hypothesis(mode):
     # random soft blobs: the annealed optimiser from uniform weights alone can end on a
     # worse vertex than the best hypothesis; the bound must not
-    rng = np.random.default_rng(5)
-    r = 12
-    ax = np.arange(r) + 0.5
-    x, y, z = np.meshgrid(ax, ax, ax, indexing="ij")
-    centres = rng.uniform(4, 8, size=(8, 3))
-    radii = rng.uniform(2, 4.5, size=8)
-    d = np.sqrt((x - centres[:, 0, None, None, None]) ** 2 + (y - centres[:, 1, None, None, None]) ** 2
-                + (z - centres[:, 2, None, None, None]) ** 2)  # fmt: skip
-    h = (1.0 / (1.0 + np.exp(2.0 * (d - radii[:, None, None, None])))).astype(np.float32)
-    gt = np.sqrt((x - 6) ** 2 + (y - 6) ** 2 + (z - 6) ** 2) < 3.5
+    h, gt = soft_blobs(5)
     b = Belief(h, mode=mode)
     _, jb = best_single(b, gt)
     w, jo = oracle_weights(b, gt)

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import soft_blobs
 
 from core.belief import Belief
 from core.errors import WeightError
@@ -14,19 +15,6 @@ from core.experiments.run import UPPER_BOUNDS_CACHE, cached_upper_bounds
 from core.hard_jaccard import coordinate_ascent
 from core.metrics import ORACLE_STARTS, best_single, jaccard, oracle_weights, upper_bounds
 from core.oracle import anneal_starts
-
-
-def _blobs(seed: int, r: int = 12, n: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """n soft spheres of random centre and radius (R^3 grid); the truth a sphere of radius 3.5."""
-    rng = np.random.default_rng(seed)
-    ax = np.arange(r) + 0.5
-    x, y, z = np.meshgrid(ax, ax, ax, indexing="ij")
-    centres = rng.uniform(4, 8, size=(n, 3))
-    radii = rng.uniform(2, 4.5, size=n)
-    d = np.sqrt((x - centres[:, 0, None, None, None]) ** 2 + (y - centres[:, 1, None, None, None]) ** 2
-                + (z - centres[:, 2, None, None, None]) ** 2)  # fmt: skip
-    h = (1.0 / (1.0 + np.exp(2.0 * (d - radii[:, None, None, None])))).astype(np.float32)
-    return h, np.sqrt((x - 6) ** 2 + (y - 6) ** 2 + (z - 6) ** 2) < 3.5
 
 
 def _box_alone(h: np.ndarray, gt: np.ndarray) -> float:
@@ -48,7 +36,7 @@ def _box_alone(h: np.ndarray, gt: np.ndarray) -> float:
 def test_the_box_bound_is_never_below_the_simplex_bound_where_its_own_path_was():
     # found by search: the box's own annealed path from its three starts ends 0.006 below
     # the normalised oracle, which is a box weighting too
-    h, gt = _blobs(12)
+    h, gt = soft_blobs(12)
     w_n, j_n = oracle_weights(Belief(h), gt)
     assert _box_alone(h, gt) < j_n - 1e-3
     w_u, j_u = oracle_weights(Belief(h, mode="unnormalized"), gt)
@@ -61,7 +49,7 @@ def test_the_box_bound_is_never_below_the_simplex_bound_where_its_own_path_was()
 
 @pytest.mark.parametrize("seed", [0, 3, 7])
 def test_unnormalised_bound_at_least_normalised_and_the_box_alone(seed):
-    h, gt = _blobs(seed, n=10)
+    h, gt = soft_blobs(seed, n=10)
     j_n = oracle_weights(Belief(h), gt)[1]
     ub = upper_bounds(Belief(h, mode="unnormalized"), gt)
     assert ub["oracle_weights"] >= max(j_n, _box_alone(h, gt))
@@ -69,7 +57,7 @@ def test_unnormalised_bound_at_least_normalised_and_the_box_alone(seed):
 
 
 def test_given_normalised_weights_are_the_ones_computed_inside():
-    h, gt = _blobs(12)
+    h, gt = soft_blobs(12)
     w_n, _ = oracle_weights(Belief(h), gt)
     b = Belief(h, mode="unnormalized")
     w_inside, j_inside = oracle_weights(b, gt)
@@ -86,7 +74,7 @@ def test_given_normalised_weights_are_the_ones_computed_inside():
     [np.full(7, 1 / 7), np.full(8, 0.5), np.r_[np.full(7, 1 / 6), -1 / 6], np.full(8, np.nan)],
 )
 def test_bad_normalised_weights_are_a_one_line_error(bad):
-    h, gt = _blobs(12)
+    h, gt = soft_blobs(12)
     with pytest.raises(
         WeightError, match=r"normalized_weights must be 8 finite weights >= 0 summing to 1"
     ) as err:
@@ -95,7 +83,7 @@ def test_bad_normalised_weights_are_a_one_line_error(bad):
 
 
 def test_the_cached_box_bound_takes_the_cached_normalised_weights(cache_path):
-    h, gt = _blobs(12)
+    h, gt = soft_blobs(12)
     unnorm = cached_upper_bounds(Belief(h, mode="unnormalized"), gt)
     direct = upper_bounds(Belief(h, mode="unnormalized"), gt)
     assert {k: unnorm[k] for k in direct} == pytest.approx(direct, abs=0)
