@@ -178,24 +178,20 @@ def _oracle(
         raise ConfigError(
             f"oracle solver {solver!r} is unknown, expected 'fast', 'exact' or 'reference'"
         )
-    j_annealed = j
-    done: list[NDArray[np.float64]] = []  # starts that merged end on the same weights
+    # starts that merged end on the same weights: each distinct end once, then (a box
+    # weighting too) the normalised oracle's weights, which are not an annealed end
+    ends: list[NDArray[np.float64]] = []
     for w_k in finals:
-        if any(np.array_equal(w_k, seen) for seen in done):
-            continue
-        done.append(w_k)
+        if not any(np.array_equal(w_k, seen) for seen in ends):
+            ends.append(w_k)
+    j_annealed = j
+    for k, w_k in enumerate(ends + ([] if w_simplex is None else [w_simplex])):
         j_k = jaccard((w_k @ flat) >= 0.5, g)
-        j_annealed = max(j_annealed, j_k)
+        if k < len(ends):
+            j_annealed = max(j_annealed, j_k)
         if polish:
             # its Jaccard on the columns is the grid's: the left-out voxels stay empty
             w_k, j_k = coordinate_ascent(w_k, s_obs, observed.astype(bool), mode)
-        if j_k > j:
-            w, j = w_k, j_k
-    if w_simplex is not None:  # a box weighting too: the box's steps from there
-        j_k = jaccard((w_simplex @ flat) >= 0.5, g)
-        w_k = w_simplex
-        if polish:
-            w_k, j_k = coordinate_ascent(w_simplex, s_obs, observed.astype(bool), mode)
         if j_k > j:
             w, j = w_k, j_k
     return w, float(j), float(j_annealed)
