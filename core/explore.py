@@ -20,6 +20,7 @@ from core.optimise import check_step_size, update_belief
 from core.probe import validate_ground_truth
 from core.strategies import RandomStrategy, Strategy, infeasible_candidates, similar_lines
 from core.truth import PartialTruth
+from core.warp import check_warp, warp_to_contact
 
 
 @dataclass
@@ -116,6 +117,8 @@ def explore(
     max_retries: int = 3,
     update: UpdateMethod | str = UpdateMethod.LEAST_CHANGE,
     evidence_step: float = 1.0,
+    warp: float = 0.0,
+    warp_cap: float = 1.0,
     hidden: ArrayLike | None = None,
     exhausted: str = "fallback",
     surface: Callable[[NDArray[np.bool_]], tuple[float, float]] | None = None,
@@ -145,7 +148,10 @@ def explore(
     as ``jaccard_hidden``: what the touches taught beyond the view). The
     weights are re-fitted by ``update`` (:func:`core.optimise.update_belief`; ``tempered``:
     the least change from weights tempered by each hypothesis's errors on the touch's newly
-    observed voxels, ``w_i exp(-evidence_step e_i)``).
+    observed voxels, ``w_i exp(-evidence_step e_i)``). With ``warp`` (sigma, voxels; 0: off),
+    every contact then moves each hypothesis's surface near it toward the contact, by at most
+    ``warp_cap`` voxels along the approach (:func:`core.warp.warp_to_contact`), leaving the
+    voxels the view observed (outside ``hidden``, when given) as they are.
     ``surface(projected) -> (chamfer_mm, fscore)`` (e.g.
     :class:`core.surface_metrics.SurfaceScorer`) scores every projected shape
     against the mesh surface too.
@@ -173,6 +179,8 @@ def explore(
     hidden_mask = None if hidden is None else np.asarray(hidden, dtype=bool)
     if hidden_mask is not None and hidden_mask.shape != g.shape:
         raise GridError(f"hidden mask has shape {hidden_mask.shape}, expected {g.shape}")
+    warp, warp_cap = check_warp(warp, warp_cap)
+    keep = None if hidden_mask is None else ~hidden_mask  # the view's voxels stay
 
     def hidden_jaccard(projected: NDArray[np.bool_]) -> float:
         if hidden_mask is None:
@@ -267,6 +275,12 @@ def explore(
                 new_voxels=np.flatnonzero((truth.state >= 0) & ~seen_before),
             )  # fmt: skip
             ex.belief, status = upd.belief, upd.status
+            if warp > 0.0 and obs.contact_voxel is not None:
+                shifted = warp_to_contact(
+                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, warp, warp_cap,
+                    keep=keep,
+                )  # fmt: skip
+                ex.belief = Belief(shifted, ex.belief.weights, mode=ex.belief.mode)
             update_s = time.perf_counter() - t3
         target_flat = int(np.ravel_multi_index(tuple(sel.target), belief.shape))
         contacts.append(obs.contact_voxel)

@@ -42,6 +42,7 @@ from core.experiments.options import (
 )
 from core.sensing_model import SensingModel
 from core.strategies import DEFAULT_SCORE, DEFAULT_STRATEGY, SCORES, STRATEGIES, takes_option
+from core.warp import check_warp
 
 __all__ = [
     "DEFAULTS",
@@ -155,6 +156,16 @@ class RunConfig:
         "error rate on the touch's newly observed voxels); 0 is --update least-change",
         metavar="BETA", bounds=Bounds(0.0, 50.0),
     )  # fmt: skip
+    warp: float = option(
+        2.0,
+        "after each contact, move every hypothesis's surface near it toward the contact by a "
+        "smooth local shift along the approach, sigma VOXELS wide (0: off, the thesis's fixed "
+        "hypotheses)", metavar="VOXELS", bounds=Bounds(0.0, 20.0, "voxels"),
+    )  # fmt: skip
+    warp_cap: float = option(
+        1.0, "--warp: the largest shift (voxels), below --warp x sqrt(e) (no fold)",
+        metavar="VOXELS", bounds=Bounds(0.0, 50.0, "voxels", lo_open=True),
+    )  # fmt: skip
     n: int = option(100, "number of generated hypotheses", bounds=Bounds(1, 10_000, "hypotheses"))
     resolution: int = option(
         40, "grid resolution R", metavar="R", bounds=Bounds(8, 160, "voxels per axis")
@@ -257,6 +268,7 @@ class RunConfig:
                 f"their tables would need about {_gibibytes(need)}, this machine has "
                 f"{_gibibytes(memory_bytes())}; at most --n {fits} fits"
             )
+        check_warp(self.warp, self.warp_cap)
         if self.evidence_step != 1.0 and self.update != UpdateMethod.TEMPERED:
             raise ConfigError(f"--evidence-step {self.evidence_step:g} needs --update tempered")
         p = self.physical

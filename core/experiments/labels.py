@@ -16,7 +16,8 @@ def strategy_label(cfg: dict[str, Any]) -> str:
     """The strategy's name, with its scoring rule for the strategies that take one
     (``variance [line]``, ``variance [target]``; a run from before ``--score`` used the
     target rule), the tempered update's evidence step when it is not its default 1
-    (``variance [line] {evidence-step 2}``),
+    (``variance [line] {evidence-step 2}``), the warp of the hypotheses when there is one
+    (``variance [line] {warp 2}``; ``{warp 2 cap 0.5}`` for a cap other than 1),
     and the prior when it is not the generator (``variance [line] · learned``;
     ``learned@<first 8 hex of its sha256>`` for a model other than the shipped one), so runs
     scored differently or on other priors are never averaged together."""
@@ -27,6 +28,10 @@ def strategy_label(cfg: dict[str, Any]) -> str:
     step = float(cfg.get("evidence_step", compatible_value("evidence_step")))
     if cfg.get("update") == "tempered" and step != 1.0:  # another step, another update
         label += f" {{evidence-step {step:g}}}"
+    warp = float(cfg.get("warp", compatible_value("warp")))
+    if warp > 0.0:  # hypotheses that moved are another prior from the first touch on
+        cap = float(cfg.get("warp_cap", compatible_value("warp_cap")))
+        label += f" {{warp {warp:g}}}" if cap == 1.0 else f" {{warp {warp:g} cap {cap:g}}}"
     prior = str(cfg.get("prior", compatible_value("prior")))
     if prior == "learned":
         # runs of another model than the shipped one are another prior: learned@<sha>
@@ -60,6 +65,15 @@ def evidence_step_of(label: str) -> float:
     if " {evidence-step " not in head:
         return 1.0
     return float(head.split(" {evidence-step ", 1)[1].split("}", 1)[0])
+
+
+def warp_of(label: str) -> str:
+    """The hypotheses' warp in a :func:`strategy_label`: ``"2"``, ``"2 cap 0.5"``, or ``"0"``
+    where the label names none (the prior's hypotheses as they were)."""
+    head = label.split(PRIOR_MARK, 1)[0]
+    if " {warp " not in head:
+        return "0"
+    return head.split(" {warp ", 1)[1].split("}", 1)[0]
 
 
 def without_prior(label: str) -> str:

@@ -37,7 +37,7 @@ import numpy as np
 
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
-from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of
+from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of, warp_of
 from core.experiments.plots import jaccard_plot
 from core.experiments.priors import priors_markdown
 from core.experiments.results import write_csv
@@ -74,6 +74,7 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "score",
     "prior",
     "evidence_step",
+    "warp",
 )
 
 
@@ -354,6 +355,7 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "score": score_of(r.strategy),
             "prior": prior_of(r.strategy),
             "evidence_step": evidence_step_of(r.strategy) if r.update == "tempered" else "",
+            "warp": warp_of(r.strategy),
             "n_objects": r.n_objects,
             "n_runs": r.n_runs,
             "touches": r.touches,

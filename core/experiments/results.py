@@ -162,7 +162,7 @@ NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video", "bou
 COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
     "observation", "patch_radius", "sensing", "force_noise", "detector", "cusum_drift",
     "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg", "prior", "arm",
-    "arm_mjcf", "table", "evidence_step",
+    "arm_mjcf", "table", "evidence_step", "warp_cap",
 })  # fmt: skip
 
 
@@ -172,6 +172,8 @@ COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
 #: sweeps from before it stay resumable.
 LEGACY_VALUES: dict[str, Any] = {
     "score": "target",
+    # the hypotheses stayed as the prior made them before --warp
+    "warp": 0.0,
     # the physical fingertip's motion before it was an option: 40 mm/s, an IK waypoint a mm
     "approach_speed": 0.04,
     "waypoint_spacing": 0.001,

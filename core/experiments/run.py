@@ -241,6 +241,8 @@ def run_loop(
         max_retries=int(config.max_retries),
         update=config.update,
         evidence_step=float(config.evidence_step),
+        warp=float(config.warp),
+        warp_cap=float(config.warp_cap),
         hidden=inputs.hidden,
         exhausted=config.exhausted,
         surface=scorer,

@@ -1,0 +1,162 @@
+"""Hypotheses conditioned on a contact: every hypothesis's surface nudged toward it.
+
+The thesis re-weights a fixed set of hypotheses; a touch can only move weight between
+them. Where the contact lies a voxel in front of or behind where a hypothesis has its
+surface, that hypothesis is wrong there whatever its weight, and so is every combination
+of such hypotheses. :func:`warp_to_contact` moves each hypothesis's surface near the
+contact toward it by a smooth, local displacement along the approach, the way a deformable
+model is fitted to a measured point:
+
+    h_i'(x) = h_i(x + delta_i g(x) a),    g(x) = exp(-|x - p|^2 / (2 sigma^2))
+
+* ``p``: the contact voxel (voxel index coordinates: a voxel's value sits at its index);
+* ``a``: the unit approach direction (voxel frame), the way the probe moved;
+* ``delta_i``: where hypothesis i first reaches 0.5 along the line through ``p`` along
+  ``a`` (its predicted contact), minus where the contact is (voxels along ``a``):
+  positive where the hypothesis is too small there (its surface lies deeper), negative
+  where it is too large; a hypothesis with nothing on the line counts as too small;
+  clipped to ``[-cap, cap]`` (:func:`surface_offsets`);
+* ``sigma`` (voxels): the size of the patch that moves with the contact.
+
+At ``p`` the warped hypothesis takes its own surface value, ``h_i(p + delta_i a)``, so
+(within the cap) its surface passes through the contact, and the surface around it
+moves with it, less the farther away. The map ``x -> x + delta_i g(x) a`` is one-to-one
+(the surface is moved, not folded) while ``|delta_i| < sigma sqrt(e)``; the cap keeps
+it there (:func:`check_warp`). Values are sampled trilinearly. Voxels in ``keep`` (the
+view's seen voxels, which every generated hypothesis has exactly) are left as they were.
+
+The weights are not touched: the update re-weights the hypotheses first, with the
+evidence as it came; the warp then conditions them for the touches that follow. A warped
+run's Jaccard can therefore exceed the oracle bound of the prior's hypotheses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import map_coordinates
+
+from core.errors import ConfigError
+from core.geometry import approach_line, traverse_many
+
+#: the largest ``cap / sigma`` for which the displacement cannot fold the surface
+#: (``|delta| max |g'| < 1``, ``max |g'| = 1 / (sigma sqrt(e))``)
+MAX_CAP_RATIO = float(np.sqrt(np.e))
+#: the patch reaches this many sigmas from the contact (beyond it, g < 1.2e-4)
+REACH_SIGMAS = 3.0
+
+
+def check_warp(sigma: float, cap: float) -> tuple[float, float]:
+    """``(sigma, cap)`` as floats, else a one-line :class:`ConfigError`: ``sigma >= 0``
+    (0: no warp) and ``0 < cap < sigma sqrt(e)`` (no fold) when ``sigma > 0``."""
+    s, c = float(sigma), float(cap)
+    if not (np.isfinite(s) and s >= 0.0):
+        raise ConfigError(f"--warp {sigma!r} must be a finite number of voxels >= 0 (0: off)")
+    if s > 0.0 and not (np.isfinite(c) and 0.0 < c < MAX_CAP_RATIO * s):
+        raise ConfigError(
+            f"--warp-cap {cap!r} must lie in (0, {MAX_CAP_RATIO * s:.3g}) voxels at --warp {s:g} "
+            "(a larger shift would fold the surface)"
+        )
+    return s, c
+
+
+def surface_offsets(
+    hypotheses: NDArray[np.floating],
+    contact_voxel: ArrayLike,
+    approach: ArrayLike,
+    cap: float,
+) -> NDArray[np.float64]:
+    """``delta_i`` (N,), voxels: hypothesis i's first voxel >= 0.5 on the line through the
+    contact voxel's centre along ``approach`` (from where that line enters the grid), minus
+    the contact voxel, measured along the approach between voxel centres; a hypothesis with
+    nothing on the line gets ``+cap``; all clipped to ``[-cap, cap]``.
+
+    Args:
+        hypotheses: (N, R, R, R) values in [0, 1].
+        contact_voxel: (3,) int voxel index of the contact.
+        approach: (3,) direction the probe moved (voxel frame; normalised here).
+        cap: Largest shift (voxels), > 0.
+    """
+    h = np.asarray(hypotheses)
+    shape = h.shape[1:]
+    p = np.asarray(contact_voxel, dtype=np.int64).reshape(3)
+    entry, a = approach_line(shape, p, approach)
+    vox, counts = traverse_many(entry.reshape(1, 3), a.reshape(1, 3), shape)
+    line = vox[0, : int(counts[0])]
+    at = np.flatnonzero((line == p).all(axis=1))
+    if at.size == 0:  # pragma: no cover - the line is cast through p's centre
+        raise ConfigError(f"contact voxel {p.tolist()} is not on its own approach line")
+    f = int(at[0])
+    pos = (line + 0.5 - entry) @ a  # each line voxel's centre along the line (voxels)
+    on = h[:, line[:, 0], line[:, 1], line[:, 2]] >= 0.5  # (N, L)
+    has = on.any(axis=1)
+    first = on.argmax(axis=1)
+    delta = np.where(has, pos[first] - pos[f], float(cap))
+    return np.clip(delta, -float(cap), float(cap))
+
+
+def warp_to_contact(
+    hypotheses: NDArray[np.float32],
+    contact_voxel: ArrayLike,
+    approach: ArrayLike,
+    sigma: float,
+    cap: float,
+    keep: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float32]:
+    """The hypotheses (N, R, R, R) with every surface near the contact moved toward it
+    (module docstring); a new array, the input is not changed.
+
+    Args:
+        hypotheses: (N, R, R, R) float32 values in [0, 1].
+        contact_voxel: (3,) int voxel index of the contact.
+        approach: (3,) direction the probe moved (voxel frame; normalised here).
+        sigma: Patch size (voxels) > 0.
+        cap: Largest shift (voxels), in (0, sigma sqrt(e)).
+        keep: (R, R, R) bool voxels left as they are (e.g. the view's seen voxels).
+
+    Raises:
+        ConfigError: ``sigma`` or ``cap`` out of range (:func:`check_warp`).
+    """
+    sigma, cap = check_warp(sigma, cap)
+    h = np.asarray(hypotheses, dtype=np.float32)
+    out = h.copy()
+    if sigma == 0.0:
+        return out
+    shape = np.asarray(h.shape[1:])
+    p = np.asarray(contact_voxel, dtype=np.int64).reshape(3)
+    a = np.asarray(approach, dtype=np.float64).reshape(3)
+    a = a / np.linalg.norm(a)
+    delta = surface_offsets(h, p, a, cap)
+    moved = np.flatnonzero(np.abs(delta) > 0.0)
+    if moved.size == 0:
+        return out
+    reach = int(np.ceil(REACH_SIGMAS * sigma))
+    lo = np.maximum(p - reach, 0)
+    hi = np.minimum(p + reach + 1, shape)
+    # the box the samples can come from: the patch grown by the cap, plus one for trilinear
+    grow = int(np.ceil(cap)) + 1
+    src_lo = np.maximum(lo - grow, 0)
+    src_hi = np.minimum(hi + grow, shape)
+    src = h[moved][:, src_lo[0]:src_hi[0], src_lo[1]:src_hi[1], src_lo[2]:src_hi[2]]  # fmt: skip
+    axes = [np.arange(lo[d], hi[d], dtype=np.float64) for d in range(3)]
+    x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0)  # (3, bx, by, bz) voxel coords
+    rel = x - p.reshape(3, 1, 1, 1)
+    g = np.exp(-(rel**2).sum(axis=0) / (2.0 * sigma * sigma))  # (bx, by, bz)
+    # sample positions (3, K, bx, by, bz) in the source box's coordinates
+    shift = delta[moved].reshape(1, -1, 1, 1, 1) * (a.reshape(3, 1, 1, 1, 1) * g[None, None])
+    pos = (x - src_lo.reshape(3, 1, 1, 1))[:, None] + shift
+    k_axis = np.broadcast_to(
+        np.arange(moved.size, dtype=np.float64).reshape(-1, 1, 1, 1), pos.shape[1:]
+    )
+    coords = np.concatenate([k_axis[None], pos], axis=0)
+    warped = map_coordinates(src, coords, order=1, mode="nearest").astype(np.float32)
+    region = out[moved][:, lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
+    if keep is not None:
+        kb = np.asarray(keep, dtype=bool)[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
+        warped = np.where(kb[None], region, warped)
+    block = out[:, lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
+    block[moved] = np.clip(warped, 0.0, 1.0)
+    return out
+
+
+__all__ = ["MAX_CAP_RATIO", "check_warp", "surface_offsets", "warp_to_contact"]

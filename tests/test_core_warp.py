@@ -1,0 +1,153 @@
+"""Hypotheses warped toward a contact (core.warp, explore(warp=...), --warp)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from core.belief import Belief
+from core.errors import ConfigError
+from core.experiments.config import RunConfig
+from core.experiments.labels import base_strategy, strategy_label, warp_of
+from core.explore import explore
+from core.probe import IdealProbe
+from core.strategies.base import make_strategy
+from core.warp import MAX_CAP_RATIO, check_warp, surface_offsets, warp_to_contact
+
+R = 40
+CENTRE = 20
+
+
+def ball(radius: float) -> np.ndarray:
+    x = np.indices((R, R, R)).astype(float)
+    return (np.sqrt(((x - CENTRE) ** 2).sum(axis=0)) <= radius).astype(np.float32)
+
+
+def test_surface_offsets_are_the_distances_to_each_hypothesis_surface_along_the_approach():
+    # the contact is the voxel at x = 29 on the line y = z = 20, the probe moving in -x
+    h = np.stack([ball(8.0), ball(7.0), ball(9.6), ball(11.0), np.zeros((R, R, R), np.float32)])
+    p, a = np.array([29, 20, 20]), np.array([-1.0, 0.0, 0.0])
+    # surfaces at x = 28, 27, 29, 31 and none: 1 and 2 voxels deeper, on it, 2 before it, none
+    np.testing.assert_array_equal(surface_offsets(h, p, a, cap=3.0), [1.0, 2.0, 0.0, -2.0, 3.0])
+    np.testing.assert_array_equal(surface_offsets(h, p, a, cap=1.0), [1.0, 1.0, 0.0, -1.0, 1.0])
+
+
+def test_the_warp_moves_the_surface_to_the_contact_and_leaves_the_rest():
+    h = np.stack([ball(7.0), ball(8.0), ball(10.0)])
+    before = h.copy()
+    p, a = np.array([29, 20, 20]), np.array([-1.0, 0.0, 0.0])
+    out = warp_to_contact(h, p, a, sigma=2.0, cap=2.0)
+    np.testing.assert_array_equal(h, before)  # the input is not changed
+    # each surface now passes through the contact: the voxel is filled, the one in front empty
+    # (the too-large ball's surface voxel x = 30 keeps 0.12 of its value: below 0.5)
+    assert out[:, 29, 20, 20].tolist() == [1.0, 1.0, 1.0]
+    assert (out[:, 30, 20, 20] < 0.5).all() and h[2, 30, 20, 20] == 1.0
+    # beyond the patch's reach (3 sigma) nothing moved, exactly
+    far = np.ones((R, R, R), bool)
+    far[23:36, 14:27, 14:27] = False
+    np.testing.assert_array_equal(out[:, far], h[:, far])
+    # the far side of the ball is untouched
+    np.testing.assert_array_equal(out[:, 12, 20, 20], h[:, 12, 20, 20])
+    # a patch, not a voxel: the surface next to the contact moved out too (radius 7 -> 8 there)
+    assert out[0, 28, 21, 20] >= 0.5 and h[0, 28, 21, 20] == 0.0
+
+
+def trilinear(v: np.ndarray, q: np.ndarray) -> float:
+    """A voxel array's value at a point (index coordinates), trilinear, edges clamped."""
+    q = np.clip(q, 0, np.array(v.shape) - 1)
+    i0 = np.minimum(np.floor(q).astype(int), np.array(v.shape) - 2)
+    t = q - i0
+    total = 0.0
+    for corner in itertools.product((0, 1), repeat=3):
+        c = np.array(corner)
+        weight = np.prod(np.where(c == 1, t, 1 - t))
+        total += weight * float(v[tuple(i0 + c)])
+    return total
+
+
+def test_the_warp_matches_a_voxel_by_voxel_reference():
+    rng = np.random.default_rng(4)
+    n, r = 4, 16
+    h = rng.random((n, r, r, r)).astype(np.float32)
+    h[:, 8:, :, :] = np.maximum(h[:, 8:, :, :], 0.6)  # something to meet on the line
+    p = np.array([9, 7, 8])
+    a = np.array([0.8, -0.36, 0.48])
+    a = a / np.linalg.norm(a)
+    sigma, cap = 1.5, 1.2
+    keep = np.zeros((r, r, r), bool)
+    keep[9, 7, 8] = keep[10, 6, 8] = True
+    out = warp_to_contact(h, p, a, sigma, cap, keep=keep)
+    delta = surface_offsets(h, p, a, cap)
+    for i in range(n):
+        for v in itertools.product(range(r), repeat=3):
+            x = np.array(v, dtype=float)
+            g = np.exp(-((x - p) ** 2).sum() / (2 * sigma * sigma))
+            if keep[v] or np.abs(x - p).max() > np.ceil(3 * sigma):
+                want = float(h[i][v])
+            else:
+                want = trilinear(h[i], x + delta[i] * g * a)
+            assert out[i][v] == pytest.approx(want, abs=1e-5), (i, v)
+
+
+def test_the_view_voxels_stay_and_a_zero_sigma_is_no_warp():
+    h = np.stack([ball(7.0), ball(8.0)])
+    p, a = np.array([29, 20, 20]), np.array([-1.0, 0.0, 0.0])
+    keep = np.zeros((R, R, R), bool)
+    keep[28:31, 20, 20] = True
+    out = warp_to_contact(h, p, a, sigma=2.0, cap=2.0, keep=keep)
+    np.testing.assert_array_equal(out[:, keep], h[:, keep])
+    assert (out != h).any()
+    np.testing.assert_array_equal(warp_to_contact(h, p, a, sigma=0.0, cap=1.0), h)
+
+
+def test_the_cap_cannot_fold_the_surface():
+    sigma = 2.0
+    assert check_warp(sigma, 3.0) == (2.0, 3.0)
+    for bad in (0.0, MAX_CAP_RATIO * sigma, 5.0, float("nan")):
+        with pytest.raises(ConfigError, match="warp-cap"):
+            check_warp(sigma, bad)
+    with pytest.raises(ConfigError, match="--warp"):
+        check_warp(-1.0, 1.0)
+    # just below the limit the map x -> x + cap g(x) is still increasing along the approach
+    cap = 0.999 * MAX_CAP_RATIO * sigma
+    s = np.linspace(-10, 10, 20001)
+    moved = s + cap * np.exp(-(s**2) / (2 * sigma * sigma))
+    assert np.all(np.diff(moved) > 0)
+
+
+def test_a_contact_no_hypothesis_has_is_learned_when_the_hypotheses_follow_it():
+    # every hypothesis is one voxel too small all round: no weighting can reach the surface
+    gt = ball(8.0) >= 0.5
+    h = np.stack([ball(7.0), ball(7.0), ball(6.5)])
+    b = Belief(h)
+    probe = IdealProbe(gt)
+    fixed = explore(b, gt, probe, make_strategy("variance"), touches=6, seed=1, update="tempered")
+    warped = explore(
+        b, gt, probe, make_strategy("variance"), touches=6, seed=1, update="tempered", warp=2.0
+    )
+    assert fixed.jaccard[-1] == pytest.approx(fixed.jaccard[0])  # the weights cannot help
+    assert warped.jaccard[-1] > fixed.jaccard[-1] + 0.01
+    for rec in warped.records:  # every contact voxel is now in the projected shape
+        if rec.contact_voxel is not None:
+            assert warped.belief.projected()[tuple(rec.contact_voxel)]
+    # the run's first line is the same: the warp acts after a touch
+    assert warped.records[0].target == fixed.records[0].target
+
+
+def test_the_option_is_checked_recorded_and_labelled():
+    assert RunConfig().warp == 2.0 and RunConfig().warp_cap == 1.0
+    with pytest.raises(ConfigError, match="warp-cap"):
+        RunConfig(object="cup", warp=1.0, warp_cap=2.0).validate()
+    RunConfig(object="cup", warp=0.0, warp_cap=2.0).validate()  # no warp: the cap is not used
+    cfg = {"strategy": "variance", "score": "line", "update": "tempered"}
+    assert strategy_label({**cfg, "warp": 2.0, "warp_cap": 1.0}) == "variance [line] {warp 2}"
+    assert strategy_label({**cfg, "warp": 3.0, "warp_cap": 0.5}) == (
+        "variance [line] {warp 3 cap 0.5}"
+    )
+    # a run folder from before --warp did not warp: no mark
+    old = strategy_label(cfg)
+    assert old == "variance [line]" and warp_of(old) == "0"
+    label = strategy_label({**cfg, "warp": 2.0, "evidence_step": 2.0})
+    assert warp_of(label) == "2" and base_strategy(label) == "variance"
