@@ -20,7 +20,7 @@ from core.optimise import check_step_size, update_belief
 from core.probe import validate_ground_truth
 from core.strategies import RandomStrategy, Strategy, infeasible_candidates, similar_lines
 from core.truth import PartialTruth
-from core.warp import check_warp, warp_to_contact
+from core.warp import check_warp, shift_toward, surface_offsets
 
 
 @dataclass
@@ -267,6 +267,7 @@ def explore(
         changed = len(truth) != before or conflicts > 0  # new voxels or flipped values
         update_s = 0.0
         status = "unchanged"
+        warped_hypotheses: int | None = None  # how many the warp shifted (None: no warp)
         w_before = ex.belief.weights
         if changed:
             t3 = time.perf_counter()
@@ -276,11 +277,13 @@ def explore(
             )  # fmt: skip
             ex.belief, status = upd.belief, upd.status
             if warp > 0.0 and obs.contact_voxel is not None:
-                shifted = warp_to_contact(
-                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, warp, warp_cap,
-                    keep=keep,
+                prior = ex.belief.hypotheses
+                delta = surface_offsets(prior, obs.contact_voxel, sel.approach, warp_cap)
+                shifted = shift_toward(
+                    prior, obs.contact_voxel, sel.approach, delta, warp, keep=keep
                 )  # fmt: skip
                 ex.belief = Belief(shifted, ex.belief.weights, mode=ex.belief.mode)
+                warped_hypotheses = int(np.count_nonzero(delta))
             update_s = time.perf_counter() - t3
         target_flat = int(np.ravel_multi_index(tuple(sel.target), belief.shape))
         contacts.append(obs.contact_voxel)
@@ -327,6 +330,8 @@ def explore(
         )
         if pre_check:
             rec.extras["infeasible_candidates"] = len(infeasible)
+        if warped_hypotheses is not None:
+            rec.extras["warped_hypotheses"] = warped_hypotheses
         if retry_reasons:
             rec.extras["retry_reasons"] = retry_reasons
         ex.records.append(rec)

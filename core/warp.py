@@ -32,6 +32,8 @@ run's Jaccard can therefore exceed the oracle bound of the prior's hypotheses.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import map_coordinates
@@ -110,7 +112,7 @@ def warp_to_contact(
         hypotheses: (N, R, R, R) float32 values in [0, 1].
         contact_voxel: (3,) int voxel index of the contact.
         approach: (3,) direction the probe moved (voxel frame; normalised here).
-        sigma: Patch size (voxels) > 0.
+        sigma: Patch size (voxels) > 0 (0: an unchanged copy).
         cap: Largest shift (voxels), in (0, sigma sqrt(e)).
         keep: (R, R, R) bool voxels left as they are (e.g. the view's seen voxels).
 
@@ -119,29 +121,52 @@ def warp_to_contact(
     """
     sigma, cap = check_warp(sigma, cap)
     h = np.asarray(hypotheses, dtype=np.float32)
-    out = h.copy()
     if sigma == 0.0:
+        return h.copy()
+    delta = surface_offsets(h, contact_voxel, approach, cap)
+    return shift_toward(h, contact_voxel, approach, delta, sigma, keep=keep)
+
+
+def shift_toward(
+    hypotheses: NDArray[np.float32],
+    contact_voxel: ArrayLike,
+    approach: ArrayLike,
+    delta: NDArray[np.float64],
+    sigma: float,
+    keep: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float32]:
+    """``h_i(x + delta_i g(x) a)`` for every hypothesis (a new array): the shift of
+    :func:`warp_to_contact` with the offsets ``delta`` (N,) given (voxels along ``approach``;
+    :func:`surface_offsets` gives them). Vectorised over hypotheses and the patch's voxels
+    (one trilinear ``map_coordinates`` call over a (hypothesis, x, y, z) box)."""
+    h = np.asarray(hypotheses, dtype=np.float32)
+    out = h.copy()
+    delta = np.asarray(delta, dtype=np.float64).reshape(-1)
+    if delta.shape[0] != h.shape[0]:
+        raise ConfigError(
+            f"warp offsets: got {delta.shape[0]}, expected one per hypothesis ({h.shape[0]})"
+        )
+    moved = np.flatnonzero(np.abs(delta) > 0.0)
+    if moved.size == 0 or float(sigma) <= 0.0:
         return out
     shape = np.asarray(h.shape[1:])
     p = np.asarray(contact_voxel, dtype=np.int64).reshape(3)
     a = np.asarray(approach, dtype=np.float64).reshape(3)
     a = a / np.linalg.norm(a)
-    delta = surface_offsets(h, p, a, cap)
-    moved = np.flatnonzero(np.abs(delta) > 0.0)
-    if moved.size == 0:
-        return out
-    reach = int(np.ceil(REACH_SIGMAS * sigma))
+    reach = int(np.ceil(REACH_SIGMAS * float(sigma)))
     lo = np.maximum(p - reach, 0)
     hi = np.minimum(p + reach + 1, shape)
-    # the box the samples can come from: the patch grown by the cap, plus one for trilinear
-    grow = int(np.ceil(cap)) + 1
+    # the box the samples can come from: the patch grown by the largest shift, plus one for
+    # trilinear
+    grow = int(np.ceil(float(np.abs(delta).max()))) + 1
     src_lo = np.maximum(lo - grow, 0)
     src_hi = np.minimum(hi + grow, shape)
-    src = h[moved][:, src_lo[0]:src_hi[0], src_lo[1]:src_hi[1], src_lo[2]:src_hi[2]]  # fmt: skip
+    # slice the box first, then take the moved hypotheses: no copy of whole hypotheses
+    src = h[:, src_lo[0]:src_hi[0], src_lo[1]:src_hi[1], src_lo[2]:src_hi[2]][moved]  # fmt: skip
     axes = [np.arange(lo[d], hi[d], dtype=np.float64) for d in range(3)]
     x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0)  # (3, bx, by, bz) voxel coords
     rel = x - p.reshape(3, 1, 1, 1)
-    g = np.exp(-(rel**2).sum(axis=0) / (2.0 * sigma * sigma))  # (bx, by, bz)
+    g = np.exp(-(rel**2).sum(axis=0) / (2.0 * float(sigma) ** 2))  # (bx, by, bz)
     # sample positions (3, K, bx, by, bz) in the source box's coordinates
     shift = delta[moved].reshape(1, -1, 1, 1, 1) * (a.reshape(3, 1, 1, 1, 1) * g[None, None])
     pos = (x - src_lo.reshape(3, 1, 1, 1))[:, None] + shift
@@ -149,14 +174,46 @@ def warp_to_contact(
         np.arange(moved.size, dtype=np.float64).reshape(-1, 1, 1, 1), pos.shape[1:]
     )
     coords = np.concatenate([k_axis[None], pos], axis=0)
-    warped = map_coordinates(src, coords, order=1, mode="nearest").astype(np.float32)
-    region = out[moved][:, lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
+    warped = map_coordinates(src, coords, order=1, mode="nearest", output=np.float32)
+    block = out[:, lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]  # fmt: skip  (a view of out)
     if keep is not None:
         kb = np.asarray(keep, dtype=bool)[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
-        warped = np.where(kb[None], region, warped)
-    block = out[:, lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
+        warped = np.where(kb[None], block[moved], warped)
     block[moved] = np.clip(warped, 0.0, 1.0)
     return out
 
 
-__all__ = ["MAX_CAP_RATIO", "check_warp", "surface_offsets", "warp_to_contact"]
+def replay_warps(
+    hypotheses: NDArray[np.float32],
+    contacts: Sequence[ArrayLike | None],
+    approaches: Sequence[ArrayLike],
+    warped: Sequence[bool],
+    sigma: float,
+    cap: float,
+    keep: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float32]:
+    """The hypotheses a warped run ended with, from the prior's and its touches, in order:
+    each touch's contact voxel (``None``: no contact), approach, and whether it warped
+    (``touches.csv``: ``contact_voxel``, ``approach``, ``warped_hypotheses`` not empty), with
+    the run's ``--warp`` / ``--warp-cap`` and the view's voxels as ``keep``. The same array
+    the run's belief held, bit for bit (the same calls in the same order)."""
+    if not (len(contacts) == len(approaches) == len(warped)):
+        raise ConfigError(
+            f"replay_warps: {len(contacts)} contacts, {len(approaches)} approaches and "
+            f"{len(warped)} warp flags, expected one of each per touch"
+        )
+    h = np.asarray(hypotheses, dtype=np.float32)
+    for contact, approach, did in zip(contacts, approaches, warped, strict=True):
+        if did and contact is not None:
+            h = warp_to_contact(h, contact, approach, sigma, cap, keep=keep)
+    return h
+
+
+__all__ = [
+    "MAX_CAP_RATIO",
+    "check_warp",
+    "replay_warps",
+    "shift_toward",
+    "surface_offsets",
+    "warp_to_contact",
+]

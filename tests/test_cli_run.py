@@ -101,10 +101,25 @@ def test_run_numbers_recomputed_from_the_inputs(ideal_run):
         assert obs.n_path_voxels == int(r["n_path_voxels"])
         if obs.contact_voxel is not None:
             assert obs.contact_voxel.tolist() == parse_vector(r["contact_voxel"], int).tolist()
-    # final weights reproduce the final Jaccard
+    # final weights, on the hypotheses the warps of its touches left (replayed), reproduce
+    # the final Jaccard; the prior's hypotheses alone do not hold them any more
+    from core.warp import replay_warps
+
+    assert s["config"]["warp"] == 2.0
+    rows = read_csv(ideal_run / "touches.csv")
+    assert any(r["warped_hypotheses"] for r in rows)
+    hyps = replay_warps(
+        prep.hypotheses,
+        [parse_vector(r["contact_voxel"], int) if r["contact_voxel"] else None for r in rows],
+        [parse_vector(r["approach"]) for r in rows],
+        [bool(r["warped_hypotheses"]) for r in rows],
+        s["config"]["warp"],
+        s["config"]["warp_cap"],
+        keep=~prep.view.view_unknown,
+    )
     w = np.asarray(s["final_weights"])
-    final = belief.with_weights(w)
-    assert s["jaccard"][-1] == pytest.approx(jaccard(final.projected(), prep.ground_truth))
+    final = Belief(hyps, weights=w)
+    assert s["jaccard"][-1] == jaccard(final.projected(), prep.ground_truth)
 
 
 def test_audit_columns_are_recomputed_from_the_files(ideal_run):

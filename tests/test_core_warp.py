@@ -14,7 +14,7 @@ from core.experiments.labels import base_strategy, strategy_label, warp_of
 from core.explore import explore
 from core.probe import IdealProbe
 from core.strategies.base import make_strategy
-from core.warp import MAX_CAP_RATIO, check_warp, surface_offsets, warp_to_contact
+from core.warp import MAX_CAP_RATIO, check_warp, replay_warps, surface_offsets, warp_to_contact
 
 R = 40
 CENTRE = 20
@@ -134,6 +134,16 @@ def test_a_contact_no_hypothesis_has_is_learned_when_the_hypotheses_follow_it():
             assert warped.belief.projected()[tuple(rec.contact_voxel)]
     # the run's first line is the same: the warp acts after a touch
     assert warped.records[0].target == fixed.records[0].target
+    # the run's last hypotheses follow from the prior's and its touches, bit for bit
+    recs = warped.records
+    again = replay_warps(
+        h, [r.contact_voxel for r in recs], [r.approach for r in recs],
+        ["warped_hypotheses" in r.extras for r in recs], 2.0, 1.0,
+    )  # fmt: skip
+    np.testing.assert_array_equal(again, warped.belief.hypotheses)
+    assert all(r.extras["warped_hypotheses"] >= 1 for r in recs if "warped_hypotheses" in r.extras)
+    with pytest.raises(ConfigError, match="one of each per touch"):
+        replay_warps(h, [None], [], [], 2.0, 1.0)
 
 
 def test_the_option_is_checked_recorded_and_labelled():

@@ -44,7 +44,10 @@ A run's folder holds (a stable contract; outside scripts read these):
     with approaches less than 25 degrees apart (:mod:`core.audit`), ``target_observed``
     ``true`` where the target voxel is in the partial truth after the touch,
     ``effective_hypotheses`` ``1 / sum(w_hat^2)`` after the update and ``criterion`` the
-    strategy's score of the chosen line (variance, bits, ...; NaN for random). Floats are written with ``repr`` so they round-trip
+    strategy's score of the chosen line (variance, bits, ...; NaN for random),
+    ``warped_hypotheses`` how many hypotheses the touch's warp shifted (``--warp``; empty
+    where nothing was warped: no contact, nothing new observed, or ``--warp 0``; the
+    touches with a value are the ones :func:`core.warp.replay_warps` replays). Floats are written with ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
@@ -149,6 +152,7 @@ EXTRA_COLUMNS: tuple[str, ...] = (
     "effective_hypotheses",
     "criterion",
     "retry_reasons",
+    "warped_hypotheses",
 )
 #: Columns that measure wall time and so differ between identical runs.
 TIMING_COLUMNS: frozenset[str] = frozenset({"select_s", "probe_s", "update_s", "wall_time_s"})
@@ -273,6 +277,7 @@ def touch_row(record: TouchRecord) -> dict[str, str]:
         "effective_hypotheses": record.effective_hypotheses,
         "criterion": record.score,
         "retry_reasons": " | ".join(extras.get("retry_reasons", [])) or None,
+        "warped_hypotheses": extras.get("warped_hypotheses"),
     }
     return {k: format_cell(v) for k, v in values.items()}
 
