@@ -3,6 +3,9 @@ runs without the warp, paired on (scan, seed).
 
     python bench/warp_tables.py results/study_warp \
         --baseline docs/results/study_evidence_runs.csv --csv docs/results/study_warp_runs.csv
+    python bench/warp_tables.py results/study_warp_physical \
+        --baseline docs/results/study_evidence_physical_runs.csv --probe physical \
+        --update tempered --csv docs/results/study_warp_physical_runs.csv
 
 Reads every run folder's summary.json under the sweep folder; the baseline is a per-run CSV
 (``weights``, ``object``, ``seed``, ``jaccard`` as space-separated values, ``repeats``) such as
@@ -49,11 +52,17 @@ def sweep_runs(folder: Path) -> dict[tuple[str, str, int], dict[str, object]]:
     return out
 
 
-def csv_runs(path: Path) -> dict[tuple[str, str, int], dict[str, object]]:
+def csv_runs(
+    path: Path, probe: str | None = None, update: str | None = None
+) -> dict[tuple[str, str, int], dict[str, object]]:
     out: dict[tuple[str, str, int], dict[str, object]] = {}
     with path.open() as fh:
         for row in csv.DictReader(fh):
-            key = (row["weights"], row["object"], int(row["seed"]))
+            if probe is not None and row.get("probe", probe) != probe:
+                continue
+            if update is not None and row.get("update", update) != update:
+                continue
+            key = (row.get("weights", "normalized"), row["object"], int(row["seed"]))
             out[key] = {
                 "jaccard": np.array([float(x) for x in row["jaccard"].split()]),
                 "repeats": [int(x) for x in row.get("repeats", "").split()],
@@ -77,12 +86,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("sweep", type=Path, help="the warped sweep's folder")
     ap.add_argument("--baseline", type=Path, required=True, help="per-run CSV without the warp")
     ap.add_argument("--csv", type=Path, help="write the warped runs' rows here")
+    ap.add_argument("--probe", help="baseline rows of this probe only (a CSV with a probe column)")
+    ap.add_argument(
+        "--update", help="baseline rows of this update only (a CSV with an update column)"
+    )
     args = ap.parse_args(argv)
     warped = sweep_runs(args.sweep)
     if not warped:
         print(f"warp_tables: no run folders under {args.sweep}/runs", file=sys.stderr)
         return 2
-    base = csv_runs(args.baseline)
+    base = csv_runs(args.baseline, args.probe, args.update)
     head = (
         "| weights | hypotheses | runs | J_0 | J_1 | J_10 | gain J_1 - J_0 | gain J_10 - J_1 | "
         "gain J_10 - J_0 | repeats | rises |\n|---|---|---|---|---|---|---|---|---|---|---|"

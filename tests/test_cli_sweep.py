@@ -294,8 +294,14 @@ def test_random_lines_are_common_to_both_probes_and_the_report_has_intervals(tmp
     assert main(["report", str(out), "--no-plots"]) == 0
     md = (out / "report.md").read_text()
     assert "Δ runs [95% CI]" in md and "(n = 6)" in md
-    assert "| physical (floating) - ideal | random, normalized, step 1, tempered | 6 |" in md
-    assert "| variance [line] - random | ideal, normalized, step 1, tempered | 6 |" in md
+    # the default warps the hypotheses (--warp 2): the labels say so
+    assert (
+        "| physical (floating) - ideal | random {warp 2}, normalized, step 1, tempered | 6 |" in md
+    )
+    assert (
+        "| variance [line] {warp 2} - random {warp 2} | ideal, normalized, step 1, tempered | 6 |"
+        in md
+    )
 
 
 def test_the_fingertip_motion_options_change_only_physical_runs_and_old_runs_mean_their_legacy_values():

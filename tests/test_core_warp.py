@@ -9,8 +9,14 @@ import pytest
 
 from core.belief import Belief
 from core.errors import ConfigError
-from core.experiments.config import RunConfig
-from core.experiments.labels import base_strategy, strategy_label, warp_of
+from core.experiments.config import DEFAULTS, RunConfig, options_note
+from core.experiments.labels import (
+    base_strategy,
+    modifiers,
+    strategy_label,
+    warp_of,
+    without_warp,
+)
 from core.explore import explore
 from core.probe import IdealProbe
 from core.strategies.base import make_strategy
@@ -159,5 +165,14 @@ def test_the_option_is_checked_recorded_and_labelled():
     # a run folder from before --warp did not warp: no mark
     old = strategy_label(cfg)
     assert old == "variance [line]" and warp_of(old) == "0"
+    # a TOML's integer 2 is the default 2.0: the report does not call it another option
+    assert options_note([{**DEFAULTS, "warp": 2}]) == ""
+    assert options_note([{**DEFAULTS, "warp": 0}]) == "warp=0"
     label = strategy_label({**cfg, "warp": 2.0, "evidence_step": 2.0})
     assert warp_of(label) == "2" and base_strategy(label) == "variance"
+    # the report pairs a warped group with random lines run the same way, and with itself
+    # unwarped
+    assert modifiers("variance [line] {warp 2}") == " {warp 2}"
+    assert without_warp("variance [line] {evidence-step 2} {warp 2} · learned") == (
+        "variance [line] {evidence-step 2} · learned"
+    )

@@ -87,8 +87,10 @@ def test_results_from_before_an_option_stay_valid_and_keep_their_key(tmp_path):
     from core.experiments.results import COMPATIBLE_DEFAULTS, LEGACY_VALUES
     from core.experiments.sweep import run_key
 
-    # before --score every run used the thesis's target rule: a config without the key means it
-    cfg = RunConfig(object="mug", score="target").to_dict()
+    # before --score every run used the thesis's target rule, and before --warp the prior's
+    # hypotheses as they were: a config without the key means that
+    old_run = RunConfig(object="mug", score="target", warp=0.0)
+    cfg = old_run.to_dict()
     gone = COMPATIBLE_DEFAULTS | set(LEGACY_VALUES) | {"bounds"}
     old = {k: v for k, v in cfg.items() if k not in gone}  # as written before
     out = tmp_path / "run"
@@ -100,17 +102,20 @@ def test_results_from_before_an_option_stay_valid_and_keep_their_key(tmp_path):
     # at their defaults the new options leave a run's key as it was; changed, they enter it
     with pytest.raises(ResultsError, match="score"):
         claim_folder(out, dict(cfg, score="line"))  # the new default is another run
-    key = run_key(RunConfig(object="mug", score="target"))
-    assert key == run_key(RunConfig(object="mug", seed=0, score="target"))
-    assert run_key(RunConfig(object="mug", score="target").replace(latency_steps=5)) != key
-    assert run_key(RunConfig(object="mug")) != key  # line scoring enters the key
+    with pytest.raises(ResultsError, match="warp"):
+        claim_folder(out, dict(cfg, warp=2.0))
+    key = run_key(old_run)
+    assert key == run_key(RunConfig(object="mug", seed=0, score="target", warp=0.0))
+    assert run_key(old_run.replace(latency_steps=5)) != key
+    assert run_key(RunConfig(object="mug", warp=0.0)) != key  # line scoring enters the key
+    assert run_key(RunConfig(object="mug", score="target")) != key  # and so does the warp
     # ... namely the hash of the options without them (what the key was before they existed)
     from core.experiments.sweep import _key_dict
     from core.io import content_key
 
     before = {
         k: v
-        for k, v in _key_dict(RunConfig(object="mug", score="target")).items()
+        for k, v in _key_dict(old_run).items()
         if k not in gone and k not in ("snapshots", "plots", "video")
     }
     assert content_key(before)[:12] == key

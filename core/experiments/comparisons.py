@@ -12,7 +12,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
-from core.experiments.labels import prior_of, without_prior
+from core.experiments.labels import (
+    base_strategy,
+    modifiers,
+    prior_of,
+    without_prior,
+    without_warp,
+)
 from core.experiments.stats import paired
 from core.strategies import STRATEGIES
 
@@ -37,9 +43,18 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
         if probe != "ideal" and ("ideal", weights, step, strategy, update) in by_key:
             other = by_key[("ideal", weights, step, strategy, update)]
             comparisons.append((f"{probe} - ideal | {strategy}, {setting}", r, other))
-        base = by_key.get((probe, weights, step, STRATEGIES[0], update))
-        if strategy != STRATEGIES[0] and base is not None:
-            comparisons.append((f"{strategy} - {STRATEGIES[0]} | {probe}, {setting}", r, base))
+        # random lines run the same way (the same evidence step, warp and prior)
+        random = STRATEGIES[0] + modifiers(strategy)
+        base = by_key.get((probe, weights, step, random, update))
+        if base_strategy(strategy) != STRATEGIES[0] and base is not None:
+            comparisons.append((f"{strategy} - {random} | {probe}, {setting}", r, base))
+        if without_warp(strategy) != strategy:
+            key = (probe, weights, step, without_warp(strategy), update)
+            if key in by_key:
+                comparisons.append(
+                    (f"warped - fixed hypotheses | {without_warp(strategy)}, {probe}, {setting}",
+                     r, by_key[key])
+                )  # fmt: skip
         if " [line]" in strategy:
             target = strategy.replace(" [line]", " [target]", 1)
             if (probe, weights, step, target, update) in by_key:

@@ -38,6 +38,7 @@ from core.experiments.options import (
     CoacdOptions,
     PhysicalOptions,
     SensingOptions,
+    check_value,
     option,
 )
 from core.sensing_model import SensingModel
@@ -330,34 +331,6 @@ def memory_bytes() -> int:
         return 16 << 30
 
 
-def check_value(f: dataclasses.Field[Any], value: Any, flag: str) -> None:
-    """Raise a one-line :class:`ConfigError` naming ``flag`` when ``value`` is not of the
-    option's type (an integer option given 2.7, true or a table; a switch given a number)
-    or outside its finite range (NaN and inf never are inside)."""
-    kind = str(f.type)
-    if value is None and "None" in kind:
-        return
-    bounds: Bounds | None = f.metadata.get("bounds")
-    if kind.startswith("bool"):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{flag}: got {value!r}, expected true or false")
-        return
-    if kind.startswith("int") or kind.startswith("float"):
-        integer = kind.startswith("int")
-        ok = isinstance(value, numbers.Integral if integer else numbers.Real) and not isinstance(
-            value, bool
-        )
-        what = "an integer" if integer else "a number"
-        rng = f" {bounds.text()}" if bounds is not None else ""
-        if not ok:
-            raise ConfigError(f"{flag}: got {value!r}, expected {what}{rng}")
-        if bounds is not None and not bounds.contains(float(value)):
-            raise ConfigError(f"{flag}: got {value!r}, expected {what}{rng}")
-        return
-    if kind.startswith("str") and not isinstance(value, str):
-        raise ConfigError(f"{flag}: got {value!r}, expected a string")
-
-
 def _walk(obj: Any, section: str = "") -> Iterator[tuple[dataclasses.Field[Any], Any, str, str]]:
     """(field, value, flat key, section) of every leaf option, in declaration order.
 
@@ -440,12 +413,20 @@ def options_note(configs: Sequence[Mapping[str, Any]]) -> str:
         if key in _AXES:
             continue
         seen = sorted({
-            str(c.get(key, default)) for c, skip in zip(configs, ignored, strict=True)
+            _note_value(c.get(key, default)) for c, skip in zip(configs, ignored, strict=True)
             if key not in skip
-        } or {str(default)})  # fmt: skip
-        if seen != [str(default)]:
+        } or {_note_value(default)})  # fmt: skip
+        if seen != [_note_value(default)]:
             parts.append(f"{key}={'|'.join(seen)}")
     return ", ".join(parts)
+
+
+def _note_value(value: Any) -> str:
+    """``value`` as :func:`options_note` names it: a number by its value (a TOML ``2`` is the
+    default ``2.0``), anything else by its text."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return f"{float(value):g}"
+    return str(value)
 
 
 def _flag(f: dataclasses.Field[Any], key: str) -> str:

@@ -76,6 +76,24 @@ def warp_of(label: str) -> str:
     return head.split(" {warp ", 1)[1].split("}", 1)[0]
 
 
+def modifiers(label: str) -> str:
+    """What a :func:`strategy_label` adds after the strategy and its scoring rule (the
+    evidence step, the warp, the prior): ``" {warp 2}"`` of ``"variance [line] {warp 2}"``."""
+    rest = label[len(base_strategy(label)) :]
+    if rest.startswith(" ["):
+        rest = rest.split("]", 1)[1]
+    return rest
+
+
+def without_warp(label: str) -> str:
+    """``label`` as the same runs without the warp are labelled."""
+    head, sep, tail = label.partition(PRIOR_MARK)
+    if " {warp " in head:
+        before, _, after = head.partition(" {warp ")
+        head = before + after.split("}", 1)[1]
+    return head + sep + tail
+
+
 def without_prior(label: str) -> str:
     """``label`` as the generator's runs of the same strategy are labelled."""
     if PRIOR_MARK not in label:

@@ -9,12 +9,15 @@ choices; :class:`PhysicalOptions` (with :class:`CoacdOptions` and
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
 from core.choices import ArmKind, ContactSensing, Detector, Fingertip, ObjectMode
+from core.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -260,3 +263,31 @@ class PhysicalOptions:
                 "timeout_s": float(self.coacd.timeout),
             },
         }
+
+
+def check_value(f: dataclasses.Field[Any], value: Any, flag: str) -> None:
+    """Raise a one-line :class:`ConfigError` naming ``flag`` when ``value`` is not of the
+    option's type (an integer option given 2.7, true or a table; a switch given a number)
+    or outside its finite range (NaN and inf never are inside)."""
+    kind = str(f.type)
+    if value is None and "None" in kind:
+        return
+    bounds: Bounds | None = f.metadata.get("bounds")
+    if kind.startswith("bool"):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{flag}: got {value!r}, expected true or false")
+        return
+    if kind.startswith("int") or kind.startswith("float"):
+        integer = kind.startswith("int")
+        ok = isinstance(value, numbers.Integral if integer else numbers.Real) and not isinstance(
+            value, bool
+        )
+        what = "an integer" if integer else "a number"
+        rng = f" {bounds.text()}" if bounds is not None else ""
+        if not ok:
+            raise ConfigError(f"{flag}: got {value!r}, expected {what}{rng}")
+        if bounds is not None and not bounds.contains(float(value)):
+            raise ConfigError(f"{flag}: got {value!r}, expected {what}{rng}")
+        return
+    if kind.startswith("str") and not isinstance(value, str):
+        raise ConfigError(f"{flag}: got {value!r}, expected a string")
