@@ -9,7 +9,7 @@ runs without the warp, paired on (scan, seed).
 
 Reads every run folder's summary.json under the sweep folder; the baseline is a per-run CSV
 (``weights``, ``object``, ``seed``, ``jaccard`` as space-separated values, ``repeats``) such as
-the evidence-step study's. Prints, per weight mode, the mean J_0, J_1, J_10, the gains at touch
+the evidence-step study's, or another sweep folder (``--baseline results/study_warp_prior_fixed``). Prints, per weight mode, the mean J_0, J_1, J_10, the gains at touch
 1, over touches 2-10 and in all, the share of repeats and the median number of touches on
 which the Jaccard rose, then the paired differences with 95% t intervals and two-sided
 Wilcoxon signed-rank p-values.
@@ -84,7 +84,10 @@ def summary_row(name: str, curves: np.ndarray, repeats: list[list[int]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path, help="the warped sweep's folder")
-    ap.add_argument("--baseline", type=Path, required=True, help="per-run CSV without the warp")
+    ap.add_argument(
+        "--baseline", type=Path, required=True,
+        help="the runs without the warp: a per-run CSV, or a sweep folder",
+    )  # fmt: skip
     ap.add_argument("--csv", type=Path, help="write the warped runs' rows here")
     ap.add_argument("--probe", help="baseline rows of this probe only (a CSV with a probe column)")
     ap.add_argument(
@@ -95,7 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     if not warped:
         print(f"warp_tables: no run folders under {args.sweep}/runs", file=sys.stderr)
         return 2
-    base = csv_runs(args.baseline, args.probe, args.update)
+    base = (
+        sweep_runs(args.baseline)
+        if args.baseline.is_dir()
+        else csv_runs(args.baseline, args.probe, args.update)
+    )
     head = (
         "| weights | hypotheses | runs | J_0 | J_1 | J_10 | gain J_1 - J_0 | gain J_10 - J_1 | "
         "gain J_10 - J_0 | repeats | rises |\n|---|---|---|---|---|---|---|---|---|---|---|"
