@@ -277,10 +277,11 @@ def explore(
             )  # fmt: skip
             ex.belief, status = upd.belief, upd.status
             if warp > 0.0 and obs.contact_voxel is not None:
-                prior = ex.belief.hypotheses
-                delta = surface_offsets(prior, obs.contact_voxel, sel.approach, warp_cap)
+                # warp_to_contact's two steps, so the record can say how many moved
+                current = ex.belief.hypotheses
+                delta = surface_offsets(current, obs.contact_voxel, sel.approach, warp_cap)
                 shifted = shift_toward(
-                    prior, obs.contact_voxel, sel.approach, delta, warp, keep=keep
+                    current, obs.contact_voxel, sel.approach, delta, warp, keep=keep
                 )  # fmt: skip
                 ex.belief = Belief(shifted, ex.belief.weights, mode=ex.belief.mode)
                 warped_hypotheses = int(np.count_nonzero(delta))

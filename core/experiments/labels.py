@@ -58,22 +58,25 @@ def prior_of(label: str) -> str:
     return label.split(PRIOR_MARK, 1)[1].split(" (", 1)[0] if PRIOR_MARK in label else "generator"
 
 
+def _mark(label: str, name: str) -> str | None:
+    """The value of a label's ``{name value}`` mark (before the prior), or None."""
+    head = label.split(PRIOR_MARK, 1)[0]
+    if f" {{{name} " not in head:
+        return None
+    return head.split(f" {{{name} ", 1)[1].split("}", 1)[0]
+
+
 def evidence_step_of(label: str) -> float:
     """The tempered update's evidence step in a :func:`strategy_label` (its default 1 where
     the label names none)."""
-    head = label.split(PRIOR_MARK, 1)[0]
-    if " {evidence-step " not in head:
-        return 1.0
-    return float(head.split(" {evidence-step ", 1)[1].split("}", 1)[0])
+    step = _mark(label, "evidence-step")
+    return 1.0 if step is None else float(step)
 
 
 def warp_of(label: str) -> str:
     """The hypotheses' warp in a :func:`strategy_label`: ``"2"``, ``"2 cap 0.5"``, or ``"0"``
     where the label names none (the prior's hypotheses as they were)."""
-    head = label.split(PRIOR_MARK, 1)[0]
-    if " {warp " not in head:
-        return "0"
-    return head.split(" {warp ", 1)[1].split("}", 1)[0]
+    return _mark(label, "warp") or "0"
 
 
 def modifiers(label: str) -> str:
