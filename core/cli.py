@@ -46,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    # what was typed, for a command that must tell an option given at its default value
+    # from one not given (sweep --config: the command line wins, whatever its value)
+    args._argv = argv
     if not getattr(args, "_main", None):
         parser.print_help()
         return 2

@@ -209,6 +209,29 @@ def test_sweep_config_file_fills_options_the_command_line_does_not_give(tmp_path
     assert "--out DIR" in capsys.readouterr().err
 
 
+def test_sweep_command_line_wins_even_at_the_default_value(tmp_path):
+    # the file sets warp and touches away from their defaults; the command line sets them back
+    # to the defaults (--warp 2, --touches 10 would be skipped by a "differs from the default"
+    # test, and the file's values would silently win)
+    from core.commands.sweep import given_options
+    from core.experiments.config import DEFAULTS
+
+    assert DEFAULTS["warp"] == 2.0
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(
+        'objects = ["box"]\nstrategies = ["random"]\nresolution = 16\nn = 8\ntouches = 3\n'
+        "warp = 0\nplots = false\nbounds = false\nprogress = false\nworkers = 1\n"
+    )
+    out = tmp_path / "s"
+    argv = ["sweep", "--config", str(cfg), "--warp", "2", "--touches", "1", "--out", str(out)]
+    assert given_options(argv) == {"config", "warp", "touches", "out"}
+    assert main(argv) == 0
+    (row,) = read_csv(out / "runs.csv")
+    summary = json.loads((out / row["folder"] / "summary.json").read_text())
+    assert summary["config"]["warp"] == 2.0 and summary["config"]["touches"] == 1
+    assert summary["config"]["resolution"] == 16  # what the command line left alone: the file's
+
+
 def test_prebuild_builds_each_distinct_input_once():
     from core.experiments.config import RunConfig
     from core.experiments.sweep_spec import SweepSpec, prebuild_keys

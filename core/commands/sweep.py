@@ -81,8 +81,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
 
 
+def given_options(argv: list[str]) -> set[str]:
+    """The destinations of the sweep options ``argv`` gives (at any value, the default's too)."""
+    parser = argparse.ArgumentParser(add_help=False)
+    add_arguments(parser)
+    for action in parser._actions:
+        action.default = argparse.SUPPRESS
+    given, _ = parser.parse_known_args(argv)  # the subcommand's name is left over
+    return set(vars(given))
+
+
 def apply_config(args: argparse.Namespace) -> bytes | None:
-    """Fill the options not given on the command line from ``--config`` (returns its bytes)."""
+    """Fill the options not given on the command line from ``--config`` (returns its bytes).
+
+    An option counts as given when the command line names it (``args._argv``, set by
+    :func:`core.cli.main`), even at its default value (``--warp 2`` over a TOML's
+    ``warp = 0``); without ``_argv`` (a namespace built in Python), when it differs from
+    the default."""
     if args.config is None:
         return None
     path = Path(args.config)
@@ -101,6 +116,8 @@ def apply_config(args: argparse.Namespace) -> bytes | None:
         for a in parser._actions
         if isinstance(a, argparse._StoreFalseAction) and a.option_strings
     }  # "no_plots" -> "plots": a switch spelled as its flag
+    argv = getattr(args, "_argv", None)
+    given = given_options(argv) if argv is not None else None
     for key, value in table.items():
         dest = key.replace("-", "_")
         if dest in negated:
@@ -111,7 +128,10 @@ def apply_config(args: argparse.Namespace) -> bytes | None:
             raise ConfigError(f"--config {path}: unknown option {key!r}")
         if isinstance(defaults[dest], list) and not isinstance(value, list | str | int | float):
             raise ConfigError(f"--config {path}: {key} = {value!r}, expected a list of values")
-        if getattr(args, dest) == defaults[dest]:  # not given on the command line
+        not_given = (
+            dest not in given if given is not None else getattr(args, dest) == defaults[dest]
+        )
+        if not_given:
             lists = isinstance(defaults[dest], list)
             setattr(args, dest, [str(v) for v in value] if lists and isinstance(value, list)
                     else ([str(value)] if lists else value))  # fmt: skip
