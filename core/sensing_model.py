@@ -31,6 +31,9 @@ class SensingModel:
         filter_steps: Moving-average window over the force readings, physics steps (1: none).
         fk_offset_mm: Fixed fingertip position error (calibration), mm.
         encoder_noise_deg: Joint-angle reading noise (arm), degrees standard deviation.
+        path_filter_steps: Trailing moving-average window over the sampled fingertip
+            positions before the path is voxelised, physics steps (1: none;
+            :func:`sim.evidence.filtered_path`).
         seed: Seeds the offset direction and every touch's noise.
     """
 
@@ -42,6 +45,7 @@ class SensingModel:
     filter_steps: int = 1
     fk_offset_mm: float = 0.0
     encoder_noise_deg: float = 0.0
+    path_filter_steps: int = 1
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -69,6 +73,10 @@ class SensingModel:
                 self.encoder_noise_deg >= 0,
                 f"--encoder-noise-deg must be >= 0, got {self.encoder_noise_deg}",
             ),
+            (
+                int(self.path_filter_steps) >= 1,
+                f"--path-filter-steps must be >= 1, got {self.path_filter_steps}",
+            ),
         )
         for ok, message in checks:
             if not ok:
@@ -76,8 +84,9 @@ class SensingModel:
 
     @property
     def exact(self) -> bool:
-        """Today's exact sensing (MuJoCo's contact, no noise, latency or FK error)?"""
-        return self == SensingModel(seed=self.seed)
+        """Today's exact sensing (MuJoCo's contact, no noise, latency or FK error)? The path
+        filter is how the readings are used, not an error of them, so it does not count."""
+        return self == SensingModel(seed=self.seed, path_filter_steps=self.path_filter_steps)
 
     def check(self, fingertip: Fingertip | str) -> None:
         """Raise :class:`ConfigError` for options the fingertip has no sensor for."""

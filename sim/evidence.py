@@ -1,7 +1,8 @@
 """What a touch's readings say: the voxels the fingertip swept, and how far the object moved.
 
 :func:`path_voxels` voxelises the fingertip centre's sampled path (forward
-kinematics) into the voxels its sphere certainly emptied; :func:`pose_change`
+kinematics) into the voxels its sphere certainly emptied (:func:`filtered_path` first
+averages noisy samples); :func:`pose_change`
 measures an object's motion between two poses; :func:`implausible` says why a touch's
 evidence cannot be true.
 """
@@ -57,6 +58,34 @@ def path_voxels(
     flat = np.ravel_multi_index(tuple(vox.T), tuple(shape))
     _, first = np.unique(flat, return_index=True)
     return vox[np.sort(first)]
+
+
+def filtered_path(samples: ArrayLike, steps: int) -> tuple[NDArray[np.float64], float]:
+    """The sampled fingertip positions (K, 3) after a trailing moving average of ``steps``
+    samples, and how much less than the fingertip's radius to trust them by (same unit).
+
+    With noisy joint readings the sampled positions jump by more than the fingertip's radius
+    from one physics step to the next, and :func:`path_voxels`'s conservative rule (the
+    radius less half the largest step) then keeps no voxel at all. The mean of the last
+    ``steps`` positions jumps ``steps`` times less from step to step and is off by about
+    ``sqrt(steps)`` times less; on a straight approach it lags the fingertip along its own
+    path (toward where it has already been: the safe side). The first ``steps - 1`` entries,
+    whose window is not yet full, take the first full window's mean. The margin is three
+    standard errors of the mean, ``3 sigma / sqrt(steps)``, with ``sigma`` the readings' own
+    noise measured from their step-to-step jumps (``rms |u_{t+1} - u_t| / sqrt(2)``; the motion
+    itself adds to it, so it errs large). ``steps`` 1: the samples as they are, no margin.
+    """
+    u = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
+    k = int(steps)
+    if k <= 1 or len(u) < 2:
+        return u, 0.0
+    sigma = float(np.sqrt(np.mean(np.sum(np.diff(u, axis=0) ** 2, axis=1)) / 2.0))
+    margin = 3.0 * sigma / float(np.sqrt(k))
+    if len(u) < k:  # no full window: the mean of all of them, everywhere
+        return np.broadcast_to(u.mean(axis=0), u.shape).copy(), margin
+    csum = np.cumsum(np.vstack([np.zeros((1, 3)), u]), axis=0)
+    full = (csum[k:] - csum[:-k]) / k  # the means of samples t-k+1..t, t = k-1 .. K-1
+    return np.vstack([np.repeat(full[:1], k - 1, axis=0), full]), margin
 
 
 def pose_change(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[float, float]:

@@ -77,7 +77,7 @@ from core.observation import Observation, Outcome, Probe
 from sim.contacts import Unstable, check_warnings, penetration, settle, step, warning_count
 from sim.decompose import Decomposition, decompose
 from sim.drivers import ArmDriver, Driver, check_motion, make_driver
-from sim.evidence import implausible, path_voxels, pose_change, reset_reason
+from sim.evidence import filtered_path, implausible, path_voxels, pose_change, reset_reason
 from sim.reach import UnreachablePoses, arm_record, feasible_lines, pre_approach, wrist_from_model
 from sim.reach_map import arm_reach_map
 from sim.render import Snapshots, TouchFilm
@@ -402,7 +402,8 @@ class PhysicalProbe(Probe):
         info["max_tip_force_N"] = float(watch.max_force)
 
         inv_r, inv_t = pose[:3, :3].T, pose[:3, 3]
-        pts_obj = (np.asarray(watch.samples) - inv_t) @ inv_r.T
+        sampled, margin = filtered_path(watch.samples, self.sensing.path_filter_steps)
+        pts_obj = (sampled - inv_t) @ inv_r.T
         contact_voxel = None
         path = None
         if outcome == Outcome.CONTACT:
@@ -427,7 +428,7 @@ class PhysicalProbe(Probe):
             if self._snapshots is not None:
                 touch_no, attempt = self._label
                 info["snapshot"] = self._snapshots.take(d, cp_world, touch_no, attempt)
-        radius = self.tip_radius / self.grid.pitch
+        radius = (self.tip_radius - margin) / self.grid.pitch
         u = self.grid.to_voxel_coords(pts_obj)
         doubt = implausible(outcome, watch, self.force_threshold)
         if doubt:  # the fingertip went into the object: free space only up to where it met it

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from core.geometry import traverse, traverse_segments
 from sim.evidence import path_voxels
@@ -91,3 +92,39 @@ def test_distance_filter_keeps_only_voxels_whose_centre_the_sphere_covered():
     assert len(near) == 0
     far = path_voxels(samples, shape, max_distance=0.5)
     assert len(far) == 10
+
+
+def test_filtered_path_by_hand():
+    from sim.evidence import filtered_path
+
+    u = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [6.0, 0, 0]])
+    same, margin = filtered_path(u, 1)
+    assert same is not None and np.array_equal(same, u) and margin == 0.0
+    mean, margin = filtered_path(u, 2)
+    # full windows: (0+1)/2, (1+2)/2, (2+6)/2; the first entry takes the first full window's
+    np.testing.assert_allclose(mean[:, 0], [0.5, 0.5, 1.5, 4.0])
+    assert mean.shape == u.shape
+    # sigma = rms of the steps (1, 1, 4) / sqrt(2) = sqrt(6 / 2); margin 3 sigma / sqrt(2)
+    assert margin == pytest.approx(3.0 * np.sqrt(6.0 / 2.0) / np.sqrt(2.0))
+    short, _ = filtered_path(u, 10)  # no full window: the mean of all, everywhere
+    np.testing.assert_allclose(short, np.tile(u.mean(axis=0), (4, 1)))
+
+
+def test_filtered_noisy_path_keeps_only_voxels_the_true_path_emptied():
+    from sim.evidence import filtered_path
+
+    # a straight approach sampled every 0.05 voxel, each sample off by N(0, 1.5 voxels) per
+    # axis: the raw samples jump by more than the 1.4-voxel radius and keep nothing
+    rng = np.random.default_rng(3)
+    n = 2000
+    true = np.stack([np.linspace(2.0, 30.0, n), np.full(n, 16.3), np.full(n, 16.6)], axis=1)
+    noisy = true + rng.normal(scale=1.5, size=true.shape)
+    shape, radius = (40, 40, 40), 1.4
+    raw = path_voxels(noisy, shape, max_distance=radius)
+    assert len(raw) == 0
+    mean, margin = filtered_path(noisy, 200)
+    kept = path_voxels(mean, shape, max_distance=radius - margin)
+    # the true sphere's sweep: every voxel whose centre came within the radius of the path
+    truth = {tuple(v) for v in path_voxels(true, shape, max_distance=radius)}
+    assert len(kept) >= 10
+    assert {tuple(v) for v in kept} <= truth

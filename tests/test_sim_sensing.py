@@ -150,3 +150,26 @@ def test_a_detector_too_late_gives_no_false_free_space(box):
     # exact sensing is unchanged: a contact, no voxel of its path inside
     exact = _touch(_probe(box), TOP)
     assert exact.outcome == Outcome.CONTACT and not inside[tuple(exact.path_voxels.T)].any()
+
+
+def test_path_filter_brings_back_free_space_under_encoder_noise(box):
+    # 0.5 deg of noise on each joint reading makes the arm's sampled fingertip jump by more
+    # than its radius every step: the conservative voxelisation keeps no free voxel. The
+    # trailing mean of 100 samples keeps some, and none of them lies inside the box
+    from core.voxelize import ground_truth_voxels
+
+    obj, grid, _ = box
+    inside = ground_truth_voxels(obj.mesh, grid)
+    assert SensingModel(path_filter_steps=100).exact  # how readings are used, not an error
+    with pytest.raises(ConfigError, match="path-filter-steps"):
+        SensingModel(path_filter_steps=0)
+    noisy = _touch(_probe(box, fingertip="arm", encoder_noise_deg=0.5, seed=1), TOP)
+    assert noisy.outcome == Outcome.CONTACT and len(noisy.path_voxels) == 0
+    model = {"fingertip": "arm", "encoder_noise_deg": 0.5, "seed": 1, "path_filter_steps": 100}
+    filtered = _touch(_probe(box, **model), TOP)
+    assert filtered.outcome == Outcome.CONTACT and len(filtered.path_voxels) >= 1
+    assert not inside[tuple(filtered.path_voxels.T)].any()
+    # with exact readings the filter only shrinks what is kept, never adds to it
+    exact = {tuple(v) for v in _touch(_probe(box, fingertip="arm"), TOP).path_voxels}
+    smooth = _touch(_probe(box, fingertip="arm", path_filter_steps=100), TOP).path_voxels
+    assert 0 < len(smooth) and {tuple(v) for v in smooth} <= exact

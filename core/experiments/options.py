@@ -159,6 +159,13 @@ class SensingOptions:
         metavar="DEG",
         bounds=Bounds(0.0, 30.0, "deg"),
     )
+    path_filter_steps: int = option(
+        1,
+        "physical probe: trailing moving average over the sampled fingertip positions before "
+        "the path is voxelised, physics steps (1: none; for noisy joint readings)",
+        metavar="K",
+        bounds=Bounds(1, 5_000, "steps"),
+    )
 
     def model_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``sim.sensing.SensingModel`` (without its seed)."""
@@ -171,6 +178,7 @@ class SensingOptions:
             "filter_steps": int(self.filter_steps),
             "fk_offset_mm": float(self.fk_offset_mm),
             "encoder_noise_deg": float(self.encoder_noise_deg),
+            "path_filter_steps": int(self.path_filter_steps),
         }
 
 

@@ -166,7 +166,7 @@ NON_RESULT_KEYS: frozenset[str] = frozenset({"snapshots", "plots", "video", "bou
 COMPATIBLE_DEFAULTS: frozenset[str] = frozenset({
     "observation", "patch_radius", "sensing", "force_noise", "detector", "cusum_drift",
     "latency_steps", "filter_steps", "fk_offset_mm", "encoder_noise_deg", "prior", "arm",
-    "arm_mjcf", "table", "evidence_step", "warp_cap",
+    "arm_mjcf", "table", "evidence_step", "warp_cap", "path_filter_steps",
 })  # fmt: skip
 
 
