@@ -9,7 +9,9 @@ numbers). Variants: the ideal probe with point and patch observations; the
 physical probe (fixed object, floating fingertip unless named) with exact
 sensing, patches, a wrist force/torque sensor, force noise with a threshold and
 with a CUSUM detector, detection latency, a forward-kinematics offset; and the
-arm with exact and with joint-torque sensing.
+arm with exact and with joint-torque sensing, encoder noise, and encoder noise with the
+path filter (``--path-filter-steps``). Every variant runs with :data:`PINNED_UPDATE` and
+:data:`PINNED` (the settings of the README's table).
 
 Per variant the table gives: the mean distance (voxels) between the physical
 contact voxel and the ideal probe's on the same line, over touches where both
@@ -64,6 +66,19 @@ VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "arm exact": ("physical", {"fingertip": "arm"}),
     "arm joint-torque": ("physical", {"fingertip": "arm", "sensing": "joint-torque"}),
     "arm encoder noise 0.5 deg": ("physical", {"fingertip": "arm", "encoder_noise_deg": 0.5}),
+    "arm encoder noise 0.5 deg + path filter 100 steps": (
+        "physical",
+        {"fingertip": "arm", "encoder_noise_deg": 0.5, "path_filter_steps": 100},
+    ),
+}
+#: the settings the README's table was measured with (2026-12-16), pinned so that the table
+#: reproduces though the defaults have moved since: the least-change update, the prior's
+#: hypotheses as they are, the fingertip's motion of then (40 mm/s, a waypoint every mm)
+PINNED_UPDATE = "least-change"
+PINNED: dict[str, Any] = {
+    "warp": 0.0,
+    "approach_speed": 0.04,
+    "waypoint_spacing": 0.001,
 }
 
 
@@ -77,9 +92,10 @@ def run(root: Path, objects: list[str], seeds: list[int], touches: int, workers:
         spec = SweepSpec(
             objects=objects,
             strategies=["random"],
+            updates=[PINNED_UPDATE],
             probes=[probe],
             seeds=seeds,
-            base={"touches": touches, "plots": False, **options},
+            base={"touches": touches, "plots": False, "bounds": False, **PINNED, **options},
         )
         res = run_sweep(spec, folder(root, name), workers=workers, progress=False)
         print(
