@@ -15,9 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from core.commands.sweep import add_arguments, apply_config
-from core.experiments.config import shared_options
-from core.experiments.sweep_spec import SweepSpec, expand_meshes, expand_objects, parse_list
+from core.commands.sweep import add_arguments, apply_config, sweep_spec
+from core.experiments.sweep_spec import SweepSpec, parse_list
 from core.objects import ycb_names
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
@@ -29,19 +28,7 @@ def _spec(path: Path) -> SweepSpec:
     add_arguments(parser)
     args = parser.parse_args(["--config", str(path)])
     apply_config(args)
-    return SweepSpec(
-        objects=expand_objects(parse_list(args.objects)),
-        meshes=expand_meshes(parse_list(args.meshes)),
-        strategies=parse_list(args.strategies),
-        scores=parse_list(args.scores),
-        step_sizes=parse_list(args.step_sizes, float),
-        weights=parse_list(args.weights),
-        updates=parse_list(args.update),
-        probes=parse_list(args.probes),
-        seeds=parse_list(args.seeds, int),
-        priors=parse_list(args.priors),
-        base=shared_options(args),
-    )
+    return sweep_spec(args)
 
 
 def test_the_docs_have_sweep_configs() -> None:

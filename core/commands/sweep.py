@@ -11,6 +11,7 @@ from core.choices import PriorKind, ProbeKind, UpdateMethod, WeightMode, values
 from core.commands.common import out_folder
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
+from core.experiments.sweep_spec import SweepSpec, expand_meshes, expand_objects, parse_list
 from core.io import atomic_write_bytes
 from core.strategies import SCORES, STRATEGIES
 
@@ -138,17 +139,10 @@ def apply_config(args: argparse.Namespace) -> bytes | None:
     return data
 
 
-def main(args: argparse.Namespace) -> int:
-    from core.experiments.sweep import (  # heavy (sim): loaded when the command runs
-        check_sweep_folder,
-        run_sweep,
-    )
-    from core.experiments.sweep_spec import SweepSpec, expand_meshes, expand_objects, parse_list
-
-    config_bytes = apply_config(args)
-    if args.out is None:
-        raise ConfigError("sweep needs an output folder: --out DIR (or out = ... in --config)")
-    spec = SweepSpec(
+def sweep_spec(args: argparse.Namespace) -> SweepSpec:
+    """The grid and shared options the sweep options in ``args`` name (after
+    :func:`apply_config`)."""
+    return SweepSpec(
         objects=expand_objects(parse_list(args.objects)),
         meshes=expand_meshes(parse_list(args.meshes)),
         strategies=parse_list(args.strategies),
@@ -161,6 +155,18 @@ def main(args: argparse.Namespace) -> int:
         priors=parse_list(args.priors),
         base=shared_options(args),
     )
+
+
+def main(args: argparse.Namespace) -> int:
+    from core.experiments.sweep import (  # heavy (sim): loaded when the command runs
+        check_sweep_folder,
+        run_sweep,
+    )
+
+    config_bytes = apply_config(args)
+    if args.out is None:
+        raise ConfigError("sweep needs an output folder: --out DIR (or out = ... in --config)")
+    spec = sweep_spec(args)
     check_sweep_folder(args.out, spec)  # before anything is written into it
     if config_bytes is not None:
         copy = Path(args.out) / Path(args.config).name
