@@ -255,3 +255,51 @@ def test_runs_of_another_learned_model_are_another_group():
     assert other == "variance [line] · learned@01234567"
     assert prior_of(other) == "learned@01234567"
     assert strategy_label({**base, "prior": "generator"}) == "variance [line]"
+
+
+def test_runs_made_with_other_options_are_never_averaged_together(tmp_path):
+    # two objects x one seed: the ideal probe with point and patch observations, the physical
+    # fingertip with exact readings and with encoder noise (which the ideal runs ignore)
+    cases = {
+        ("ideal", None): ([0.2, 0.4], [0.5, 0.6]),
+        ("ideal", "patch"): ([0.2, 0.5], [0.5, 0.8]),
+        ("physical", None): ([0.2, 0.3], [0.5, 0.5]),
+        ("physical", "noise"): ([0.2, 0.2], [0.5, 0.4]),
+        ("physical", "patch"): ([0.2, 0.6], [0.5, 0.7]),
+    }
+    for (probe, how), curves in cases.items():
+        for obj, jac in zip("ab", curves, strict=True):
+            name = f"{probe}_{how}_{obj}"
+            _write(tmp_path, name, obj, probe, "random", 0, jac)
+            path = tmp_path / name / "summary.json"
+            data = json.loads(path.read_text())
+            data["config"]["update"] = "least-change"
+            if how == "patch":
+                data["config"]["observation"] = "patch"
+            if how == "noise":
+                data["config"]["encoder_noise_deg"] = 0.5
+            if probe == "ideal":  # an ideal run records the physical options at their defaults
+                data["config"]["encoder_noise_deg"] = 0.0
+            path.write_text(json.dumps(data))
+    rows = {r.probe: r for r in group_rows(find_runs(tmp_path))}
+    assert sorted(rows) == [
+        "ideal",
+        "ideal (observation=patch)",
+        "physical",
+        "physical (encoder_noise_deg=0.5)",
+        "physical (observation=patch)",
+    ]
+    assert all(r.n_runs == 2 for r in rows.values())
+    np.testing.assert_allclose(rows["physical (encoder_noise_deg=0.5)"].mean_jaccard, [0.35, 0.3])
+    assert rows["physical (encoder_noise_deg=0.5)"].ideal_probe == "ideal"
+    assert rows["physical (observation=patch)"].ideal_probe == "ideal (observation=patch)"
+    md = (write_report(tmp_path, plots=False), (tmp_path / "report.md").read_text())[1]
+    # each physical set-up is paired with the ideal runs made the same way: patch with patch
+    # (gains 0.4, 0.2 against 0.3, 0.3: -0.0), noise with point (0, -0.1 against 0.2, 0.1)
+    assert "| physical (observation=patch) - ideal (observation=patch) | random, " in md
+    assert "| physical (encoder_noise_deg=0.5) - ideal | random, normalized, step 1, " in md
+    assert "| 2 | -0.200 [" in md
+    # a report of runs that share every option keeps the plain labels
+    one = tmp_path / "one"
+    _write(one, "x", "a", "physical", "random", 0, [0.2, 0.3])
+    assert [r.probe for r in group_rows(find_runs(one))] == ["physical"]

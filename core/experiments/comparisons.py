@@ -40,9 +40,11 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
     comparisons: list[tuple[str, Group, Group]] = []
     for (probe, weights, step, strategy, update), r in by_key.items():
         setting = f"{weights}, step {step:g}, {update}"
-        if probe != "ideal" and ("ideal", weights, step, strategy, update) in by_key:
-            other = by_key[("ideal", weights, step, strategy, update)]
-            comparisons.append((f"{probe} - ideal | {strategy}, {setting}", r, other))
+        # the ideal runs made the same way (GroupRow.ideal_probe; plain "ideal" without it)
+        ideal = str(getattr(r, "ideal_probe", "ideal"))
+        if not probe.startswith("ideal") and (ideal, weights, step, strategy, update) in by_key:
+            other = by_key[(ideal, weights, step, strategy, update)]
+            comparisons.append((f"{probe} - {ideal} | {strategy}, {setting}", r, other))
         # random lines run the same way (the same evidence step, warp and prior)
         random = STRATEGIES[0] + modifiers(strategy)
         base = by_key.get((probe, weights, step, random, update))

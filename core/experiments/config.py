@@ -361,7 +361,7 @@ _AXES = frozenset({
 
 
 #: options of the physical probe only (not the fingertip radius: it sizes ideal patches too)
-_PHYSICAL_ONLY = frozenset(
+PHYSICAL_ONLY = frozenset(
     key for f, _, key, section in _walk(RunConfig()) if section in ("physical", "coacd", "sensing")
 ) - {"tip_radius"} | {"snapshots", "video"}
 
@@ -384,7 +384,7 @@ def not_applicable(config: Mapping[str, Any], *, probes: Sequence[str] | None = 
         return "--" + key.replace("_", "-")
 
     if "physical" not in used:
-        out += [f"{flag(k)} (physical probe only)" for k in sorted(_PHYSICAL_ONLY) if changed(k)]
+        out += [f"{flag(k)} (physical probe only)" for k in sorted(PHYSICAL_ONLY) if changed(k)]
     else:
         if (changed("arm") or changed("arm_mjcf")) and c.get("fingertip", "arm") == "floating":
             out += [f"{flag(k)} (needs --fingertip arm)" for k in ("arm", "arm_mjcf") if changed(k)]
@@ -413,15 +413,15 @@ def options_note(configs: Sequence[Mapping[str, Any]]) -> str:
         if key in _AXES:
             continue
         seen = sorted({
-            _note_value(c.get(key, default)) for c, skip in zip(configs, ignored, strict=True)
+            note_value(c.get(key, default)) for c, skip in zip(configs, ignored, strict=True)
             if key not in skip
-        } or {_note_value(default)})  # fmt: skip
-        if seen != [_note_value(default)]:
+        } or {note_value(default)})  # fmt: skip
+        if seen != [note_value(default)]:
             parts.append(f"{key}={'|'.join(seen)}")
     return ", ".join(parts)
 
 
-def _note_value(value: Any) -> str:
+def note_value(value: Any) -> str:
     """``value`` as :func:`options_note` names it: a number by its value (a TOML ``2`` is the
     default ``2.0``), anything else by its text."""
     if isinstance(value, numbers.Real) and not isinstance(value, bool):

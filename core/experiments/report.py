@@ -5,7 +5,11 @@ config is a single run: sweep run folders, ``run`` outputs, the ``ideal/``
 and ``physical/`` halves of ``compare``) is grouped by probe, weight mode,
 step size and strategy, like the thesis's appendix tables. Physical runs
 with a floating fingertip or a free object are labelled so
-(``physical (floating, free)``) and kept apart from the default set-up.
+(``physical (floating, free)``) and kept apart from the default set-up, and so
+is every run made with an option the reported runs do not all share, named at
+its value (``ideal (observation=patch)``, ``physical (floating,
+encoder_noise_deg=0.5)``); a physical set-up is paired with the ideal runs made
+with the same options that apply to them.
 
 Within a group, runs of the same object (several seeds) are averaged first;
 then for each touch t the table gives the mean over objects of the Jaccard
@@ -115,6 +119,8 @@ class GroupRow:
     equal_voxel: int = 0
     within_26: int = 0
     distance_sum: float = 0.0
+    #: the ideal group this one's runs pair with (:attr:`RunSummary.ideal_probe`)
+    ideal_probe: str = "ideal"
 
     @property
     def touches(self) -> int:
@@ -193,6 +199,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                 distance_sum=sum(
                     float(d.get("mean_voxels", 0.0)) * int(d["both_contact"]) for d in disc
                 ),
+                ideal_probe=members[0].ideal_probe,
             )
         )
     order = _strategy_order()
@@ -203,7 +210,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
             -g.step_size,
             order.get(base_strategy(g.strategy), 99),
             g.strategy,
-            0 if g.probe == "ideal" else 1,
+            0 if g.probe.startswith("ideal") else 1,
             g.probe,
         )
     )
@@ -259,7 +266,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
     for (weights, step, update), members in sections.items():
         lines += [f"## {weights} weights, step size {step:g}, {update} update", ""]
         # side by side: ideal vs physical per strategy
-        probes = sorted({m.probe for m in members}, key=lambda p: (p != "ideal", p))
+        probes = sorted({m.probe for m in members}, key=lambda p: (not p.startswith("ideal"), p))
         head = ["strategy", "objects"]
         for p in probes:
             head += [f"{p} J_0", f"{p} J_K", f"{p} Δ ± std", f"{p} Δ runs [95% CI]"]
@@ -303,7 +310,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
             cells += [_f(m.best_single_mean), _f(m.oracle_weights_mean)]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-        phys = [m for m in members if m.probe != "ideal"]
+        phys = [m for m in members if not m.probe.startswith("ideal")]
         if phys:
             head = ["strategy", "probe", "touches", "contact", "miss", "unreachable"]
             head += [

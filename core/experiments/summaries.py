@@ -10,7 +10,9 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ResultsError
+from core.experiments.config import PHYSICAL_ONLY, not_applicable, note_value
 from core.experiments.labels import _repeats, prior_of, strategy_label
+from core.experiments.results import NON_RESULT_KEYS, compatible_value
 from core.prior.split import split_category
 
 
@@ -33,6 +35,9 @@ class RunSummary:
     repeats: float = float("nan")  # touches that repeated an earlier one (NaN before the audit)
     prior: str = "generator"  # where the hypotheses came from (the generator before --prior)
     category: str = "not-in-split"  # the learned prior's split category of the run's view
+    #: the probe label an ideal run made the same way would have (what a physical set-up's
+    #: runs are paired with; ``ideal`` unless the report's runs differ in other options)
+    ideal_probe: str = "ideal"
 
     @property
     def unit(self) -> tuple[str, int]:
@@ -88,7 +93,46 @@ def find_runs(root: str | Path, skipped: list[str] | None = None) -> list[RunSum
         more = f" ({len(reasons)} malformed: {reasons[0]})" if reasons else ""
         raise ResultsError(f"{root}: no finished runs (summary.json) found below it{more}")
     _tell_objects_apart(runs)
+    _tell_settings_apart(runs)
     return runs
+
+
+#: flat config keys that never split a report's groups: what a run ran on (its object, seed,
+#: inputs), what the group key or the labels already hold, and the command that made it
+_NOT_SETTINGS = frozenset({
+    "object", "mesh", "hypotheses", "object_sha256", "hypotheses_sha256", "seed",
+    "hypotheses_seed", "command", "probe", "weights", "step_size", "update", "touches",
+    "strategy", "score", "evidence_step", "warp", "warp_cap", "prior", "prior_model_sha256",
+    "fingertip", "object_mode", "track_object",
+})  # fmt: skip
+
+
+def _tell_settings_apart(runs: list[RunSummary]) -> None:
+    """Name in the probe label every option the runs do not all share, at the values other
+    than its default (``physical (floating, encoder_noise_deg=0.5)``, ``ideal
+    (observation=patch)``), so runs made differently are never averaged together; runs at
+    the defaults keep their label. Options a run's probe ignores are not named on it."""
+    keys = set().union(*(r.config for r in runs)) - _NOT_SETTINGS - NON_RESULT_KEYS
+
+    def value(r: RunSummary, key: str) -> str:
+        return note_value(r.config.get(key, compatible_value(key)))
+
+    varying = sorted(k for k in keys if len({value(r, k) for r in runs}) > 1)
+    if not varying:
+        return
+    for r in runs:
+        ignored = {f.split()[0][2:].replace("-", "_") for f in not_applicable(r.config)}
+        named = [
+            (k, value(r, k))
+            for k in varying
+            if k not in ignored and value(r, k) != note_value(compatible_value(k))
+        ]
+        if not named:
+            continue
+        text = ", ".join(f"{k}={v}" for k, v in named)
+        r.probe = f"{r.probe[:-1]}, {text})" if r.probe.endswith(")") else f"{r.probe} ({text})"
+        ideal = ", ".join(f"{k}={v}" for k, v in named if k not in PHYSICAL_ONLY)
+        r.ideal_probe = f"ideal ({ideal})" if ideal else "ideal"
 
 
 def _field(data: dict[str, Any], key: str, kind: type, default: Any = None) -> Any:
