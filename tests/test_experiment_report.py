@@ -303,3 +303,15 @@ def test_runs_made_with_other_options_are_never_averaged_together(tmp_path):
     one = tmp_path / "one"
     _write(one, "x", "a", "physical", "random", 0, [0.2, 0.3])
     assert [r.probe for r in group_rows(find_runs(one))] == ["physical"]
+
+
+def test_runs_from_before_an_option_are_named_by_what_they_ran_with(tmp_path):
+    # the fingertip's speed became an option at 0.08 m/s; runs from before it moved at 0.04
+    _write(tmp_path, "old", "a", "physical", "random", 0, [0.2, 0.3])
+    _write(tmp_path, "new", "a", "physical", "random", 1, [0.2, 0.4], extra={})
+    path = tmp_path / "new" / "summary.json"
+    data = json.loads(path.read_text())
+    data["config"].update(approach_speed=0.08, waypoint_spacing=0.003)
+    path.write_text(json.dumps(data))
+    probes = sorted(r.probe for r in group_rows(find_runs(tmp_path)))
+    assert probes == ["physical", "physical (approach_speed=0.04, waypoint_spacing=0.001)"]

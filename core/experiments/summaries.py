@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ResultsError
-from core.experiments.config import PHYSICAL_ONLY, not_applicable, note_value
+from core.experiments.config import DEFAULTS, PHYSICAL_ONLY, not_applicable, note_value
 from core.experiments.labels import _repeats, prior_of, strategy_label
 from core.experiments.results import NON_RESULT_KEYS, compatible_value
 from core.prior.split import split_category
@@ -109,9 +109,11 @@ _NOT_SETTINGS = frozenset({
 
 def _tell_settings_apart(runs: list[RunSummary]) -> None:
     """Name in the probe label every option the runs do not all share, at the values other
-    than its default (``physical (floating, encoder_noise_deg=0.5)``, ``ideal
+    than today's default (``physical (floating, encoder_noise_deg=0.5)``, ``ideal
     (observation=patch)``), so runs made differently are never averaged together; runs at
-    the defaults keep their label. Options a run's probe ignores are not named on it."""
+    the defaults keep their label (a run from before an option existed has the value it
+    ran with: ``physical (approach_speed=0.04, ...)``). Options a run's probe ignores are
+    not named on it."""
     keys = set().union(*(r.config for r in runs)) - _NOT_SETTINGS - NON_RESULT_KEYS
 
     def value(r: RunSummary, key: str) -> str:
@@ -125,7 +127,7 @@ def _tell_settings_apart(runs: list[RunSummary]) -> None:
         named = [
             (k, value(r, k))
             for k in varying
-            if k not in ignored and value(r, k) != note_value(compatible_value(k))
+            if k not in ignored and value(r, k) != note_value(DEFAULTS.get(k))
         ]
         if not named:
             continue
