@@ -326,9 +326,12 @@ class EntropyTables:
         """Tables of ``bins`` equal bins for hypotheses ``flat`` (N, V)."""
         if int(bins) < 2:
             raise ConfigError(f"entropy bins must be an integer >= 2, got {bins!r}")
-        b = np.zeros(flat.shape, dtype=np.int8)
-        for edge in bin_edges(int(bins)):
-            b += (flat >= edge).astype(np.int8)
+        # the bin number: how many edges a value reaches (bools viewed as 0 / 1 bytes, summed;
+        # a third of the time of casting each comparison)
+        edges = bin_edges(int(bins))
+        b = (flat >= edges[0]).view(np.int8)
+        for edge in edges[1:]:
+            b = b + (flat >= edge).view(np.int8)
         voxels = np.flatnonzero(b.min(axis=0) != b.max(axis=0)).astype(np.int64)
         sub = b[:, voxels]
         if voxels.size:
