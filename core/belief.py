@@ -187,6 +187,26 @@ class Belief:
         new._combined = None
         return new
 
+    def with_hypotheses(self, hypotheses: NDArray[np.float32]) -> Belief:
+        """A new belief with the same weights and mode and other hypotheses of the same shape,
+        float32 and already in [0, 1] (:func:`core.warp.shift_toward`'s output: it clips);
+        their weight-independent tables are built afresh when asked for. Skips
+        :func:`validate_hypotheses`' scan of every value (about 8 ms at N = 100, R = 40)."""
+        h = np.asarray(hypotheses)
+        if h.shape != self.hypotheses.shape or h.dtype != np.float32:
+            raise HypothesisError(
+                f"hypotheses of shape {h.shape} and dtype {h.dtype}, expected "
+                f"{self.hypotheses.shape} float32 like the belief's"
+            )
+        new = object.__new__(Belief)
+        new.mode = self.mode
+        new.hypotheses = h
+        # as the constructor takes them (normalised again: the same bits as Belief(h, w, mode))
+        new.weights = validate_weights(self.weights, self.n, self.mode)
+        new._cache = {}
+        new._combined = None
+        return new
+
     # ------------------------------------------------------------------ shape
     @property
     def n(self) -> int:

@@ -283,7 +283,7 @@ def explore(
                 shifted = shift_toward(
                     current, obs.contact_voxel, sel.approach, delta, warp, keep=keep
                 )  # fmt: skip
-                ex.belief = Belief(shifted, ex.belief.weights, mode=ex.belief.mode)
+                ex.belief = ex.belief.with_hypotheses(shifted)
                 warped_hypotheses = int(np.count_nonzero(delta))
             update_s = time.perf_counter() - t3
         target_flat = int(np.ravel_multi_index(tuple(sel.target), belief.shape))

@@ -184,3 +184,24 @@ def test_the_combined_shape_is_computed_once_per_weights_and_read_only():
     # weights changed in place (not an API, but never served stale)
     b.weights[:] = [0.0, 0.0, 0.0, 0.0, 1.0]
     np.testing.assert_array_equal(b.combined(), h[4].astype(np.float64))
+
+
+def test_with_hypotheses_keeps_weights_and_builds_its_own_tables():
+    rng = np.random.default_rng(0)
+    h = rng.random((5, 4, 4, 4)).astype(np.float32)
+    b = Belief(h, [0.1, 0.2, 0.3, 0.2, 0.2])
+    b.combined()  # fills the tables of the first hypotheses
+    h2 = h.copy()
+    h2[:, 1, 1, 1] = 1.0
+    new = b.with_hypotheses(h2)
+    again = Belief(h2, b.weights)  # what the full constructor gives
+    # the weights as the constructor takes them (normalised again), bit for bit
+    assert np.array_equal(new.weights, again.weights) and new.mode == b.mode
+    np.testing.assert_array_equal(new.combined(), again.combined())
+    np.testing.assert_array_equal(new.variance(), again.variance())
+    assert new.global_entropy() == again.global_entropy()
+    assert b.combined()[1, 1, 1] != new.combined()[1, 1, 1]  # the old belief kept its own
+    with pytest.raises(HypothesisError, match="float32"):
+        b.with_hypotheses(h2.astype(np.float64))
+    with pytest.raises(HypothesisError, match="shape"):
+        b.with_hypotheses(h2[:, :3])
