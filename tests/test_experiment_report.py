@@ -315,3 +315,12 @@ def test_runs_from_before_an_option_are_named_by_what_they_ran_with(tmp_path):
     path.write_text(json.dumps(data))
     probes = sorted(r.probe for r in group_rows(find_runs(tmp_path)))
     assert probes == ["physical", "physical (approach_speed=0.04, waypoint_spacing=0.001)"]
+    # the ideal probe has no fingertip motion: old and new ideal runs stay one group
+    for name, seed in (("iold", 0), ("inew", 1)):
+        _write(tmp_path, name, "a", "ideal", "random", seed, [0.2, 0.3])
+    path = tmp_path / "inew" / "summary.json"
+    data = json.loads(path.read_text())
+    data["config"].update(approach_speed=0.08, waypoint_spacing=0.003)
+    path.write_text(json.dumps(data))
+    ideal = [r for r in group_rows(find_runs(tmp_path)) if r.probe.startswith("ideal")]
+    assert [(r.probe, r.n_runs) for r in ideal] == [("ideal", 2)]

@@ -124,6 +124,8 @@ def _tell_settings_apart(runs: list[RunSummary]) -> None:
         return
     for r in runs:
         ignored = {f.split()[0][2:].replace("-", "_") for f in not_applicable(r.config)}
+        if r.config.get("probe") != "physical":  # at any value, recorded or not
+            ignored |= PHYSICAL_ONLY
         named = [
             (k, value(r, k))
             for k in varying
