@@ -24,14 +24,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import t as student_t
 from scipy.stats import wilcoxon
+
+from core.experiments.stats import t_interval
 
 
 def interval(x: np.ndarray) -> str:
-    m = float(x.mean())
-    h = float(student_t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
-    return f"{m:+.3f} [{m - h:+.3f}, {m + h:+.3f}]"
+    """Mean with its 95% Student-t interval (``core.experiments.stats``)."""
+    return t_interval(x).text()
 
 
 def p_value(x: np.ndarray) -> str:

@@ -403,12 +403,17 @@ def not_applicable(config: Mapping[str, Any], *, probes: Sequence[str] | None = 
     return out
 
 
+def not_applicable_keys(config: Mapping[str, Any]) -> set[str]:
+    """The flat keys of :func:`not_applicable`'s flags: the options this run would ignore."""
+    return {f.split()[0][2:].replace("-", "_") for f in not_applicable(config)}
+
+
 def options_note(configs: Sequence[Mapping[str, Any]]) -> str:
     """One line naming the options (flat keys, not the sweep's axes) that differ from the
     defaults in these runs' configs: ``"observation=patch, fingertip=floating"``, with
     ``key=a|b`` where the runs disagree; ``""`` when every run used the defaults."""
     parts = []
-    ignored = [{f.split()[0][2:].replace("-", "_") for f in not_applicable(c)} for c in configs]
+    ignored = [not_applicable_keys(c) for c in configs]
     for key, default in DEFAULTS.items():
         if key in _AXES:
             continue

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ResultsError
-from core.experiments.config import DEFAULTS, PHYSICAL_ONLY, not_applicable, note_value
+from core.experiments.config import DEFAULTS, PHYSICAL_ONLY, not_applicable_keys, note_value
 from core.experiments.labels import _repeats, prior_of, strategy_label
 from core.experiments.results import NON_RESULT_KEYS, compatible_value
 from core.prior.split import split_category
@@ -123,7 +123,7 @@ def _tell_settings_apart(runs: list[RunSummary]) -> None:
     if not varying:
         return
     for r in runs:
-        ignored = {f.split()[0][2:].replace("-", "_") for f in not_applicable(r.config)}
+        ignored = not_applicable_keys(r.config)
         if r.config.get("probe") != "physical":  # at any value, recorded or not
             ignored |= PHYSICAL_ONLY
         named = [
