@@ -173,7 +173,8 @@ class Belief:
         self.weights = validate_weights(
             np.full(n, 1.0 / n) if weights is None else weights, n, mode
         )
-        self._cache: dict[str, Any] = {}
+        # key -> (table, the function of the belief that built it)
+        self._cache: dict[str, tuple[Any, Callable[[Belief], Any]]] = {}
         self._combined: tuple[bytes, NDArray[np.float64]] | None = None
 
     # ------------------------------------------------------------------ construction
@@ -190,8 +191,9 @@ class Belief:
     def with_hypotheses(self, hypotheses: NDArray[np.float32]) -> Belief:
         """A new belief with the same weights and mode and other hypotheses of the same shape,
         float32 and already in [0, 1] (:func:`core.warp.shift_toward`'s output: it clips);
-        their weight-independent tables are built afresh when asked for. Skips
-        :func:`validate_hypotheses`' scan of every value (about 8 ms at N = 100, R = 40)."""
+        their weight-independent tables are built afresh when asked for, or at once with
+        :meth:`build_tables`. Skips :func:`validate_hypotheses`' scan of every value (about
+        8 ms at N = 100, R = 40)."""
         h = np.asarray(hypotheses)
         if h.shape != self.hypotheses.shape or h.dtype != np.float32:
             raise HypothesisError(
@@ -206,6 +208,20 @@ class Belief:
         new._cache = {}
         new._combined = None
         return new
+
+    def table_builders(self) -> list[tuple[str, Callable[[Belief], Any]]]:
+        """The weight-independent tables this belief has built, in the order it built them,
+        each with the function that built it (:meth:`cached`)."""
+        return [(key, compute) for key, (_, compute) in self._cache.items()]
+
+    def build_tables(self, builders: list[tuple[str, Callable[[Belief], Any]]]) -> None:
+        """Build these tables now (another belief's :meth:`table_builders`; ones already
+        built are kept): the same computations, so the same bits, as when asked for later.
+        The exploration loop builds after a warp the tables the belief before it had used,
+        so changing the hypotheses costs the update (``update_s``), not the next choice
+        (``select_s``) or the metrics (``metrics_s``)."""
+        for key, compute in builders:
+            self.cached(key, compute)
 
     # ------------------------------------------------------------------ shape
     @property
@@ -234,18 +250,20 @@ class Belief:
         return self.weights / self.weights.sum()
 
     # ------------------------------------------------------------------ shapes
-    def cached(self, key: str, compute: Callable[[], Any]) -> Any:
-        """``compute()`` once per hypothesis array: a weight-independent table, kept in the
-        cache that every belief of these hypotheses shares (:meth:`with_weights`)."""
-        value = self._cache.get(key)
-        if value is None:
-            value = compute()
-            self._cache[key] = value
-        return value
+    def cached(self, key: str, compute: Callable[[Belief], Any]) -> Any:
+        """``compute(self)`` once per hypothesis array: a weight-independent table, kept in
+        the cache that every belief of these hypotheses shares (:meth:`with_weights`), with
+        the function that built it (:meth:`table_builders`: another belief can build it
+        again for its own hypotheses). ``compute`` must depend on the belief only through its hypotheses."""
+        entry = self._cache.get(key)
+        if entry is None:
+            entry = (compute(self), compute)
+            self._cache[key] = entry
+        return entry[0]
 
     def _columns(self) -> _Columns:
         """The columns the weighted products are computed on (cached, shared)."""
-        return self.cached("product_columns", lambda: _Columns.build(self.flat_hypotheses))
+        return self.cached("product_columns", lambda b: _Columns.build(b.flat_hypotheses))
 
     def combined(self) -> NDArray[np.float64]:
         """Combined shape ``c = sum_i w_i S_i`` (R, R, R), float64, read-only.
@@ -293,12 +311,12 @@ class Belief:
         """Weight-independent bin tables for the ``bins``-bin entropy (computed once, shared)."""
         return self.cached(
             f"entropy_tables_{int(bins)}",
-            lambda: EntropyTables.build(self.flat_hypotheses, bins=bins),
+            lambda b: EntropyTables.build(b.flat_hypotheses, bins=bins),
         )
 
     def null_voxels(self) -> NDArray[np.bool_]:
         """Flat bool (V,): voxels where every hypothesis is exactly 0 (cached, shared)."""
-        return self.cached("null", lambda: self.flat_hypotheses.max(axis=0) == 0.0)
+        return self.cached("null", lambda b: b.flat_hypotheses.max(axis=0) == 0.0)
 
     def entropy(self, bins: int = BINS) -> NDArray[np.float64]:
         """Binned entropy H(v) in bits (eqs. 11-12) with ``bins`` equal bins, (R, R, R)."""

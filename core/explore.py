@@ -278,12 +278,16 @@ def explore(
             ex.belief, status = upd.belief, upd.status
             if warp > 0.0 and obs.contact_voxel is not None:
                 # warp_to_contact's two steps, so the record can say how many moved
-                current = ex.belief.hypotheses
-                delta = surface_offsets(current, obs.contact_voxel, sel.approach, warp_cap)
+                builders = ex.belief.table_builders()
+                delta = surface_offsets(
+                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, warp_cap
+                )  # fmt: skip
                 shifted = shift_toward(
-                    current, obs.contact_voxel, sel.approach, delta, warp, keep=keep
+                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, delta, warp, keep=keep
                 )  # fmt: skip
                 ex.belief = ex.belief.with_hypotheses(shifted)
+                del upd, shifted  # the old belief's tables are freed before the new ones exist
+                ex.belief.build_tables(builders)  # the tables the loop uses: the warp's cost
                 warped_hypotheses = int(np.count_nonzero(delta))
             update_s = time.perf_counter() - t3
         target_flat = int(np.ravel_multi_index(tuple(sel.target), belief.shape))

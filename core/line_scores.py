@@ -50,9 +50,7 @@ def weighted_occupancy(
     """Flat (V,) ``sum_i p_i [S_i(v) >= 0.5]`` (normalised weights ``p``) less
     :data:`UNDER` (it is summed in float32: the bound must not fall short by rounding);
     with ``known`` (flat int8, -1 unknown), 1 at known-occupied and 0 at known-free voxels."""
-    varying, full, table = belief.cached(
-        "occupancy_columns_f32", lambda: _occupancy_columns(belief)
-    )
+    varying, full, table = belief.cached("occupancy_columns_f32", _occupancy_columns)
     occ = np.full(belief.size, -UNDER)
     occ[full] = 1.0 - UNDER  # every hypothesis: the whole (normalised) mass
     occ[varying] = (belief.p.astype(np.float32) @ table).astype(np.float64) - UNDER

@@ -208,14 +208,14 @@ def near_truth(truth: PartialTruth, radius: float = NEAR_RADIUS) -> NDArray[np.i
 def occupancy(belief: Belief) -> NDArray[np.bool_]:
     """(N, V) bool ``S_i(v) >= 0.5``, hypothesis-major (cached, shared): what the tables
     below are built from, each by reductions over hypotheses that run along whole rows."""
-    occ: NDArray[np.bool_] = belief.cached("occupancy_nv", lambda: belief.flat_hypotheses >= 0.5)
+    occ: NDArray[np.bool_] = belief.cached("occupancy_nv", lambda b: b.flat_hypotheses >= 0.5)
     return occ
 
 
 def occupancy_table(belief: Belief) -> NDArray[np.bool_]:
     """(V, N) bool ``S_i(v) >= 0.5`` (voxel-major for gathering along lines; cached, shared)."""
     table: NDArray[np.bool_] = belief.cached(
-        "occupancy_vn", lambda: np.ascontiguousarray(occupancy(belief).T)
+        "occupancy_vn", lambda b: np.ascontiguousarray(occupancy(b).T)
     )
     return table
 
@@ -253,7 +253,7 @@ def packed_occupancy(belief: Belief) -> NDArray[np.uint8]:
     """(V, B) uint8, ``B = ceil(N / 8)``: bit ``b`` of byte ``j`` is ``S_{8j+b}(v) >= 0.5``
     (cached, shared)."""
     table: NDArray[np.uint8] = belief.cached(
-        "occupancy_packed", lambda: _pack_hypotheses(occupancy(belief))
+        "occupancy_packed", lambda b: _pack_hypotheses(occupancy(b))
     )
     return table
 
@@ -327,7 +327,7 @@ def line_masses(
 def packed_full(belief: Belief) -> NDArray[np.bool_]:
     """Flat (V,) bool: every hypothesis has ``S_i(v) >= 0.5`` (cached, shared)."""
     full: NDArray[np.bool_] = belief.cached(
-        "occupancy_full", lambda: np.asarray(occupancy(belief).all(axis=0), dtype=bool)
+        "occupancy_full", lambda b: np.asarray(occupancy(b).all(axis=0), dtype=bool)
     )
     return full
 

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from core import Belief, ConfigError, HypothesisError, WeightError
+from core.line_scores import weighted_occupancy
+from core.lines import occupancy_table, packed_full, packed_occupancy
 
 
 def two_voxel(a, b):
@@ -205,3 +207,40 @@ def test_with_hypotheses_keeps_weights_and_builds_its_own_tables():
         b.with_hypotheses(h2.astype(np.float64))
     with pytest.raises(HypothesisError, match="shape"):
         b.with_hypotheses(h2[:, :3])
+
+
+def test_build_tables_builds_another_beliefs_tables_now():
+    """``build_tables(old.table_builders())`` builds every table the old belief had, for the
+    new hypotheses, at once and by the same computations: each equal, bit for bit, to the
+    table a fresh belief of those hypotheses builds when asked; tables the old belief never
+    built stay unbuilt."""
+    rng = np.random.default_rng(3)
+    h = rng.random((12, 6, 6, 6)).astype(np.float32)
+    h[:, :2] = 0.0  # all-zero and all-one voxels: the columns' special cases
+    h[:, -1] = 1.0
+    b = Belief(h)
+    b.variance()
+    b.global_entropy()
+    packed_occupancy(b)
+    weighted_occupancy(b)
+    h2 = h.copy()
+    h2[:5, 2:4, 2:4, 2:4] = rng.random((5, 2, 2, 2)).astype(np.float32)
+    h2[:, 0, 0, 0] = 0.7  # an all-zero voxel that varies now
+    built = list(b._cache)
+    new = b.with_hypotheses(h2)
+    assert not new._cache  # built when asked for
+    new.build_tables(b.table_builders())
+    assert [key for key, _ in b.table_builders()] == built
+    assert list(new._cache) == built  # the same tables, already there
+    assert "occupancy_vn" not in new._cache  # never asked for by the old belief
+    fresh = Belief(h2)
+    np.testing.assert_array_equal(new.variance(), fresh.variance())
+    np.testing.assert_array_equal(new.combined(), fresh.combined())
+    assert new.global_entropy() == fresh.global_entropy()
+    np.testing.assert_array_equal(packed_occupancy(new), packed_occupancy(fresh))
+    np.testing.assert_array_equal(packed_full(new), packed_full(fresh))
+    np.testing.assert_array_equal(weighted_occupancy(new), weighted_occupancy(fresh))
+    np.testing.assert_array_equal(occupancy_table(new), occupancy_table(fresh))
+    # and none of them is the old belief's
+    assert new.combined()[0, 0, 0] != b.combined()[0, 0, 0]
+    assert all(new._cache[k][0] is not b._cache[k][0] for k in built)
