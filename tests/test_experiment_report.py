@@ -305,6 +305,30 @@ def test_runs_made_with_other_options_are_never_averaged_together(tmp_path):
     assert [r.probe for r in group_rows(find_runs(one))] == ["physical"]
 
 
+def test_runs_that_ignore_an_option_do_not_split_or_name_it(tmp_path):
+    # every physical run at 0.5 deg of encoder noise, one ideal run that recorded 0.5 and one
+    # that recorded 0 (the ideal probe ignores it): the physical runs share it, so their label
+    # is the plain one, whichever ideal runs the report also holds
+    _write(tmp_path, "p0", "a", "physical", "random", 0, [0.2, 0.3])
+    _write(tmp_path, "p1", "a", "physical", "random", 1, [0.2, 0.4])
+    _write(tmp_path, "i0", "a", "ideal", "random", 0, [0.2, 0.5])
+    _write(tmp_path, "i1", "a", "ideal", "random", 1, [0.2, 0.6])
+    for name, noise in (("p0", 0.5), ("p1", 0.5), ("i0", 0.5), ("i1", 0.0)):
+        path = tmp_path / name / "summary.json"
+        data = json.loads(path.read_text())
+        data["config"]["encoder_noise_deg"] = noise
+        path.write_text(json.dumps(data))
+    rows = {r.probe: r.n_runs for r in group_rows(find_runs(tmp_path))}
+    assert rows == {"ideal": 2, "physical": 2}
+    # a physical run at another value splits them again, each named by its own
+    path = tmp_path / "p1" / "summary.json"
+    data = json.loads(path.read_text())
+    data["config"]["encoder_noise_deg"] = 0.0
+    path.write_text(json.dumps(data))
+    rows = {r.probe: r.n_runs for r in group_rows(find_runs(tmp_path))}
+    assert rows == {"ideal": 2, "physical": 1, "physical (encoder_noise_deg=0.5)": 1}
+
+
 def test_runs_from_before_an_option_are_named_by_what_they_ran_with(tmp_path):
     # the fingertip's speed became an option at 0.08 m/s; runs from before it moved at 0.04
     _write(tmp_path, "old", "a", "physical", "random", 0, [0.2, 0.3])

@@ -113,23 +113,32 @@ def _tell_settings_apart(runs: list[RunSummary]) -> None:
     (observation=patch)``), so runs made differently are never averaged together; runs at
     the defaults keep their label (a run from before an option existed has the value it
     ran with: ``physical (approach_speed=0.04, ...)``). Options a run's probe ignores are
-    not named on it."""
+    not named on it, and do not count toward whether the runs share it (an ideal run that
+    recorded another fingertip speed changes no physical run's label)."""
     keys = set().union(*(r.config for r in runs)) - _NOT_SETTINGS - NON_RESULT_KEYS
 
     def value(r: RunSummary, key: str) -> str:
         return note_value(r.config.get(key, compatible_value(key)))
 
-    varying = sorted(k for k in keys if len({value(r, k) for r in runs}) > 1)
-    if not varying:
-        return
-    for r in runs:
+    def ignored_by(r: RunSummary) -> set[str]:
         ignored = not_applicable_keys(r.config)
         if r.config.get("probe") != "physical":  # at any value, recorded or not
             ignored |= PHYSICAL_ONLY
+        return ignored
+
+    ignored = [ignored_by(r) for r in runs]
+    varying = sorted(
+        k
+        for k in keys
+        if len({value(r, k) for r, skip in zip(runs, ignored, strict=True) if k not in skip}) > 1
+    )
+    if not varying:
+        return
+    for r, skip in zip(runs, ignored, strict=True):
         named = [
             (k, value(r, k))
             for k in varying
-            if k not in ignored and value(r, k) != note_value(DEFAULTS.get(k))
+            if k not in skip and value(r, k) != note_value(DEFAULTS.get(k))
         ]
         if not named:
             continue
