@@ -10,7 +10,9 @@ with least-change; ``docs/study_heldout_fixed.toml``: both scores x both updates
 0``), keys the runs by (score, update, warp) and (scan, seed), and prints per configuration the mean J_0, J_1, J_10, the gains at touch 1, over touches 2-10 and in
 all, the share of repeats, the median number of touches on which the Jaccard rose and the
 runs ending below J_0; then the paired differences the issues name, with 95% Student-t
-intervals and two-sided Wilcoxon signed-rank p-values. ``--csv`` writes one row per run.
+intervals and two-sided Wilcoxon signed-rank p-values. ``--csv`` writes one row per run;
+``--probe physical`` reads the physical runs instead (``docs/study_heldout_physical.toml`` at
+``--warp 2`` and ``0``).
 """
 
 from __future__ import annotations
@@ -38,13 +40,15 @@ def label(c: Config) -> str:
     return f"variance [{c[0]}], {c[1]}, warp {c[2]:g}"
 
 
-def read(folders: list[Path]) -> dict[Config, dict[tuple[str, int], dict[str, object]]]:
+def read(
+    folders: list[Path], probe: str = "ideal"
+) -> dict[Config, dict[tuple[str, int], dict[str, object]]]:
     out: dict[Config, dict[tuple[str, int], dict[str, object]]] = {}
     for folder in folders:
         for f in sorted(folder.glob("runs/*/summary.json")):
             s = json.loads(f.read_text())
             c = s["config"]
-            if c["weights"] != "normalized" or c["probe"] != "ideal":
+            if c["weights"] != "normalized" or c["probe"] != probe:
                 continue
             key = (str(c["score"]), str(c["update"]), float(c["warp"]))
             out.setdefault(key, {})[(str(c["object"]), int(c["seed"]))] = {
@@ -90,10 +94,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--csv", type=Path, default=None, help="write one row per run here")
+    ap.add_argument("--probe", default="ideal", choices=("ideal", "physical"))
     args = ap.parse_args()
-    runs = read(args.folders)
+    runs = read(args.folders, args.probe)
     if not runs:
-        sys.exit(f"no finished ideal normalised runs under {', '.join(map(str, args.folders))}")
+        sys.exit(f"no finished {args.probe} normalised runs under "
+                 f"{', '.join(map(str, args.folders))}")  # fmt: skip
     print("| configuration | runs | J_0 | J_1 | J_10 | gain at touch 1 | gain over touches 2-10 "
           "| gain J_0 -> J_10 | repeats | touches that raise J (median) | runs ending below J_0 |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|---|")
