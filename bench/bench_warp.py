@@ -2,16 +2,16 @@
 
 1. One warp of N = 100 hypotheses on a 40^3 grid (sigma 2, cap 1 voxel) against the same
    resampling done one hypothesis at a time (``scipy.ndimage.map_coordinates`` per
-   hypothesis); the two agree bit for bit. Measured here (2026-12-24, shared machine): the one
-   (hypothesis, x, y, z) call ~56 ms, the loop ~22 ms: ndimage's order-1 interpolation in 4-D
-   weighs 16 corners where 8 would do (the hypothesis axis is integer). A numpy trilinear over
-   all hypotheses (8 gathers) was slower still (~105 ms against ~28 ms); folding the
-   hypotheses into one 3-D array would shift the coordinates and so the results' last bits.
-   So the warp costs 0.03-0.06 s a touch whichever way; kept vectorised (core/ has no loops
-   over hypotheses).
+   hypothesis); the two agree bit for bit. The warp resamples the hypotheses that share an
+   offset in one :func:`core.warp.trilinear` pass (8 corners in ndimage's order, vectorised
+   over those hypotheses; the offsets take a few values). Before 2026-12-24 it was one
+   ndimage call over a (hypothesis, x, y, z) box, which weighs 16 corners where 8 do (the
+   hypothesis axis is interpolated too): ~56 ms against the loop's ~22 ms; now ~21 ms against
+   ~28 ms (same run, shared machine).
 2. One exploration (10 touches, variance [line], tempered, ideal probe) with and without the
    warp: seconds and the ratio (what a warped run costs: the warp, and the belief's tables
-   rebuilt after every contact).
+   rebuilt after every contact, in the update), and per touch the choice's, the update's and
+   the metrics' time (issue 17: a choice at most 20 ms, the metrics at most 10 ms).
 
 The belief is bench_core's synthetic one (100 perturbed soft ellipsoids).
 
@@ -83,10 +83,15 @@ def main() -> None:
         ex = explore(b, gt, IdealProbe(gt), make_strategy("variance"), touches=10, seed=0,
                      update="tempered", warp=warp)  # fmt: skip
         times[warp] = time.perf_counter() - t0
+        sel = 1e3 * float(np.median([r.select_s for r in ex.records[1:]]))
+        upd = 1e3 * float(np.median([r.update_s for r in ex.records[1:]]))
         print(
             f"  warp {warp:g}: {times[warp]:6.2f} s   J {ex.jaccard[0]:.3f} -> {ex.jaccard[-1]:.3f}"
+            f"   a touch after the first (median): select {sel:5.1f} ms, update {upd:5.1f} ms,"
+            f" metrics {1e3 * ex.metrics_s / len(ex.records):5.1f} ms (mean)"
         )
-    print(f"  warped / fixed: x{times[2.0] / times[0.0]:.2f}")
+    print(f"  warped / fixed: x{times[2.0] / times[0.0]:.2f}   (issue 17's targets: a choice "
+          "<= 20 ms, metrics <= 10 ms a touch; the warp's table rebuild is the update's)")  # fmt: skip
 
 
 if __name__ == "__main__":

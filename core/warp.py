@@ -32,11 +32,11 @@ run's Jaccard can therefore exceed the oracle bound of the prior's hypotheses.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import map_coordinates
 
 from core.errors import ConfigError
 from core.geometry import approach_line, traverse_many
@@ -137,8 +137,8 @@ def shift_toward(
 ) -> NDArray[np.float32]:
     """``h_i(x + delta_i g(x) a)`` for every hypothesis (a new array): the shift of
     :func:`warp_to_contact` with the offsets ``delta`` (N,) given (voxels along ``approach``;
-    :func:`surface_offsets` gives them). Vectorised over hypotheses and the patch's voxels
-    (one trilinear ``map_coordinates`` call over a (hypothesis, x, y, z) box)."""
+    :func:`surface_offsets` gives them). Vectorised over hypotheses and the patch's voxels:
+    one :func:`trilinear` pass per distinct offset, over every hypothesis with it."""
     h = np.asarray(hypotheses, dtype=np.float32)
     out = h.copy()
     delta = np.asarray(delta, dtype=np.float64).reshape(-1)
@@ -161,26 +161,60 @@ def shift_toward(
     grow = int(np.ceil(float(np.abs(delta).max()))) + 1
     src_lo = np.maximum(lo - grow, 0)
     src_hi = np.minimum(hi + grow, shape)
-    # slice the box first, then take the moved hypotheses: no copy of whole hypotheses
-    src = h[:, src_lo[0]:src_hi[0], src_lo[1]:src_hi[1], src_lo[2]:src_hi[2]][moved]  # fmt: skip
     axes = [np.arange(lo[d], hi[d], dtype=np.float64) for d in range(3)]
     x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0)  # (3, bx, by, bz) voxel coords
     rel = x - p.reshape(3, 1, 1, 1)
     g = np.exp(-(rel**2).sum(axis=0) / (2.0 * float(sigma) ** 2))  # (bx, by, bz)
-    # sample positions (3, K, bx, by, bz) in the source box's coordinates
-    shift = delta[moved].reshape(1, -1, 1, 1, 1) * (a.reshape(3, 1, 1, 1, 1) * g[None, None])
-    pos = (x - src_lo.reshape(3, 1, 1, 1))[:, None] + shift
-    k_axis = np.broadcast_to(
-        np.arange(moved.size, dtype=np.float64).reshape(-1, 1, 1, 1), pos.shape[1:]
-    )
-    coords = np.concatenate([k_axis[None], pos], axis=0)
-    warped = map_coordinates(src, coords, order=1, mode="nearest", output=np.float32)
+    at = x - src_lo.reshape(3, 1, 1, 1)  # the patch in the source box's coordinates
+    ag = a.reshape(3, 1, 1, 1) * g[None]
+    # hypotheses with the same offset sample the same points (the offsets take a few values:
+    # clipped at +-cap, or a step along the line): one trilinear pass per distinct offset
+    values, group = np.unique(delta[moved], return_inverse=True)
+    warped = np.empty((moved.size, *g.shape), dtype=np.float32)
+    for j, d in enumerate(values):
+        rows = np.flatnonzero(group == j)
+        # slice the box first, then take the hypotheses: no copy of whole hypotheses
+        src = h[:, src_lo[0]:src_hi[0], src_lo[1]:src_hi[1], src_lo[2]:src_hi[2]][moved[rows]]  # fmt: skip
+        warped[rows] = trilinear(src, at + d * ag)
     block = out[:, lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]  # fmt: skip  (a view of out)
     if keep is not None:
         kb = np.asarray(keep, dtype=bool)[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]  # fmt: skip
         warped = np.where(kb[None], block[moved], warped)
     block[moved] = np.clip(warped, 0.0, 1.0)
     return out
+
+
+def trilinear(src: NDArray[np.float32], pos: NDArray[np.float64]) -> NDArray[np.float32]:
+    """Every volume of ``src`` (K, X, Y, Z) sampled at the same points ``pos`` (3, ...) (voxel
+    index coordinates of ``src``): (K, ...) float32, bit for bit what
+    ``scipy.ndimage.map_coordinates(src[k], pos, order=1, mode="nearest")`` gives for each k
+    (the test checks it). ndimage's order-1 interpolation sums its corners in order, each
+    value times its weight along x, then y, then z, in float64, beyond the edges repeating
+    them; this sums the same products in the same order, vectorised over the volumes, so K
+    volumes at the same points cost one pass where ndimage over a (K, X, Y, Z) array would
+    weigh 16 corners for each (its k axis is interpolated too)."""
+    k = src.shape[0]
+    dims = src.shape[1:]
+    flat = np.ascontiguousarray(src).reshape(k, -1)
+    corner_index: list[tuple[NDArray[np.int64], NDArray[np.int64]]] = []
+    weights: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+    for d in range(3):
+        f = np.floor(pos[d])
+        t = pos[d] - f
+        i0 = f.astype(np.int64)
+        n = int(dims[d])
+        corner_index.append((np.clip(i0, 0, n - 1), np.clip(i0 + 1, 0, n - 1)))
+        weights.append((1.0 - t, t))
+    sy, sx = int(dims[2]), int(dims[1] * dims[2])
+    out = np.zeros((k, *pos.shape[1:]), dtype=np.float64)
+    for cx, cy, cz in itertools.product((0, 1), repeat=3):
+        idx = corner_index[0][cx] * sx + corner_index[1][cy] * sy + corner_index[2][cz]
+        term = np.take(flat, idx, axis=1).astype(np.float64)
+        term *= weights[0][cx]
+        term *= weights[1][cy]
+        term *= weights[2][cz]
+        out += term
+    return out.astype(np.float32)
 
 
 def replay_warps(
@@ -215,5 +249,6 @@ __all__ = [
     "replay_warps",
     "shift_toward",
     "surface_offsets",
+    "trilinear",
     "warp_to_contact",
 ]

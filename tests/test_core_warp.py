@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from scipy.ndimage import map_coordinates
 
 from core.belief import Belief
 from core.errors import ConfigError
@@ -20,7 +21,16 @@ from core.experiments.labels import (
 from core.explore import explore
 from core.probe import IdealProbe
 from core.strategies.base import make_strategy
-from core.warp import MAX_CAP_RATIO, check_warp, replay_warps, surface_offsets, warp_to_contact
+from core.warp import (
+    MAX_CAP_RATIO,
+    REACH_SIGMAS,
+    check_warp,
+    replay_warps,
+    shift_toward,
+    surface_offsets,
+    warp_to_contact,
+)
+from core.warp import trilinear as shared_trilinear
 
 R = 40
 CENTRE = 20
@@ -176,3 +186,67 @@ def test_the_option_is_checked_recorded_and_labelled():
     assert without_warp("variance [line] {evidence-step 2} {warp 2} · learned") == (
         "variance [line] {evidence-step 2} · learned"
     )
+
+
+def test_trilinear_is_ndimage_order_one_bit_for_bit():
+    """Each volume sampled at shared points equals ``map_coordinates(order=1, mode="nearest")``
+    exactly, inside, on integer points and beyond every edge."""
+    rng = np.random.default_rng(11)
+    for trial in range(12):
+        k = int(rng.integers(1, 7))
+        dims = rng.integers(3, 11, size=3)
+        src = rng.random((k, *dims)).astype(np.float32)
+        if trial % 3 == 0:
+            src = (src > 0.5).astype(np.float32)  # binary volumes: flat regions and steps
+        pos = np.stack([rng.uniform(-2.0, n + 1.0, size=(5, 4, 3)) for n in dims])
+        pos[:, 0] = np.round(pos[:, 0])  # integer points too
+        got = shared_trilinear(src, pos)
+        for i in range(k):
+            want = map_coordinates(src[i], pos, order=1, mode="nearest", output=np.float32)
+            assert got[i].tobytes() == want.tobytes(), (trial, i)
+
+
+def _shift_with_ndimage(h, p, a, delta, sigma, keep=None):
+    """The warp as one 4-D ndimage call over (hypothesis, x, y, z), as core.warp did it."""
+    out = h.copy()
+    moved = np.flatnonzero(np.abs(delta) > 0.0)
+    shape = np.asarray(h.shape[1:])
+    a = a / np.linalg.norm(a)
+    reach = int(np.ceil(REACH_SIGMAS * sigma))
+    lo, hi = np.maximum(p - reach, 0), np.minimum(p + reach + 1, shape)
+    grow = int(np.ceil(float(np.abs(delta).max()))) + 1
+    src_lo, src_hi = np.maximum(lo - grow, 0), np.minimum(hi + grow, shape)
+    src = h[:, src_lo[0] : src_hi[0], src_lo[1] : src_hi[1], src_lo[2] : src_hi[2]][moved]
+    axes = [np.arange(lo[d], hi[d], dtype=np.float64) for d in range(3)]
+    x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0)
+    g = np.exp(-((x - p.reshape(3, 1, 1, 1)) ** 2).sum(axis=0) / (2.0 * sigma**2))
+    shift = delta[moved].reshape(1, -1, 1, 1, 1) * (a.reshape(3, 1, 1, 1, 1) * g[None, None])
+    pos = (x - src_lo.reshape(3, 1, 1, 1))[:, None] + shift
+    kax = np.broadcast_to(np.arange(moved.size, dtype=float).reshape(-1, 1, 1, 1), pos.shape[1:])
+    warped = map_coordinates(
+        src, np.concatenate([kax[None], pos]), order=1, mode="nearest", output=np.float32
+    )
+    block = out[:, lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
+    if keep is not None:
+        kb = keep[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
+        warped = np.where(kb[None], block[moved], warped)
+    block[moved] = np.clip(warped, 0.0, 1.0)
+    return out
+
+
+def test_the_grouped_warp_is_the_four_dimensional_one_bit_for_bit():
+    """One trilinear pass per distinct offset gives the bytes the single (hypothesis, x, y, z)
+    ndimage call gave, near the grid's edges too, with and without kept voxels."""
+    rng = np.random.default_rng(5)
+    r = 18
+    for trial in range(6):
+        n = 9
+        h = rng.random((n, r, r, r)).astype(np.float32)
+        delta = rng.choice([-1.0, -0.6, 0.0, 0.6, 1.0], size=n)
+        delta[0] = 1.0  # something moves
+        p = rng.integers(0, r, size=3) if trial % 2 else np.array([1, r - 2, 9])
+        a = rng.normal(size=3)
+        keep = rng.random((r, r, r)) < 0.1 if trial % 3 == 0 else None
+        got = shift_toward(h, p, a, delta, 2.0, keep=keep)
+        want = _shift_with_ndimage(h, p, a.astype(float), delta, 2.0, keep=keep)
+        assert got.tobytes() == want.tobytes(), trial
