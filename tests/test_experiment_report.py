@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from core.errors import ResultsError
+from core.experiments.look import largest_drop, runs_to_look_at
 from core.experiments.report import find_runs, group_rows, write_report
 from core.experiments.results import read_csv
 
@@ -348,3 +349,20 @@ def test_runs_from_before_an_option_are_named_by_what_they_ran_with(tmp_path):
     path.write_text(json.dumps(data))
     ideal = [r for r in group_rows(find_runs(tmp_path)) if r.probe.startswith("ideal")]
     assert [(r.probe, r.n_runs) for r in ideal] == [("ideal", 2)]
+
+
+def test_the_report_names_the_runs_to_look_at(tmp_path):
+    # one group of four runs: gains +0.3, -0.1, +0.0 and +0.2 with a fall of 0.4 at touch 2
+    _write(tmp_path, "up", "a", "ideal", "random", 0, [0.2, 0.4, 0.5])
+    _write(tmp_path, "down", "b", "ideal", "random", 0, [0.5, 0.45, 0.4])
+    _write(tmp_path, "flat", "c", "ideal", "random", 0, [0.5, 0.5, 0.5])
+    _write(tmp_path, "fall", "d", "ideal", "random", 0, [0.2, 0.8, 0.4])
+    assert largest_drop([0.2, 0.8, 0.4]) == (pytest.approx(0.4), 2)
+    assert largest_drop([0.2, 0.4, 0.5]) == (0.0, 0)
+    lines = runs_to_look_at(find_runs(tmp_path))
+    rows = [line for line in lines if line.startswith("| random")]
+    named = [(row.split(" | ")[2], row.rstrip(" |").split(" | ")[-1]) for row in rows]
+    assert named == [("b", "lowest gain"), ("c", "lowest gain"), ("d", "largest fall")]
+    assert "| -0.100 | 0.050 (1) |" in rows[0] and "| 0.400 (2) |" in rows[2]
+    md = (write_report(tmp_path, plots=False), (tmp_path / "report.md").read_text())[1]
+    assert "## Runs to look at" in md and f"run --like {tmp_path / 'down'}" in md

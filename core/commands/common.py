@@ -8,13 +8,21 @@ from typing import Any
 from core.experiments.config import RunConfig
 
 
-def add_object_options(p: argparse.ArgumentParser) -> None:
-    """``--object NAME`` or ``--mesh PATH`` (exactly one), with :class:`RunConfig`'s help."""
+def add_object_options(p: argparse.ArgumentParser, *, like: bool = False) -> None:
+    """``--object NAME`` or ``--mesh PATH`` (exactly one), with :class:`RunConfig`'s help;
+    with ``like``, ``--like FOLDER`` is a third choice (:mod:`core.experiments.like`)."""
     fields = RunConfig.__dataclass_fields__
     src = p.add_mutually_exclusive_group(required=True)
     for name in ("object", "mesh"):
         meta = fields[name].metadata
         src.add_argument(f"--{name}", metavar=meta["metavar"], help=meta["help"])
+    if like:
+        src.add_argument(
+            "--like",
+            metavar="FOLDER",
+            help="every option of the finished run in FOLDER (its summary.json), with pictures; "
+            "options given here change it (look at one run of a sweep as it ran)",
+        )
 
 
 def add_output_options(p: argparse.ArgumentParser, *, out_help: str, snapshots_help: str) -> None:

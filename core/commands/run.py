@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from core.commands.common import add_object_options, add_output_options, report_done
 from core.errors import ConfigError
-from core.experiments.config import add_run_options, config_from_args, not_applicable
+from core.experiments.config import FLAT_KEYS, add_run_options, config_from_args, not_applicable
+from core.experiments.like import check_same_inputs, config_like
 
 HELP = "run one exploration (one object, probe and strategy) and write its results folder"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    add_object_options(p)
+    add_object_options(p, like=True)
     add_run_options(p)
     add_output_options(
         p,
@@ -22,12 +24,34 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from core.experiments.run import run_experiment  # heavy (sim): loaded when the command runs
+    from core.experiments.inputs import Resolver  # heavy (sim): loaded when the command runs
+    from core.experiments.run import run_experiment
 
-    config = config_from_args(args)
+    if getattr(args, "like", None) is not None:
+        given = given_options(getattr(args, "_argv", None) or [])
+        config = config_like(args.like, {k: getattr(args, k) for k in given if k in FLAT_KEYS})
+    else:
+        config = config_from_args(args)
     ignored = not_applicable(config.to_dict())
     if ignored:
         raise ConfigError(f"options this run would ignore: {', '.join(ignored)}")
+    if getattr(args, "like", None) is not None:
+        check_same_inputs(Path(args.like), Resolver(config).resolved())
     res = run_experiment(config, args.out, force=args.force, quiet=args.quiet)
     report_done("run", res)
     return 0
+
+
+def given_options(argv: list[str]) -> set[str]:
+    """The destinations of the ``run`` options ``argv`` names (at any value, the default's
+    too): what ``--like`` takes from the command line rather than from the recorded run."""
+    parser = argparse.ArgumentParser(add_help=False)
+    add_arguments(parser)
+    for action in parser._actions:
+        action.default = argparse.SUPPRESS
+    parser.exit_on_error = False
+    try:
+        given, _ = parser.parse_known_args(argv)  # the subcommand's name is left over
+    except (argparse.ArgumentError, SystemExit):  # the real parser has checked argv already
+        return set()
+    return set(vars(given))

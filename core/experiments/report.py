@@ -42,6 +42,7 @@ import numpy as np
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
 from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of, warp_of
+from core.experiments.look import runs_to_look_at
 from core.experiments.plots import jaccard_plot
 from core.experiments.priors import priors_markdown
 from core.experiments.results import write_csv
@@ -344,6 +345,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
             lines.append("")
     lines += paired_markdown(rows)
     lines += priors_markdown(runs or [])
+    lines += runs_to_look_at(runs or [])
     objs = sorted({o for r in rows for o in r.objects})
     lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
     return "\n".join(lines)

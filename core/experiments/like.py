@@ -1,0 +1,80 @@
+"""A run made like a finished one: ``tactile-glances run --like FOLDER``.
+
+A sweep's runs usually skip their pictures (the study configs pin ``plots = false``), and a
+report's averages can hide a run that went wrong. ``--like`` takes every option a finished run
+recorded in its ``summary.json`` (``config``, with what a missing key meant for runs from
+before an option existed: :func:`core.experiments.results.with_compatible_defaults`), lets the
+command line change any of them, and draws the pictures unless told not to, so one run of a
+study can be looked at as it ran: the same options and seed give the same touches.
+
+The recorded run's inputs are checked against today's: where the run recorded the SHA-256 of
+its mesh or hypotheses file and the file it names now differs, the run would not be the same
+one, and :func:`check_same_inputs` says so instead of running it.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from core.errors import ConfigError
+from core.experiments.config import RunConfig
+from core.experiments.results import with_compatible_defaults
+
+#: what ``summary.json`` records about the run's input files, checked by :func:`check_same_inputs`
+INPUT_DIGESTS = ("object_sha256", "hypotheses_sha256")
+
+
+def recorded_config(folder: str | Path) -> dict[str, Any]:
+    """The flat ``config`` a finished run folder recorded, else a one-line :class:`ConfigError`
+    naming the folder (none there, unreadable, or no config table)."""
+    path = Path(folder) / "summary.json"
+    if not path.is_file():
+        raise ConfigError(f"--like {folder}: no finished run there (no summary.json)")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"--like {path}: not a readable summary ({exc})") from None
+    config = data.get("config") if isinstance(data, dict) else None
+    if not isinstance(config, dict):
+        raise ConfigError(f"--like {path}: has no 'config' table (not a run's summary)")
+    if config.get("command") == "compare":
+        raise ConfigError(
+            f"--like {folder}: a compare folder; its runs are {Path(folder) / 'ideal'} and "
+            f"{Path(folder) / 'physical'}"
+        )
+    return config
+
+
+def config_like(folder: str | Path, changes: Mapping[str, Any] | None = None) -> RunConfig:
+    """The :class:`RunConfig` of the finished run in ``folder`` with ``changes`` (flat keys,
+    e.g. the options given on the command line) applied; pictures on unless ``changes`` says
+    ``plots``. Unknown recorded keys (resolved extras such as ``command``) are left out."""
+    recorded = with_compatible_defaults(recorded_config(folder))
+    if recorded.get("mesh"):  # a mesh run records the mesh's name as its object too
+        recorded["object"] = None
+    merged = {"plots": True, **dict(changes or {})}
+    try:
+        return RunConfig.from_dict(recorded).replace(**merged)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"--like {folder}: its config cannot be run again ({exc})") from None
+
+
+def check_same_inputs(folder: str | Path, resolved: Mapping[str, Any]) -> None:
+    """Raise a one-line :class:`ConfigError` if an input file's SHA-256 that the run in
+    ``folder`` recorded differs from ``resolved``'s (today's: ``Resolver.resolved()``)."""
+    recorded = recorded_config(folder)
+    for key in INPUT_DIGESTS:
+        then, now = recorded.get(key), resolved.get(key)
+        if then and now and then != now:
+            what = "mesh" if key == "object_sha256" else "hypotheses file"
+            name = resolved.get("mesh" if key == "object_sha256" else "hypotheses") or ""
+            raise ConfigError(
+                f"--like {folder}: the {what} {name} is not the one that run used "
+                f"(sha256 {str(now)[:12]} now, {str(then)[:12]} then)"
+            )
+
+
+__all__ = ["INPUT_DIGESTS", "check_same_inputs", "config_like", "recorded_config"]
