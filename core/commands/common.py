@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from core.experiments.config import RunConfig
@@ -59,3 +60,20 @@ def out_folder(text: str) -> str:
             "an empty path; expected a folder name (use . to mean here)"
         )
     return text
+
+
+def options_named(
+    add_arguments: Callable[[argparse.ArgumentParser], None], argv: Sequence[str]
+) -> set[str]:
+    """The destinations of the options that ``argv`` names (at any value, the default's too)
+    for a command whose options ``add_arguments`` adds: what a command takes from the command
+    line rather than from a file (``sweep --config``) or a recorded run (``run --like``)."""
+    parser = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    add_arguments(parser)
+    for action in parser._actions:
+        action.default = argparse.SUPPRESS
+    try:
+        given, _ = parser.parse_known_args(list(argv))  # the subcommand's name is left over
+    except (argparse.ArgumentError, SystemExit):  # the command's own parser has checked argv
+        return set()
+    return set(vars(given))

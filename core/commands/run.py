@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.commands.common import add_object_options, add_output_options, report_done
+from core.commands.common import (
+    add_object_options,
+    add_output_options,
+    options_named,
+    report_done,
+)
 from core.errors import ConfigError
 from core.experiments.config import FLAT_KEYS, add_run_options, config_from_args, not_applicable
 from core.experiments.like import check_same_inputs, config_like
@@ -28,7 +33,8 @@ def main(args: argparse.Namespace) -> int:
     from core.experiments.run import run_experiment
 
     if getattr(args, "like", None) is not None:
-        given = given_options(getattr(args, "_argv", None) or [])
+        # the options named on the command line win over the recorded ones, at any value
+        given = options_named(add_arguments, getattr(args, "_argv", None) or [])
         config = config_like(args.like, {k: getattr(args, k) for k in given if k in FLAT_KEYS})
     else:
         config = config_from_args(args)
@@ -40,18 +46,3 @@ def main(args: argparse.Namespace) -> int:
     res = run_experiment(config, args.out, force=args.force, quiet=args.quiet)
     report_done("run", res)
     return 0
-
-
-def given_options(argv: list[str]) -> set[str]:
-    """The destinations of the ``run`` options ``argv`` names (at any value, the default's
-    too): what ``--like`` takes from the command line rather than from the recorded run."""
-    parser = argparse.ArgumentParser(add_help=False)
-    add_arguments(parser)
-    for action in parser._actions:
-        action.default = argparse.SUPPRESS
-    parser.exit_on_error = False
-    try:
-        given, _ = parser.parse_known_args(argv)  # the subcommand's name is left over
-    except (argparse.ArgumentError, SystemExit):  # the real parser has checked argv already
-        return set()
-    return set(vars(given))

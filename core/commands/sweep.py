@@ -8,7 +8,7 @@ import tomllib
 from pathlib import Path
 
 from core.choices import PriorKind, ProbeKind, UpdateMethod, WeightMode, values
-from core.commands.common import out_folder
+from core.commands.common import options_named, out_folder
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, add_run_options, shared_options
 from core.experiments.sweep_spec import SweepSpec, expand_meshes, expand_objects, parse_list
@@ -84,12 +84,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def given_options(argv: list[str]) -> set[str]:
     """The destinations of the sweep options ``argv`` gives (at any value, the default's too)."""
-    parser = argparse.ArgumentParser(add_help=False)
-    add_arguments(parser)
-    for action in parser._actions:
-        action.default = argparse.SUPPRESS
-    given, _ = parser.parse_known_args(argv)  # the subcommand's name is left over
-    return set(vars(given))
+    return options_named(add_arguments, argv)
 
 
 def apply_config(args: argparse.Namespace) -> bytes | None:
