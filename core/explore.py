@@ -20,7 +20,7 @@ from core.optimise import check_step_size, update_belief
 from core.probe import validate_ground_truth
 from core.strategies import RandomStrategy, Strategy, infeasible_candidates, similar_lines
 from core.truth import PartialTruth
-from core.warp import check_warp, warp_with_offsets
+from core.warp import check_warp, shift_toward, surface_offsets
 
 
 @dataclass
@@ -277,9 +277,13 @@ def explore(
             )  # fmt: skip
             ex.belief, status = upd.belief, upd.status
             if warp > 0.0 and obs.contact_voxel is not None:
+                # warp_to_contact's two steps, so the record can say how many moved
                 builders = ex.belief.table_builders()
-                shifted, delta = warp_with_offsets(
-                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, warp, warp_cap, keep=keep
+                delta = surface_offsets(
+                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, warp_cap
+                )  # fmt: skip
+                shifted = shift_toward(
+                    ex.belief.hypotheses, obs.contact_voxel, sel.approach, delta, warp, keep=keep
                 )  # fmt: skip
                 ex.belief = ex.belief.with_hypotheses(shifted)
                 del upd, shifted  # the old belief's tables are freed before the new ones exist

@@ -119,26 +119,12 @@ def warp_to_contact(
     Raises:
         ConfigError: ``sigma`` or ``cap`` out of range (:func:`check_warp`).
     """
-    return warp_with_offsets(hypotheses, contact_voxel, approach, sigma, cap, keep=keep)[0]
-
-
-def warp_with_offsets(
-    hypotheses: NDArray[np.float32],
-    contact_voxel: ArrayLike,
-    approach: ArrayLike,
-    sigma: float,
-    cap: float,
-    keep: NDArray[np.bool_] | None = None,
-) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
-    """:func:`warp_to_contact`'s hypotheses and the offsets ``delta`` (N,) it moved them by
-    (voxels along the approach, :func:`surface_offsets`; all 0 when ``sigma`` is 0): how
-    many hypotheses a touch warped is ``count_nonzero(delta)``."""
     sigma, cap = check_warp(sigma, cap)
     h = np.asarray(hypotheses, dtype=np.float32)
     if sigma == 0.0:
-        return h.copy(), np.zeros(h.shape[0])
+        return h.copy()
     delta = surface_offsets(h, contact_voxel, approach, cap)
-    return shift_toward(h, contact_voxel, approach, delta, sigma, keep=keep), delta
+    return shift_toward(h, contact_voxel, approach, delta, sigma, keep=keep)
 
 
 def shift_toward(
@@ -265,5 +251,4 @@ __all__ = [
     "surface_offsets",
     "trilinear",
     "warp_to_contact",
-    "warp_with_offsets",
 ]

@@ -29,7 +29,6 @@ from core.warp import (
     shift_toward,
     surface_offsets,
     warp_to_contact,
-    warp_with_offsets,
 )
 from core.warp import trilinear as shared_trilinear
 
@@ -251,14 +250,3 @@ def test_the_grouped_warp_is_the_four_dimensional_one_bit_for_bit():
         got = shift_toward(h, p, a, delta, 2.0, keep=keep)
         want = _shift_with_ndimage(h, p, a.astype(float), delta, 2.0, keep=keep)
         assert got.tobytes() == want.tobytes(), trial
-
-
-def test_warp_with_offsets_says_what_the_warp_moved():
-    h = np.stack([ball(5.0), ball(7.0), ball(6.0)])
-    p, a = np.array([CENTRE, CENTRE, CENTRE + 6]), np.array([0.0, 0.0, -1.0])
-    moved, delta = warp_with_offsets(h, p, a, 2.0, 1.0)
-    assert moved.tobytes() == warp_to_contact(h, p, a, 2.0, 1.0).tobytes()
-    np.testing.assert_array_equal(delta, surface_offsets(h, p, a, 1.0))
-    assert np.count_nonzero(delta) == 2  # the ball of radius 6 has its surface at the contact
-    same, none = warp_with_offsets(h, p, a, 0.0, 1.0)
-    assert same.tobytes() == h.tobytes() and not none.any()
