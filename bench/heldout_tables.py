@@ -41,14 +41,14 @@ def label(c: Config) -> str:
 
 
 def read(
-    folders: list[Path], probe: str = "ideal"
+    folders: list[Path], probe: str = "ideal", weights: str = "normalized"
 ) -> dict[Config, dict[tuple[str, int], dict[str, object]]]:
     out: dict[Config, dict[tuple[str, int], dict[str, object]]] = {}
     for folder in folders:
         for f in sorted(folder.glob("runs/*/summary.json")):
             s = json.loads(f.read_text())
             c = s["config"]
-            if c["weights"] != "normalized" or c["probe"] != probe:
+            if c["weights"] != weights or c["probe"] != probe:
                 continue
             key = (str(c["score"]), str(c["update"]), float(c["warp"]))
             out.setdefault(key, {})[(str(c["object"]), int(c["seed"]))] = {
@@ -95,10 +95,11 @@ def main() -> None:
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--csv", type=Path, default=None, help="write one row per run here")
     ap.add_argument("--probe", default="ideal", choices=("ideal", "physical"))
+    ap.add_argument("--weights", default="normalized", choices=("normalized", "unnormalized"))
     args = ap.parse_args()
-    runs = read(args.folders, args.probe)
+    runs = read(args.folders, args.probe, args.weights)
     if not runs:
-        sys.exit(f"no finished {args.probe} normalised runs under "
+        sys.exit(f"no finished {args.probe} {args.weights} runs under "
                  f"{', '.join(map(str, args.folders))}")  # fmt: skip
     print("| configuration | runs | J_0 | J_1 | J_10 | gain at touch 1 | gain over touches 2-10 "
           "| gain J_0 -> J_10 | repeats | touches that raise J (median) | runs ending below J_0 |")  # fmt: skip
