@@ -13,7 +13,7 @@ from core.commands.common import (
 )
 from core.errors import ConfigError
 from core.experiments.config import FLAT_KEYS, add_run_options, config_from_args, not_applicable
-from core.experiments.like import check_same_inputs, config_like
+from core.experiments.like import check_same_inputs, config_like, recorded_config
 
 HELP = "run one exploration (one object, probe and strategy) and write its results folder"
 
@@ -32,17 +32,20 @@ def main(args: argparse.Namespace) -> int:
     from core.experiments.inputs import Resolver  # heavy (sim): loaded when the command runs
     from core.experiments.run import run_experiment
 
-    if getattr(args, "like", None) is not None:
+    like = Path(args.like) if getattr(args, "like", None) is not None else None
+    recorded = None if like is None else recorded_config(like)
+    if like is not None and recorded is not None:
         # the options named on the command line win over the recorded ones, at any value
         given = options_named(add_arguments, getattr(args, "_argv", None) or [])
-        config = config_like(args.like, {k: getattr(args, k) for k in given if k in FLAT_KEYS})
+        changes = {k: getattr(args, k) for k in given if k in FLAT_KEYS}
+        config = config_like(like, changes, recorded=recorded)
     else:
         config = config_from_args(args)
     ignored = not_applicable(config.to_dict())
     if ignored:
         raise ConfigError(f"options this run would ignore: {', '.join(ignored)}")
-    if getattr(args, "like", None) is not None:
-        check_same_inputs(Path(args.like), Resolver(config).resolved())
+    if like is not None and recorded is not None:
+        check_same_inputs(like, recorded, Resolver(config).resolved())
     res = run_experiment(config, args.out, force=args.force, quiet=args.quiet)
     report_done("run", res)
     return 0

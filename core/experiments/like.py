@@ -48,11 +48,17 @@ def recorded_config(folder: str | Path) -> dict[str, Any]:
     return config
 
 
-def config_like(folder: str | Path, changes: Mapping[str, Any] | None = None) -> RunConfig:
+def config_like(
+    folder: str | Path,
+    changes: Mapping[str, Any] | None = None,
+    *,
+    recorded: Mapping[str, Any] | None = None,
+) -> RunConfig:
     """The :class:`RunConfig` of the finished run in ``folder`` with ``changes`` (flat keys,
     e.g. the options given on the command line) applied; pictures on unless ``changes`` says
-    ``plots``. Unknown recorded keys (resolved extras such as ``command``) are left out."""
-    recorded = with_compatible_defaults(recorded_config(folder))
+    ``plots``. Unknown recorded keys (resolved extras such as ``command``) are left out.
+    ``recorded``: the folder's :func:`recorded_config` when already read."""
+    recorded = with_compatible_defaults(recorded_config(folder) if recorded is None else recorded)
     if recorded.get("mesh"):  # a mesh run records the mesh's name as its object too
         recorded["object"] = None
     merged = {"plots": True, **dict(changes or {})}
@@ -62,10 +68,12 @@ def config_like(folder: str | Path, changes: Mapping[str, Any] | None = None) ->
         raise ConfigError(f"--like {folder}: its config cannot be run again ({exc})") from None
 
 
-def check_same_inputs(folder: str | Path, resolved: Mapping[str, Any]) -> None:
+def check_same_inputs(
+    folder: str | Path, recorded: Mapping[str, Any], resolved: Mapping[str, Any]
+) -> None:
     """Raise a one-line :class:`ConfigError` if an input file's SHA-256 that the run in
-    ``folder`` recorded differs from ``resolved``'s (today's: ``Resolver.resolved()``)."""
-    recorded = recorded_config(folder)
+    ``folder`` recorded (``recorded``: its :func:`recorded_config`) differs from
+    ``resolved``'s (today's: ``Resolver.resolved()``)."""
     for key in INPUT_DIGESTS:
         then, now = recorded.get(key), resolved.get(key)
         if then and now and then != now:

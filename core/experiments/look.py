@@ -57,15 +57,17 @@ def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list
     first: Path | None = None
     for (weights, step, update, strategy, probe), members in groups.items():
         name = f"{strategy}, {probe}, {weights}, step {step:g}, {update}"
-        named: list[tuple[RunSummary, str]] = [
-            (r, "lowest gain") for r in sorted(members, key=lambda r: (r.gain, str(r.folder)))
-        ][: max(int(lowest), 0)]
-        fallen = max(members, key=lambda r: (largest_drop(r.jaccard)[0], str(r.folder)))
-        if largest_drop(fallen.jaccard)[0] > DROP and all(fallen is not r for r, _ in named):
+        drops = [largest_drop(r.jaccard) for r in members]
+        by_gain = sorted(
+            range(len(members)), key=lambda i: (members[i].gain, str(members[i].folder))
+        )
+        named = [(i, "lowest gain") for i in by_gain[: max(int(lowest), 0)]]
+        fallen = max(range(len(members)), key=lambda i: (drops[i][0], str(members[i].folder)))
+        if drops[fallen][0] > DROP and all(fallen != i for i, _ in named):
             named.append((fallen, "largest fall"))
-        for r, why in named:
+        for i, why in named:
+            r, (drop, t) = members[i], drops[i]
             first = first or r.folder
-            drop, t = largest_drop(r.jaccard)
             lines.append(
                 f"| {name} | `{r.folder}` | {r.object} | {r.seed} | {r.jaccard[0]:.3f} -> "
                 f"{r.jaccard[-1]:.3f} | {r.gain:+.3f} | "
