@@ -10,6 +10,7 @@ import platform
 import pytest
 
 from core.cli import main
+from core.errors import ConfigError
 
 SMALL = ["--resolution", "16", "--n", "8", "--touches", "1", "--no-plots", "--quiet"]
 
@@ -324,3 +325,65 @@ def test_a_folder_that_cannot_be_written_is_one_line_before_any_work(tmp_path, c
     err = _err_line(capsys)
     assert code == 2 and len(err) == 1 and "cannot write" in err[0] and "Permission" in err[0]
     assert not any(out.iterdir())  # refused before the first touch: nothing written
+
+
+@pytest.mark.parametrize("where", ["under a file", "a folder"])
+def test_a_hypotheses_out_that_cannot_be_a_file_is_one_line_before_sampling(
+    where, tmp_path, capsys, monkeypatch
+):
+    import core.hypotheses
+
+    def no_sampling(*args, **kwargs):
+        raise AssertionError("sampled before checking --out")
+
+    monkeypatch.setattr(core.hypotheses, "prepare", no_sampling)
+    if where == "under a file":
+        (tmp_path / "f").write_text("mine")
+        out, named = tmp_path / "f" / "sub" / "h.npz", "is a file, not a folder"
+    else:
+        (tmp_path / "h.npz").mkdir()
+        out, named = tmp_path / "h.npz", "is a folder"
+    code = main(["hypotheses", "--object", "box", "--n", "4", "--resolution", "16",
+                 "--out", str(out)])  # fmt: skip
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and named in err[0] and str(out) in err[0], err
+    if where == "under a file":
+        assert (tmp_path / "f").read_text() == "mine"  # the user's file as it was
+    else:
+        assert not any(out.iterdir())  # the folder as it was: empty
+
+
+@pytest.mark.parametrize(
+    "address, named",
+    [("nonsense", "expected HOST:PORT"), ("127.0.0.1:0", "expected HOST:PORT"),
+     ("ray://host", "expected HOST:PORT")],
+)  # fmt: skip
+def test_a_malformed_ray_address_is_one_line(address, named):
+    from core.experiments.cluster import check_ray_address
+
+    with pytest.raises(ConfigError, match=named):
+        check_ray_address(address)
+
+
+def test_a_ray_address_where_nothing_listens_fails_at_once(tmp_path, capsys):
+    import socket
+
+    from core.experiments.cluster import check_ray_address, ray_host_port
+
+    with socket.socket() as s:  # a port that was free a moment ago, now closed
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    with pytest.raises(ConfigError, match=r"no Ray head answers there"):
+        check_ray_address(f"127.0.0.1:{port}", timeout_s=2.0)
+    assert ray_host_port("ray://[::1]:10001") == ("::1", 10001)
+    assert ray_host_port("auto") is None and ray_host_port("local") is None
+    with socket.socket() as s:  # something listening: no error (Ray may still refuse later)
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        check_ray_address(f"127.0.0.1:{s.getsockname()[1]}", timeout_s=2.0)
+    out = tmp_path / "sweep"
+    code = main(["sweep", "--objects", "box", "--resolution", "16", "--n", "8", "--touches", "1",
+                 "--no-plots", "--no-bounds", "--no-progress", "--ray", f"127.0.0.1:{port}",
+                 "--out", str(out)])  # fmt: skip
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "no Ray head answers" in err[0], err

@@ -36,12 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from core.hypotheses import prepare, save_hypotheses
+    from core.hypotheses.files import writable_hypothesis_file
     from core.metrics import jaccard
     from core.objects import resolve_object
     from core.prior.learned import load_learned
 
     # the same ranges and memory check as a run's options
     RunConfig(object="x", n=args.n, resolution=args.resolution, seed=args.seed).validate()
+    writable_hypothesis_file(args.out)  # before the sampling: a bad --out fails at once
     obj = resolve_object(object=args.object, mesh=args.mesh)
     model = load_learned() if args.prior == PriorKind.LEARNED else None
     prep = prepare(

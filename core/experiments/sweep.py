@@ -45,6 +45,7 @@ from tqdm import tqdm
 
 from core.choices import PriorKind, ProbeKind
 from core.errors import ConfigError, ResultsError
+from core.experiments.cluster import check_ray_address
 from core.experiments.config import DEFAULTS, RunConfig
 from core.experiments.folders import holding, usable_folder
 from core.experiments.results import (
@@ -464,6 +465,7 @@ def _run_ray(
     env = {k: os.environ[k] for k in ("TACTILE_GLANCES_CACHE", "MUJOCO_GL") if k in os.environ}
     started = False
     if not ray.is_initialized():
+        check_ray_address(address)  # ray.init would retry an unreachable one for minutes
         kwargs: dict[str, Any] = {"runtime_env": {"env_vars": env}, "log_to_driver": False}
         try:
             if address == "local":

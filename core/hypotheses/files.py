@@ -80,10 +80,29 @@ def save_hypotheses(
         arrays["view_occupied"] = np.asarray(view.view_occupied, dtype=bool)
         arrays["view_free"] = np.asarray(view.view_free, dtype=bool)
         arrays["camera"] = np.array(json.dumps(view.camera.to_dict()))
+    p = writable_hypothesis_file(path)
+    atomic_save_npz(p, **arrays)
+    return p
+
+
+def writable_hypothesis_file(path: str | os.PathLike[str]) -> Path:
+    """The file :func:`save_hypotheses` writes for ``path`` (``.npz`` appended when it has
+    another suffix), with its folder made; else a one-line :class:`HypothesisError` (a
+    folder of that name, or a file where a folder should be), before anything is computed."""
     p = Path(path)
     if p.suffix != ".npz":
         p = p.with_name(p.name + ".npz")
-    atomic_save_npz(p, **arrays)
+    if p.is_dir():
+        raise HypothesisError(f"{p}: is a folder, expected a hypothesis file (.npz) to write")
+    above = next((a for a in p.parents if a.exists()), None)
+    if above is not None and not above.is_dir():
+        raise HypothesisError(f"{p}: cannot be written, {above} is a file, not a folder")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HypothesisError(
+            f"{p}: cannot write a hypothesis file there ({exc.strerror or exc})"
+        ) from None
     return p
 
 
