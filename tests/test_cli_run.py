@@ -68,7 +68,7 @@ def test_run_writes_the_results_contract(ideal_run):
             assert dist[0] < 1e-9
         else:
             assert r["contact_point"] == r["contact_normal"] == ""
-    for png in ("jaccard.png", "shape_touch0.png", "shape_final.png"):
+    for png in ("jaccard.png", "shape_touch0.png", "shape_final.png", "shape_touches.png"):
         assert (ideal_run / png).read_bytes()[:4] == b"\x89PNG"
     assert not (ideal_run / "progress.json").exists()
     w = np.load(ideal_run / "weights.npz")["weights"]

@@ -77,7 +77,8 @@ def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list
     if first is not None:
         lines += [
             f"For the first: `tactile-glances run --like {first} --out looks/{first.name}`, then "
-            f"`looks/{first.name}/shape_final.png`.",
+            f"`looks/{first.name}/shape_touches.png` (the projected shape after every touch) "
+            "and `shape_final.png`.",
             "",
         ]
     return lines

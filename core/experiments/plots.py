@@ -250,3 +250,110 @@ def shape_pictures(
         fig.suptitle(title, fontsize=11)
     fig.subplots_adjust(left=0.03, right=0.98, bottom=0.05, top=0.92, wspace=0.25, hspace=0.3)
     _save(fig, path, dpi=80, tight=False)
+
+
+# ---------------------------------------------------------------------- film strip
+#: colours of the film strip's error X-ray: right (in both), false (projected only), missed
+_RIGHT = np.array([0.62, 0.62, 0.62])
+_FALSE = np.array([0.86, 0.12, 0.10])
+_MISSED = np.array([0.12, 0.35, 0.90])
+
+
+def error_xray(
+    projected: NDArray[np.bool_], truth: NDArray[np.bool_], axis: int
+) -> NDArray[np.float64]:
+    """An RGB image (A, B, 3) of where a projected shape is right and wrong, seen along ``axis``.
+
+    Per pixel (the two other axes, in increasing order), over the voxels along the view:
+    the shares of the voxels in either shape that are right (in both: grey), false (projected
+    only: red) and missed (in the truth only: blue) mix the pixel's colour; white where
+    neither shape has a voxel. A pixel's colour does not depend on where along the view the
+    errors lie, so it shows errors hidden behind a right surface too.
+    """
+    p = np.asarray(projected, dtype=bool)
+    g = np.asarray(truth, dtype=bool)
+    right = (p & g).sum(axis=axis).astype(np.float64)
+    false = (p & ~g).sum(axis=axis).astype(np.float64)
+    missed = (~p & g).sum(axis=axis).astype(np.float64)
+    total = right + false + missed
+    share = np.divide(1.0, total, out=np.zeros_like(total), where=total > 0)
+    rgb = (
+        (right * share)[..., None] * _RIGHT
+        + (false * share)[..., None] * _FALSE
+        + (missed * share)[..., None] * _MISSED
+    )
+    return np.where((total > 0)[..., None], rgb, 1.0)
+
+
+def strip_touches(touches: int, columns: int = 16) -> list[int]:
+    """The touches a film strip shows (0 = before the first): every one up to ``columns``,
+    else ``columns`` of them evenly spread from 0 to ``touches``, both ends included."""
+    k, c = int(touches), max(int(columns), 2)
+    if k + 1 <= c:
+        return list(range(k + 1))
+    return sorted({int(round(x)) for x in np.linspace(0, k, c)})
+
+
+def touch_strip(
+    path: str | Path,
+    ground_truth: NDArray[np.bool_],
+    shapes: Mapping[int, NDArray[np.bool_]],
+    jaccard: Sequence[float],
+    lines: Mapping[int, tuple[Sequence[float], Sequence[float] | None]] | None = None,
+    notes: Mapping[int, str] | None = None,
+    title: str = "",
+) -> None:
+    """The projected shape after each shown touch, as error X-rays (:func:`error_xray`).
+
+    Columns: the touches in ``shapes`` (touch -> projected shape (R, R, R) bool; 0 = before
+    the first touch), each titled with its Jaccard (``jaccard[t]``) and ``notes[t]``; rows:
+    seen from -x, -y and from above, like :func:`shape_pictures`. ``lines[t] = (start,
+    contact)`` (voxel coordinates; contact ``None`` for a miss) draws touch t's line in its
+    column, its contact as a black cross; every earlier contact is a small black dot. A
+    collapse, or lines that keep landing on one patch, show at a glance.
+    """
+    plt = _pyplot()
+    g = np.asarray(ground_truth, dtype=bool)
+    shown = sorted(shapes)
+    lines = dict(lines or {})
+    notes = dict(notes or {})
+    views = [(0, "seen from -x"), (1, "seen from -y"), (2, "seen from above")]
+    fig, axes = plt.subplots(3, len(shown), figsize=(1.45 * len(shown) + 0.6, 4.9), squeeze=False)
+    contacts_before: list[NDArray[np.float64]] = []
+    all_contacts = {
+        t: np.asarray(c, dtype=np.float64) for t, (_, c) in lines.items() if c is not None
+    }
+    for col, t in enumerate(shown):
+        contacts_before = [c for u, c in all_contacts.items() if u < t]
+        for row, (axis, label) in enumerate(views):
+            ax = axes[row, col]
+            keep = [d for d in range(3) if d != axis]
+            ax.imshow(
+                error_xray(shapes[t], g, axis).transpose(1, 0, 2),
+                origin="lower",
+                interpolation="nearest",
+            )
+            for c in contacts_before:
+                ax.plot(c[keep[0]], c[keep[1]], ".", color="black", ms=2.5)
+            if t in lines:
+                start, contact = lines[t]
+                s = np.asarray(start, dtype=np.float64)
+                if contact is not None:
+                    e = np.asarray(contact, dtype=np.float64)
+                    ax.plot([s[keep[0]], e[keep[0]]], [s[keep[1]], e[keep[1]]], "-",
+                            color="black", lw=0.8)  # fmt: skip
+                    ax.plot(e[keep[0]], e[keep[1]], "x", color="black", ms=5, mew=1.2)
+                else:
+                    ax.plot(s[keep[0]], s[keep[1]], "o", color="black", ms=3, mfc="none")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if col == 0:
+                ax.set_ylabel(label, fontsize=7)
+        j = float(jaccard[t]) if t < len(jaccard) else float("nan")
+        head = f"touch {t}" if t else "before"
+        note = notes.get(t, "")
+        axes[0, col].set_title(f"{head}\nJ {j:.3f}" + (f"\n{note}" if note else ""), fontsize=7)
+    key = "grey right, red false (projected only), blue missed; x this touch's contact"
+    fig.suptitle((f"{title}\n" if title else "") + key, fontsize=8)
+    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.02, top=0.80, wspace=0.05, hspace=0.05)
+    _save(fig, path, dpi=80, tight=False)

@@ -66,6 +66,12 @@ A run's folder holds (a stable contract; outside scripts read these):
 ``jaccard.png``, ``shape_touch0.png``, ``shape_final.png``
     Jaccard vs touch; the ground truth, combined and projected shapes before
     the first and after the last touch (touched voxels red, path voxels cyan).
+``shape_touches.png``
+    The film strip: the projected shape before the first touch and after each
+    one (up to 16 columns, evenly spread beyond), seen from -x, -y and above as
+    error X-rays (grey right, red projected only, blue missed; a pixel mixes
+    the voxels along its view), each touch's line and contact drawn in its
+    column, with its Jaccard and effective hypotheses.
 ``progress.json``
     Written atomically after every touch while a run is going (config and the
     Jaccard curve so far); it marks the folder as belonging to that config.

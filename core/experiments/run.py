@@ -212,8 +212,14 @@ def run_loop(
         )
         probe = line_caster
 
+    # the projected shapes the film strip shows (only with pictures: one bool grid a column)
+    shown = set(plots.strip_touches(int(config.touches))) if config.plots and out else set()
+    strip: dict[int, NDArray[np.bool_]] = {0: belief0.projected()} if shown else {}
+
     def _on_touch(record: TouchRecord, _exploration: Exploration | None = None) -> None:
         curve.append(float(record.jaccard))
+        if record.touch in shown and _exploration is not None:
+            strip[record.touch] = _exploration.belief.projected().copy()
         if line_caster is not None:
             lines.append(line_caster.calls[-1])
             line_caster.calls.clear()
@@ -307,7 +313,7 @@ def run_loop(
         summary["physical"] = physical_info(probe)
     if out is not None:
         t2 = time.perf_counter()
-        write_run_files(out, config, inputs, belief0, exploration, line_rows)
+        write_run_files(out, config, inputs, belief0, exploration, line_rows, strip)
         timings["write_s"] = time.perf_counter() - t2  # touches, observations, weights, pictures
         write_summary(out, summary)
         clear_progress(out)
@@ -321,8 +327,10 @@ def write_run_files(
     belief0: Belief,
     exploration: Exploration,
     line_rows: list[dict[str, Any]] | None = None,
+    strip: dict[int, NDArray[np.bool_]] | None = None,
 ) -> None:
-    """``touches.csv``, ``weights.npz`` and (unless ``config.plots`` is off) the pictures."""
+    """``touches.csv``, ``weights.npz`` and (unless ``config.plots`` is off) the pictures;
+    ``strip``: the projected shapes of the film strip ``shape_touches.png`` (touch -> shape)."""
     out.mkdir(parents=True, exist_ok=True)
     same_line = same_line_columns(line_rows) if line_rows else None
     write_touches_csv(out / TOUCHES, exploration.records, same_line)
@@ -357,6 +365,29 @@ def write_run_files(
         path_voxels=path,
         title=f"{name}, after {len(exploration.records)} touches ({config.probe})",
     )
+    if strip:
+        records = exploration.records
+        plots.touch_strip(
+            out / "shape_touches.png",
+            inputs.ground_truth,
+            strip,
+            exploration.jaccard,
+            lines={r.touch: (r.start, r.contact_voxel) for r in records},
+            notes={r.touch: strip_note(r) for r in records},
+            title=f"{name}: the projected shape after each touch ({config.probe} "
+            f"{config.strategy}, seed {config.seed})",
+        )
+
+
+def strip_note(record: TouchRecord) -> str:
+    """A film strip column's note: the outcome unless a contact, the effective hypotheses
+    after the update, and ``repeat`` for a repeated touch."""
+    parts = [] if record.outcome == "contact" else [record.outcome]
+    if np.isfinite(record.effective_hypotheses):
+        parts.append(f"eff. {record.effective_hypotheses:.1f}")
+    if record.repeat:
+        parts.append("repeat")
+    return " ".join(parts)
 
 
 def table_floor(inputs: Inputs) -> float:
