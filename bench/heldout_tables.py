@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import wilcoxon
 
-from core.experiments.stats import t_interval
+from core.experiments.stats import paired_by_cluster, t_interval
 
 Config = tuple[str, str, float]  # score, update, warp
 #: today's default, its counterpart without the warp, the default before issue 15
@@ -84,9 +84,17 @@ def paired_row(
     jb = np.stack([np.asarray(runs[b][k]["jaccard"]) for k in keys])
     d10 = ja[:, -1] - jb[:, -1]
     d210 = (ja[:, -1] - ja[:, 1]) - (jb[:, -1] - jb[:, 1])
+    # the same J_10 difference with each scan's seeds as one value (its mean)
+    scan = paired_by_cluster(
+        {k: float(x) for k, x in zip(keys, ja[:, -1], strict=True)},
+        {k: float(x) for k, x in zip(keys, jb[:, -1], strict=True)},
+        lambda key: key[0],
+    )
+    assert scan is not None
     return (
         f"| {label(a)} - {label(b)} | {len(keys)} | {t_interval(d10).text()} | {p_value(d10)} | "
-        f"{np.mean(d10 > 1e-12):.0%} | {t_interval(d210).text()} | {p_value(d210)} |"
+        f"{np.mean(d10 > 1e-12):.0%} | {t_interval(d210).text()} | {p_value(d210)} | "
+        f"{scan.difference.n} | {scan.difference.text()} | {scan.p_value:.2g} |"
     )
 
 
@@ -111,9 +119,10 @@ def main() -> None:
     print()
     print(
         "| paired on (scan, seed) | pairs | J_10 difference [95% CI] | p (Wilcoxon) | "
-        "better in | gain over touches 2-10 difference | p |"
+        "better in | gain over touches 2-10 difference | p | scans | J_10 difference by scan "
+        "(its seeds' mean) | p |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     pairs = [(DEFAULT, OLD), (DEFAULT, FIXED), (DEFAULT, LEAST),
              (LEAST, ("line", "least-change", 0.0)), (FIXED, ("line", "least-change", 0.0)),
              (FIXED, ("target", "tempered", 0.0)), (("line", "least-change", 0.0), OLD)]  # fmt: skip

@@ -129,6 +129,7 @@ def test_intervals_half_gap_and_paired_tests_by_hand(tmp_path):
     # Wilcoxon exact two-sided p for three positive differences is 2/8 = 0.25
     assert "| variance [target] - random | ideal, normalized, step 1, thesis | 3 | +0.267 [" in md
     assert "| 0.25 |" in md
+    assert "| 0.25 | 3 | +0.267 [" in md  # by object: one seed each, the same values
 
 
 def test_report_errors_name_the_folder(tmp_path):
@@ -366,3 +367,21 @@ def test_the_report_names_the_runs_to_look_at(tmp_path):
     assert "| -0.100 | 0.050 (1) |" in rows[0] and "| 0.400 (2) |" in rows[2]
     md = (write_report(tmp_path, plots=False), (tmp_path / "report.md").read_text())[1]
     assert "## Runs to look at" in md and f"run --like {tmp_path / 'down'}" in md
+
+
+def test_paired_by_object_averages_each_objects_seeds_first():
+    from core.experiments.stats import paired, paired_by_cluster
+
+    # object a: seeds 0, 1 differ by +0.4 and +0.2 (mean +0.3); b: +0.1 (one seed); c: -0.1
+    # and +0.3 (mean +0.1). Seed 2 of a is in one set only: not a pair.
+    a = {("a", 0): 0.9, ("a", 1): 0.7, ("a", 2): 0.5, ("b", 0): 0.6, ("c", 0): 0.4, ("c", 1): 0.8}
+    b = {("a", 0): 0.5, ("a", 1): 0.5, ("b", 0): 0.5, ("c", 0): 0.5, ("c", 1): 0.5}
+    runs = paired(a, b)
+    objects = paired_by_cluster(a, b, lambda key: key[0])
+    assert runs.difference.n == 5 and objects.difference.n == 3
+    assert runs.difference.mean == pytest.approx((0.4 + 0.2 + 0.1 - 0.1 + 0.3) / 5)
+    # over objects: +0.3, +0.1, +0.1 -> mean 0.16667, sd 0.11547, t(0.975, 2) 4.3027
+    assert objects.difference.mean == pytest.approx(0.5 / 3)
+    assert objects.difference.high - objects.difference.mean == pytest.approx(0.28685, rel=1e-4)
+    assert objects.p_value == pytest.approx(0.25)  # three positive values: exact 2 / 8
+    assert paired_by_cluster(a, {("z", 0): 0.1}, lambda key: key[0]) is None

@@ -19,7 +19,7 @@ from core.experiments.labels import (
     without_prior,
     without_warp,
 )
-from core.experiments.stats import paired
+from core.experiments.stats import paired, paired_by_cluster
 from core.strategies import STRATEGIES
 
 
@@ -86,15 +86,22 @@ def paired_markdown(rows: Sequence[Group]) -> list[str]:
         "## Paired comparisons",
         "",
         "Gain J_K - J_0, paired on (object, seed): mean difference with its 95% t interval "
-        "and the two-sided Wilcoxon signed-rank p-value.",
+        "and the two-sided Wilcoxon signed-rank p-value; then the same over objects, each "
+        "object's mean difference over its seeds one value (the seeds of one object are not "
+        "independent draws).",
         "",
-        "| comparison | setting | pairs | difference [95% CI] | Wilcoxon p |",
-        "|---|---|---|---|---|",
+        "| comparison | setting | pairs | difference [95% CI] | Wilcoxon p | objects | "
+        "by object [95% CI] | p by object |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for label, a, b in comparisons:
         res = paired(a.gains, b.gains)
-        if res is not None:
-            d = res.difference
-            lines.append(f"| {label} | {d.n} | {d.text()} | {res.p_value:.2g} |")
+        by_object = paired_by_cluster(a.gains, b.gains, lambda key: key[0])
+        if res is not None and by_object is not None:
+            d, o = res.difference, by_object.difference
+            lines.append(
+                f"| {label} | {d.n} | {d.text()} | {res.p_value:.2g} | {o.n} | {o.text()} | "
+                f"{by_object.p_value:.2g} |"
+            )
     lines.append("")
     return lines

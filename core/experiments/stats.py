@@ -8,11 +8,14 @@
   compared on the units both have: the mean difference with its 95% t
   interval and the Wilcoxon signed-rank p-value (two-sided, scipy; 1 when
   every difference is 0).
+* :func:`paired_by_cluster`: the same with each cluster of units (an object's
+  seeds) as one value, its mean difference: the interval and p-value a
+  reviewer asks for when the seeds of one object are not independent draws.
 """
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -67,5 +70,23 @@ def paired(a: Mapping[K, float], b: Mapping[K, float]) -> Paired | None:
     if not common:
         return None
     d = np.array([a[k] - b[k] for k in common], dtype=np.float64)
+    p = float(stats.wilcoxon(d).pvalue) if np.any(d != 0) and d.size > 1 else 1.0
+    return Paired(t_interval(d), p)
+
+
+def paired_by_cluster(
+    a: Mapping[K, float], b: Mapping[K, float], cluster: Callable[[K], Hashable]
+) -> Paired | None:
+    """:func:`paired` over clusters: the units both have are grouped by ``cluster(unit)``
+    (e.g. ``lambda key: key[0]``, the object of an (object, seed) key), each cluster's
+    mean difference is one value, and the t interval and Wilcoxon p are over those
+    (``difference.n``: the clusters). ``None`` without a common unit."""
+    common = [k for k in a if k in b and np.isfinite(a[k]) and np.isfinite(b[k])]
+    if not common:
+        return None
+    sums: dict[Hashable, list[float]] = {}
+    for k in common:
+        sums.setdefault(cluster(k), []).append(a[k] - b[k])
+    d = np.array([np.mean(v) for v in sums.values()], dtype=np.float64)
     p = float(stats.wilcoxon(d).pvalue) if np.any(d != 0) and d.size > 1 else 1.0
     return Paired(t_interval(d), p)
