@@ -44,8 +44,10 @@ def main(args: argparse.Namespace) -> int:
     ignored = not_applicable(config.to_dict())
     if ignored:
         raise ConfigError(f"options this run would ignore: {', '.join(ignored)}")
+    resolver = None
     if like is not None and recorded is not None:
-        check_same_inputs(like, recorded, Resolver(config).resolved())
-    res = run_experiment(config, args.out, force=args.force, quiet=args.quiet)
+        resolver = Resolver(config)
+        check_same_inputs(like, recorded, resolver.resolved())
+    res = run_experiment(config, args.out, force=args.force, quiet=args.quiet, resolver=resolver)
     report_done("run", res)
     return 0

@@ -418,9 +418,13 @@ def run_experiment(
     *,
     force: bool = False,
     quiet: bool = True,
+    resolver: Resolver | None = None,
 ) -> RunResult:
-    """One run (``tactile-glances run``). Skips a finished run with the same config."""
-    resolver = Resolver(config)
+    """One run (``tactile-glances run``). Skips a finished run with the same config.
+    ``resolver``: ``Resolver(config)`` when the caller already made it (its object and
+    hypothesis file are then not read again)."""
+    if resolver is None or resolver.config != config:
+        resolver = Resolver(config)
     resolved = dict(resolver.resolved(), command="run")
     out_path = Path(out) if out is not None else None
     if out_path is not None and claim_folder(out_path, resolved, force=force):
