@@ -385,3 +385,26 @@ def test_paired_by_object_averages_each_objects_seeds_first():
     assert objects.difference.high - objects.difference.mean == pytest.approx(0.28685, rel=1e-4)
     assert objects.p_value == pytest.approx(0.25)  # three positive values: exact 2 / 8
     assert paired_by_cluster(a, {("z", 0): 0.1}, lambda key: key[0]) is None
+
+
+def test_report_looks_draws_the_named_runs_again_with_the_same_touches(tmp_path, capsys):
+    from core.cli import main
+
+    sweep = tmp_path / "sweep"
+    args = ["--objects", "box", "can", "--resolution", "16", "--n", "8", "--touches", "3",
+            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
+    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+    inside = main(["report", str(sweep), "--no-plots", "--looks", str(sweep / "looks")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert inside == 2 and len(err) == 1 and "inside" in err[0]
+    assert not (sweep / "report.md").exists()  # refused before anything was written
+    looks = tmp_path / "looks"
+    assert main(["report", str(sweep), "--no-plots", "--looks", str(looks)]) == 0
+    drawn = sorted(p for p in looks.iterdir())
+    assert len(drawn) == 2  # one group, its two runs of lowest gain
+    for folder in drawn:
+        again = json.loads((folder / "summary.json").read_text())
+        first = json.loads((sweep / "runs" / folder.name / "summary.json").read_text())
+        assert again["jaccard"] == first["jaccard"]  # the same touches
+        assert (folder / "shape_touches.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["report", str(sweep), "--no-plots", "--looks", str(looks)]) == 0  # skipped

@@ -18,6 +18,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "Act-VH's evaluation reads (jaccard_all, chamfer_all, ...: DIR/actvh/<group>.npz), and "
         "per object the Jaccard and Chamfer arrays (DIR/actvh/<group>/<object>.npz)",
     )
+    p.add_argument(
+        "--looks",
+        metavar="LOOKS",
+        default=None,
+        help="also run every run the report's 'Runs to look at' names again, as it ran, with "
+        "its pictures (shape_touches.png, ...), into LOOKS/<run folder> (outside DIR)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -25,6 +32,11 @@ def main(args: argparse.Namespace) -> int:
     from core.experiments.export import export_actvh
     from core.experiments.report import write_report
 
+    looks = getattr(args, "looks", None)
+    if looks is not None:  # before the report is written: a bad --looks changes nothing
+        from core.experiments.redraw import check_looks_folder
+
+        check_looks_folder(args.dir, looks)
     try:
         rows, files = write_report(args.dir, plots=args.plots)
         if args.export == "actvh":
@@ -35,4 +47,10 @@ def main(args: argparse.Namespace) -> int:
             f"{args.dir}: cannot write the report there ({exc.strerror or exc})"
         ) from None
     print(f"report: {len(rows)} groups from {args.dir}; wrote {', '.join(str(f) for f in files)}")
+    if looks is not None:
+        from core.experiments.redraw import draw_looks
+
+        drawn = draw_looks(args.dir, looks)
+        print(f"looks: {len(drawn)} runs drawn again under {looks} (each folder's "
+              "shape_touches.png shows the projected shape after every touch)")  # fmt: skip
     return 0

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Sequence
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,27 +34,25 @@ def largest_drop(jaccard: Sequence[float]) -> tuple[float, int]:
     return (float(fall[t]), t + 1) if fall[t] > 0 else (0.0, 0)
 
 
-def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[str]:
-    """Markdown lines: per group, the ``lowest`` runs of lowest gain and the run with the
-    largest drop between two touches (if above :data:`DROP` and not already named), each with
-    its curve's ends and the command that draws it; ``[]`` without runs."""
+@dataclass(frozen=True)
+class Look:
+    """One run the report names: its group, why, and its largest fall ``(drop, touch)``."""
+
+    group: str
+    run: RunSummary
+    why: str
+    drop: float
+    touch: int
+
+
+def named_runs(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[Look]:
+    """Per group (weights, step size, update, strategy, probe), the ``lowest`` runs of lowest
+    gain, then the run with the largest drop between two touches (if above :data:`DROP` and
+    not already named); ties broken by folder, so the same runs name the same looks."""
     groups: dict[tuple[str, float, str, str, str], list[RunSummary]] = defaultdict(list)
     for r in runs:
         groups[(r.weights, r.step_size, r.update, r.strategy, r.probe)].append(r)
-    if not groups:
-        return []
-    lines = [
-        "## Runs to look at",
-        "",
-        "Per group, the runs of lowest gain J_K - J_0 and the one with the largest fall between "
-        f"two touches (when above {DROP:g}): a mean that rises can hide them. "
-        "`tactile-glances run --like FOLDER --out DIR` runs one again as it ran (the same "
-        "options and seed, so the same touches) and draws its pictures.",
-        "",
-        "| group | run | object | seed | J_0 -> J_K | gain | largest fall (touch) | why |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    first: Path | None = None
+    looks: list[Look] = []
     for (weights, step, update, strategy, probe), members in groups.items():
         name = f"{strategy}, {probe}, {weights}, step {step:g}, {update}"
         drops = [largest_drop(r.jaccard) for r in members]
@@ -65,23 +63,44 @@ def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list
         fallen = max(range(len(members)), key=lambda i: (drops[i][0], str(members[i].folder)))
         if drops[fallen][0] > DROP and all(fallen != i for i, _ in named):
             named.append((fallen, "largest fall"))
-        for i, why in named:
-            r, (drop, t) = members[i], drops[i]
-            first = first or r.folder
-            lines.append(
-                f"| {name} | `{r.folder}` | {r.object} | {r.seed} | {r.jaccard[0]:.3f} -> "
-                f"{r.jaccard[-1]:.3f} | {r.gain:+.3f} | "
-                f"{f'{drop:.3f} ({t})' if t else '-'} | {why} |"
-            )
-    lines.append("")
-    if first is not None:
-        lines += [
-            f"For the first: `tactile-glances run --like {first} --out looks/{first.name}`, then "
-            f"`looks/{first.name}/shape_touches.png` (the projected shape after every touch) "
-            "and `shape_final.png`.",
-            "",
-        ]
+        looks += [Look(name, members[i], why, *drops[i]) for i, why in named]
+    return looks
+
+
+def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[str]:
+    """Markdown lines: :func:`named_runs`, each with its curve's ends and the command that
+    draws it; ``[]`` without runs."""
+    looks = named_runs(runs, lowest=lowest)
+    if not looks:
+        return []
+    lines = [
+        "## Runs to look at",
+        "",
+        "Per group, the runs of lowest gain J_K - J_0 and the one with the largest fall between "
+        f"two touches (when above {DROP:g}): a mean that rises can hide them. "
+        "`tactile-glances run --like FOLDER --out DIR` runs one again as it ran (the same "
+        "options and seed, so the same touches) and draws its pictures; `tactile-glances "
+        "report DIR --looks LOOKS` does that for every run named here.",
+        "",
+        "| group | run | object | seed | J_0 -> J_K | gain | largest fall (touch) | why |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for look in looks:
+        r = look.run
+        lines.append(
+            f"| {look.group} | `{r.folder}` | {r.object} | {r.seed} | {r.jaccard[0]:.3f} -> "
+            f"{r.jaccard[-1]:.3f} | {r.gain:+.3f} | "
+            f"{f'{look.drop:.3f} ({look.touch})' if look.touch else '-'} | {look.why} |"
+        )
+    first = looks[0].run.folder
+    lines += [
+        "",
+        f"For the first: `tactile-glances run --like {first} --out looks/{first.name}`, then "
+        f"`looks/{first.name}/shape_touches.png` (the projected shape after every touch) "
+        "and `shape_final.png`.",
+        "",
+    ]
     return lines
 
 
-__all__ = ["DROP", "LOWEST", "largest_drop", "runs_to_look_at"]
+__all__ = ["DROP", "LOWEST", "Look", "largest_drop", "named_runs", "runs_to_look_at"]

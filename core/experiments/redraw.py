@@ -1,0 +1,55 @@
+"""Draw the report's runs to look at: each named run again, as it ran, with its pictures.
+
+``tactile-glances report DIR --looks LOOKS`` runs every run that the report's "Runs to look
+at" names (:func:`core.experiments.look.named_runs`) again with its recorded options and
+pictures on (:func:`core.experiments.like.config_like`), into ``LOOKS/<run folder name>/``:
+the same options and seed give the same touches, now with ``shape_touches.png`` and the other
+pictures that a sweep's runs skip. A look already drawn is skipped (a finished run with the
+same config), so drawing again costs nothing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from core.errors import ResultsError
+from core.experiments.inputs import Resolver
+from core.experiments.like import check_same_inputs, config_like, recorded_config
+from core.experiments.look import named_runs
+from core.experiments.run import run_experiment
+from core.experiments.summaries import find_runs
+
+
+def check_looks_folder(root: str | Path, looks: str | Path) -> Path:
+    """``looks`` as a path, else a one-line :class:`ResultsError` when it lies inside the
+    results folder ``root`` (its runs would be counted by the next report of ``root``) or
+    is a file."""
+    root_p, looks_p = Path(root).resolve(), Path(looks).resolve()
+    if looks_p == root_p or root_p in looks_p.parents:
+        raise ResultsError(
+            f"--looks {looks}: inside {root}, whose next report would count its runs; "
+            "choose a folder outside it"
+        )
+    if looks_p.exists() and not looks_p.is_dir():
+        raise ResultsError(f"--looks {looks}: is a file, expected a folder")
+    return Path(looks)
+
+
+def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> list[Path]:
+    """Run every run the report of ``root`` names again, with pictures, into
+    ``looks/<its folder's name>``; returns the folders, in the report's order."""
+    out = check_looks_folder(root, looks)
+    folders: list[Path] = []
+    for look in named_runs(find_runs(root)):
+        folder = look.run.folder
+        recorded = recorded_config(folder)
+        config = config_like(folder, recorded=recorded)
+        resolver = Resolver(config)
+        check_same_inputs(folder, recorded, resolver.resolved())
+        target = out / folder.name
+        run_experiment(config, target, quiet=quiet, resolver=resolver)
+        folders.append(target)
+    return folders
+
+
+__all__ = ["check_looks_folder", "draw_looks"]
