@@ -400,7 +400,7 @@ def test_report_looks_draws_the_named_runs_again_with_the_same_touches(tmp_path,
     assert not (sweep / "report.md").exists()  # refused before anything was written
     looks = tmp_path / "looks"
     assert main(["report", str(sweep), "--no-plots", "--looks", str(looks)]) == 0
-    drawn = sorted(p for p in looks.iterdir())
+    drawn = sorted(p for p in (looks / "runs").iterdir())  # as the runs lie below the sweep
     assert len(drawn) == 2  # one group, its two runs of lowest gain
     for folder in drawn:
         again = json.loads((folder / "summary.json").read_text())

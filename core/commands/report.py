@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="LOOKS",
         default=None,
         help="also run every run the report's 'Runs to look at' names again, as it ran, with "
-        "its pictures (shape_touches.png, ...), into LOOKS/<run folder> (outside DIR)",
+        "its pictures (shape_touches.png, ...), into LOOKS/<the run folder below DIR> (LOOKS outside DIR)",
     )
 
 

@@ -2,7 +2,7 @@
 
 ``tactile-glances report DIR --looks LOOKS`` runs every run that the report's "Runs to look
 at" names (:func:`core.experiments.look.named_runs`) again with its recorded options and
-pictures on (:func:`core.experiments.like.config_like`), into ``LOOKS/<run folder name>/``:
+pictures on (:func:`core.experiments.like.config_like`), into ``LOOKS/<the run's folder below DIR>/``:
 the same options and seed give the same touches, now with ``shape_touches.png`` and the other
 pictures that a sweep's runs skip. A look already drawn is skipped (a finished run with the
 same config), so drawing again costs nothing.
@@ -35,9 +35,18 @@ def check_looks_folder(root: str | Path, looks: str | Path) -> Path:
     return Path(looks)
 
 
+def _relative(folder: Path, root: str | Path) -> Path:
+    """``folder`` below ``root`` (``runs/NAME`` of a sweep, ``mug/ideal`` of a compare
+    folder): unique among the runs of one report, unlike the last part alone."""
+    try:
+        return folder.resolve().relative_to(Path(root).resolve())
+    except ValueError:
+        return Path(folder.name)
+
+
 def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> list[Path]:
     """Run every run the report of ``root`` names again, with pictures, into
-    ``looks/<its folder's name>``; returns the folders, in the report's order."""
+    ``looks/<its folder below root>``; returns the folders, in the report's order."""
     out = check_looks_folder(root, looks)
     folders: list[Path] = []
     for look in named_runs(find_runs(root)):
@@ -46,7 +55,7 @@ def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> li
         config = config_like(folder, recorded=recorded)
         resolver = Resolver(config)
         check_same_inputs(folder, recorded, resolver.resolved())
-        target = out / folder.name
+        target = out / _relative(folder, root)
         run_experiment(config, target, quiet=quiet, resolver=resolver)
         folders.append(target)
     return folders
