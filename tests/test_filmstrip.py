@@ -3,6 +3,8 @@ shows, and that a run hands it the projected shape of every touch."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -64,6 +66,30 @@ def test_a_run_draws_the_projected_shape_of_every_touch(tmp_path, monkeypatch):
     g = np.asarray(inp.ground_truth, dtype=bool)
     for t, shape in seen["shapes"].items():  # each column's shape has the curve's Jaccard
         assert np.count_nonzero(shape & g) / np.count_nonzero(shape | g) == pytest.approx(jac[t])
-    assert sorted(seen["lines"]) == [1, 2, 3, 4] and all(
-        len(s) == 3 for s, _ in seen["lines"].values()
-    )
+    assert sorted(seen["lines"]) == [1, 2, 3, 4]
+    obs = np.load(out / "observations.npz")
+    for t, (start, end, contact) in seen["lines"].items():  # what each touch observed
+        assert len(start) == 3
+        if obs["contact_voxel"][t - 1][0] >= 0:
+            assert contact and end == obs["contact_voxel"][t - 1].tolist()
+        else:
+            assert not contact and end == obs["path_voxels"][obs["path_offsets"][t] - 1].tolist()
+
+
+def test_a_touch_without_contact_ends_its_line_where_its_path_ended():
+    from core.experiments.run import strip_line
+    from core.explore import TouchRecord
+    from core.observation import Observation
+
+    path = np.array([[5, 0, 3], [5, 1, 3], [5, 2, 3]], dtype=np.int64)
+    obs = Observation(path_voxels=path, contact_voxel=None, outcome="obstructed")
+    record = TouchRecord(
+        touch=1, strategy="variance", probe="physical", outcome="obstructed", target=[5, 9, 3],
+        approach=[0.0, 1.0, 0.0], start=[5, 0, 3], contact_voxel=None, n_path_voxels=3,
+        jaccard=0.5, global_entropy=1.0, select_s=0.0, probe_s=0.0, update_s=0.0, retries=0,
+        conflicts=0, observation=obs,
+    )  # fmt: skip
+    assert strip_line(record) == ([5, 0, 3], [5, 2, 3], False)
+    empty = Observation(path_voxels=np.zeros((0, 3), np.int64), contact_voxel=None,
+                        outcome="obstructed")  # fmt: skip
+    assert strip_line(replace(record, observation=empty)) == ([5, 0, 3], None, False)

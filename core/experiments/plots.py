@@ -299,7 +299,7 @@ def touch_strip(
     ground_truth: NDArray[np.bool_],
     shapes: Mapping[int, NDArray[np.bool_]],
     jaccard: Sequence[float],
-    lines: Mapping[int, tuple[Sequence[float], Sequence[float] | None]] | None = None,
+    lines: Mapping[int, tuple[Sequence[float], Sequence[float] | None, bool]] | None = None,
     notes: Mapping[int, str] | None = None,
     title: str = "",
 ) -> None:
@@ -307,10 +307,12 @@ def touch_strip(
 
     Columns: the touches in ``shapes`` (touch -> projected shape (R, R, R) bool; 0 = before
     the first touch), each titled with its Jaccard (``jaccard[t]``) and ``notes[t]``; rows:
-    seen from -x, -y and from above, like :func:`shape_pictures`. ``lines[t] = (start,
-    contact)`` (voxel coordinates; contact ``None`` for a miss) draws touch t's line in its
-    column, its contact as a black cross; every earlier contact is a small black dot. A
-    collapse, or lines that keep landing on one patch, show at a glance.
+    seen from -x, -y and from above, like :func:`shape_pictures`. ``lines[t] = (start, end,
+    contact)`` (voxel coordinates; ``end`` the contact voxel, or the last voxel the touch
+    observed empty, ``None`` when it observed none; ``contact``: whether ``end`` is a contact)
+    draws touch t's line in its column, a contact as a black cross, an end without one as an
+    open circle; every earlier contact is a small black dot. A collapse, or lines that keep
+    landing on one patch, show at a glance.
     """
     plt = _pyplot()
     g = np.asarray(ground_truth, dtype=bool)
@@ -321,7 +323,9 @@ def touch_strip(
     fig, axes = plt.subplots(3, len(shown), figsize=(1.45 * len(shown) + 0.6, 4.9), squeeze=False)
     contacts_before: list[NDArray[np.float64]] = []
     all_contacts = {
-        t: np.asarray(c, dtype=np.float64) for t, (_, c) in lines.items() if c is not None
+        t: np.asarray(end, dtype=np.float64)
+        for t, (_, end, contact) in lines.items()
+        if end is not None and contact
     }
     for col, t in enumerate(shown):
         contacts_before = [c for u, c in all_contacts.items() if u < t]
@@ -336,15 +340,15 @@ def touch_strip(
             for c in contacts_before:
                 ax.plot(c[keep[0]], c[keep[1]], ".", color="black", ms=2.5)
             if t in lines:
-                start, contact = lines[t]
+                start, end, contact = lines[t]
                 s = np.asarray(start, dtype=np.float64)
-                if contact is not None:
-                    e = np.asarray(contact, dtype=np.float64)
-                    ax.plot([s[keep[0]], e[keep[0]]], [s[keep[1]], e[keep[1]]], "-",
-                            color="black", lw=0.8)  # fmt: skip
+                e = s if end is None else np.asarray(end, dtype=np.float64)
+                ax.plot([s[keep[0]], e[keep[0]]], [s[keep[1]], e[keep[1]]], "-",
+                        color="black", lw=0.8)  # fmt: skip
+                if contact:
                     ax.plot(e[keep[0]], e[keep[1]], "x", color="black", ms=5, mew=1.2)
                 else:
-                    ax.plot(s[keep[0]], s[keep[1]], "o", color="black", ms=3, mfc="none")
+                    ax.plot(e[keep[0]], e[keep[1]], "o", color="black", ms=3, mfc="none")
             ax.set_xticks([])
             ax.set_yticks([])
             if col == 0:
@@ -353,7 +357,10 @@ def touch_strip(
         head = f"touch {t}" if t else "before"
         note = notes.get(t, "")
         axes[0, col].set_title(f"{head}\nJ {j:.3f}" + (f"\n{note}" if note else ""), fontsize=7)
-    key = "grey right, red false (projected only), blue missed; x this touch's contact"
+    key = (
+        "grey right, red false (projected only), blue missed; x this touch's contact, "
+        "o where a touch without one stopped"
+    )
     fig.suptitle((f"{title}\n" if title else "") + key, fontsize=8)
     fig.subplots_adjust(left=0.04, right=0.99, bottom=0.02, top=0.80, wspace=0.05, hspace=0.05)
     _save(fig, path, dpi=80, tight=False)

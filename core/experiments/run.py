@@ -372,11 +372,22 @@ def write_run_files(
             inputs.ground_truth,
             strip,
             exploration.jaccard,
-            lines={r.touch: (r.start, r.contact_voxel) for r in records},
+            lines={r.touch: strip_line(r) for r in records},
             notes={r.touch: strip_note(r) for r in records},
             title=f"{name}: the projected shape after each touch ({config.probe} "
             f"{config.strategy}, seed {config.seed})",
         )
+
+
+def strip_line(record: TouchRecord) -> tuple[list[int], list[int] | None, bool]:
+    """A film strip column's line: ``(start, end, contact)``, ``end`` the contact voxel or,
+    for a touch without one, the last voxel its path observed empty (``None``: none)."""
+    if record.contact_voxel is not None:
+        return list(record.start), list(record.contact_voxel), True
+    obs = record.observation
+    path = None if obs is None else np.asarray(obs.path_voxels).reshape(-1, 3)
+    end = None if path is None or path.shape[0] == 0 else [int(v) for v in path[-1]]
+    return list(record.start), end, False
 
 
 def strip_note(record: TouchRecord) -> str:
