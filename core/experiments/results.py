@@ -70,8 +70,9 @@ A run's folder holds (a stable contract; outside scripts read these):
     The film strip: the projected shape before the first touch and after each
     one (up to 16 columns, evenly spread beyond), seen from -x, -y and above as
     error X-rays (grey right, red projected only, blue missed; a pixel mixes
-    the voxels along its view), each touch's line and contact drawn in its
-    column, with its Jaccard and effective hypotheses.
+    the voxels along its view), each touch's line drawn in its column to its
+    contact (x) or to where its observed path ended (o), with its Jaccard and
+    effective hypotheses.
 ``progress.json``
     Written atomically after every touch while a run is going (config and the
     Jaccard curve so far); it marks the folder as belonging to that config.
