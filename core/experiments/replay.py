@@ -1,0 +1,84 @@
+"""A finished run's beliefs after every touch, rebuilt from its files without running it.
+
+A run folder holds the weights after every touch (``weights.npz``) and, per touch, the
+contact, approach and whether its ``--warp`` moved the hypotheses (``touches.csv``). With
+the run's inputs (its object and hypotheses, resolved as it resolved them, their SHA-256
+checked) that is enough to rebuild the belief it held after each touch, bit for bit: the
+prior's hypotheses, warped touch by touch (:func:`core.warp.warp_to_contact`, the calls the
+run made, in its order), with that touch's weights. :func:`run_beliefs` yields them;
+:func:`projected_shapes` gives their projected shapes (``c >= 0.5``), from which any
+per-touch measure of one's own can be computed (the Jaccard of each is the run's curve,
+exactly: tested).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.belief import Belief
+from core.errors import ResultsError
+from core.experiments.inputs import Inputs, Resolver
+from core.experiments.like import check_same_inputs, config_like, recorded_config
+from core.experiments.results import TOUCHES, parse_vector, read_csv
+from core.warp import warp_to_contact
+
+#: the weights file of a run folder
+WEIGHTS = "weights.npz"
+
+
+def run_inputs(folder: str | Path) -> Inputs:
+    """The inputs the run in ``folder`` ran on, resolved from its recorded config (a
+    one-line error when its mesh or hypotheses file changed since)."""
+    recorded = recorded_config(folder)
+    config = config_like(folder, {"plots": False}, recorded=recorded)
+    resolver = Resolver(config)
+    check_same_inputs(folder, recorded, resolver.resolved())
+    return resolver.inputs()
+
+
+def run_beliefs(folder: str | Path, inputs: Inputs | None = None) -> Iterator[Belief]:
+    """The belief of the run in ``folder`` before its first touch, then after each touch
+    (``K + 1`` of them). ``inputs``: :func:`run_inputs` of the folder when already made."""
+    path = Path(folder)
+    recorded = recorded_config(path)
+    inputs = run_inputs(path) if inputs is None else inputs
+    try:
+        weights = np.load(path / WEIGHTS)["weights"]
+    except (OSError, KeyError, ValueError) as exc:
+        raise ResultsError(f"{path / WEIGHTS}: unreadable weights ({exc})") from None
+    rows = read_csv(path / TOUCHES) if weights.shape[0] > 1 else []
+    if weights.ndim != 2 or weights.shape[0] != len(rows) + 1:
+        raise ResultsError(
+            f"{path}: {weights.shape[0]} rows of weights for {len(rows)} touches, expected one "
+            "more (the weights before the first touch)"
+        )
+    sigma, cap = float(recorded.get("warp", 0.0)), float(recorded.get("warp_cap", 1.0))
+    keep = None if inputs.hidden is None else ~np.asarray(inputs.hidden, dtype=bool)
+    mode = str(recorded.get("weights", "normalized"))
+    hypotheses = np.asarray(inputs.hypotheses, dtype=np.float32)
+    belief = Belief(hypotheses, weights=weights[0], mode=mode)
+    yield belief
+    for row, w in zip(rows, weights[1:], strict=True):
+        contact = parse_vector(row["contact_voxel"], int)
+        approach = parse_vector(row["approach"])
+        if sigma > 0.0 and contact is not None and row.get("warped_hypotheses", ""):
+            if approach is None:
+                raise ResultsError(f"{path / TOUCHES}: touch {row['touch']} has no approach")
+            hypotheses = warp_to_contact(hypotheses, contact, approach, sigma, cap, keep=keep)
+            belief = Belief(hypotheses, weights=w, mode=mode)
+        else:
+            belief = belief.with_weights(w)
+        yield belief
+
+
+def projected_shapes(folder: str | Path) -> list[NDArray[np.bool_]]:
+    """The projected shape (R, R, R) bool of the run in ``folder`` before its first touch
+    (index 0) and after each touch (index t)."""
+    return [b.projected() for b in run_beliefs(folder)]
+
+
+__all__ = ["WEIGHTS", "projected_shapes", "run_beliefs", "run_inputs"]

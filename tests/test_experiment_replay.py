@@ -1,0 +1,46 @@
+"""A run's beliefs rebuilt from its files: the projected shape after every touch has the
+run's own Jaccard, exactly, warps included; a folder whose files disagree is one line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from core.cli import main
+from core.errors import ResultsError
+from core.experiments.replay import projected_shapes, run_beliefs, run_inputs
+from core.metrics import jaccard
+
+
+@pytest.fixture(scope="module")
+def warped_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("replay") / "run"
+    code = main(["run", "--object", "box", "--resolution", "16", "--n", "12", "--touches", "5",
+                 "--no-bounds", "--no-plots", "--quiet", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    return out
+
+
+def test_the_replayed_shapes_have_the_runs_jaccard_curve(warped_run):
+    s = json.loads((warped_run / "summary.json").read_text())
+    assert s["config"]["warp"] > 0  # the default warps: the hypotheses change touch by touch
+    g = np.asarray(run_inputs(warped_run).ground_truth)
+    shapes = projected_shapes(warped_run)
+    assert len(shapes) == len(s["jaccard"]) == 6
+    assert [jaccard(p, g) for p in shapes] == s["jaccard"]
+    beliefs = list(run_beliefs(warped_run))
+    np.testing.assert_array_equal(beliefs[-1].weights, s["final_weights"])
+    assert not np.array_equal(beliefs[-1].hypotheses, beliefs[0].hypotheses)  # warped
+
+
+def test_weights_that_do_not_match_the_touches_are_one_line(warped_run, tmp_path):
+    import shutil
+
+    broken = tmp_path / "broken"
+    shutil.copytree(warped_run, broken)
+    w = np.load(broken / "weights.npz")["weights"]
+    np.savez(broken / "weights.npz", weights=w[:-1])
+    with pytest.raises(ResultsError, match=r"5 rows of weights for 5 touches"):
+        projected_shapes(broken)
