@@ -105,6 +105,19 @@ def test_report_files_side_by_side(tmp_path):
         "| physical - ideal | entropy [target], normalized, step 1, thesis | 1 | -0.100 | 1 |" in md
     )
     assert all(f.exists() for f in files)
+    assert tmp_path / "report_runs.png" in files  # every run's curve, one panel per group
+
+
+def test_every_runs_curve_is_drawn_in_pictures_of_at_most_so_many_groups(tmp_path, monkeypatch):
+    import core.experiments.report as report
+
+    monkeypatch.setattr(report, "RUNS_PLOT_PANELS", 1)
+    _write(tmp_path, "a0", "a", "ideal", "entropy", 0, [0.2, 0.4])
+    _write(tmp_path, "pa", "a", "physical", "entropy", 0, [0.2, 0.3])
+    _, files = write_report(tmp_path)
+    runs_pictures = sorted(f.name for f in files if f.name.startswith("report_runs"))
+    assert runs_pictures == ["report_runs.png", "report_runs_2.png"]  # two groups, one each
+    assert all((tmp_path / n).read_bytes()[:4] == b"\x89PNG" for n in runs_pictures)
 
 
 def test_intervals_half_gap_and_paired_tests_by_hand(tmp_path):

@@ -45,16 +45,24 @@ class Look:
     touch: int
 
 
-def named_runs(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[Look]:
-    """Per group (weights, step size, update, strategy, probe), the ``lowest`` runs of lowest
-    gain, then the run with the largest drop between two touches (if above :data:`DROP` and
-    not already named); ties broken by folder, so the same runs name the same looks."""
+def run_groups(runs: Sequence[RunSummary]) -> dict[str, list[RunSummary]]:
+    """The runs by group (weights, step size, update, strategy, probe), named
+    ``"strategy, probe, weights, step S, update"``, in the order they first appear."""
     groups: dict[tuple[str, float, str, str, str], list[RunSummary]] = defaultdict(list)
     for r in runs:
         groups[(r.weights, r.step_size, r.update, r.strategy, r.probe)].append(r)
+    return {
+        f"{strategy}, {probe}, {weights}, step {step:g}, {update}": members
+        for (weights, step, update, strategy, probe), members in groups.items()
+    }
+
+
+def named_runs(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[Look]:
+    """Per group (:func:`run_groups`), the ``lowest`` runs of lowest gain, then the run with
+    the largest drop between two touches (if above :data:`DROP` and not already named); ties
+    broken by folder, so the same runs name the same looks."""
     looks: list[Look] = []
-    for (weights, step, update, strategy, probe), members in groups.items():
-        name = f"{strategy}, {probe}, {weights}, step {step:g}, {update}"
+    for name, members in run_groups(runs).items():
         drops = [largest_drop(r.jaccard) for r in members]
         by_gain = sorted(
             range(len(members)), key=lambda i: (members[i].gain, str(members[i].folder))
@@ -103,4 +111,4 @@ def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list
     return lines
 
 
-__all__ = ["DROP", "LOWEST", "Look", "largest_drop", "named_runs", "runs_to_look_at"]
+__all__ = ["DROP", "LOWEST", "Look", "largest_drop", "named_runs", "run_groups", "runs_to_look_at"]

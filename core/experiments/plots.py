@@ -75,6 +75,56 @@ def jaccard_plot(
     _save(fig, path)
 
 
+def runs_plot(
+    path: str | Path,
+    groups: Mapping[str, Sequence[Sequence[float]]],
+    named: Mapping[str, Sequence[tuple[str, Sequence[float]]]] | None = None,
+    title: str = "",
+) -> None:
+    """Every run's gain ``J_t - J_0`` per touch, one panel per group: the runs in thin grey,
+    their mean in black, the ``named`` runs (label, curve) of each group in colour. Where a
+    mean rises, runs that fall or stall stay visible.
+
+    Args:
+        groups: group name -> the Jaccard curves (touch 0 first) of its runs.
+        named: group name -> (label, Jaccard curve) of the runs to pick out.
+    """
+    plt = _pyplot()
+    names = list(groups)
+    cols = min(4, max(len(names), 1))
+    rows = -(-len(names) // cols) if names else 1
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.7 * rows), squeeze=False)
+    named = dict(named or {})
+    for k, ax in enumerate(axes.flat):
+        if k >= len(names):
+            ax.axis("off")
+            continue
+        name = names[k]
+        curves = [np.asarray(c, dtype=float) for c in groups[name]]
+        for c in curves:
+            ax.plot(np.arange(c.size), c - c[0], color="grey", lw=0.6, alpha=0.35)
+        sizes = {c.size for c in curves}
+        if len(sizes) == 1 and curves:
+            gains = np.stack([c - c[0] for c in curves])
+            ax.plot(np.arange(gains.shape[1]), gains.mean(axis=0), color="black", lw=1.8,
+                    label="mean over runs")  # fmt: skip
+        for label, picked in named.get(name, []):
+            y = np.asarray(picked, dtype=float)
+            ax.plot(np.arange(y.size), y - y[0], lw=1.2, label=label)
+        below = sum(1 for c in curves if c[-1] < c[0] - 1e-12)
+        ax.axhline(0.0, color="grey", lw=0.8, ls=":")
+        ax.set_title(f"{name}\n{len(curves)} runs, {below} end below J_0", fontsize=7)
+        ax.set_xlabel("touch", fontsize=7)
+        ax.set_ylabel("J_t - J_0", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=5, loc="upper left")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path, dpi=90, tight=False)
+
+
 def discrepancy_histogram(path: str | Path, distances: Sequence[float], title: str = "") -> None:
     """Histogram of contact-voxel distances (voxels) between two probes on the same lines."""
     plt = _pyplot()

@@ -42,8 +42,8 @@ import numpy as np
 from core.experiments.comparisons import paired_markdown
 from core.experiments.config import options_note
 from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of, warp_of
-from core.experiments.look import runs_to_look_at
-from core.experiments.plots import jaccard_plot
+from core.experiments.look import named_runs, run_groups, runs_to_look_at
+from core.experiments.plots import jaccard_plot, runs_plot
 from core.experiments.priors import priors_markdown
 from core.experiments.results import write_csv
 from core.experiments.stats import Interval, t_interval
@@ -81,6 +81,9 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "evidence_step",
     "warp",
 )
+
+#: groups per picture of every run's curve (report_runs.png, report_runs_2.png, ...)
+RUNS_PLOT_PANELS = 12
 
 
 @dataclass
@@ -427,6 +430,22 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
                 },
                 title=f"mean Jaccard over objects: {weights} weights, step size {step:g}, "
                 f"{update} update",
+            )
+            files.append(path)
+        groups = run_groups(runs)
+        picked: dict[str, list[tuple[str, list[float]]]] = defaultdict(list)
+        for look in named_runs(runs):
+            run = look.run
+            picked[look.group].append((f"{run.object} s{run.seed} ({look.why})", list(run.jaccard)))
+        names = list(groups)
+        for part, start in enumerate(range(0, len(names), RUNS_PLOT_PANELS)):
+            chunk = names[start : start + RUNS_PLOT_PANELS]
+            path = root / ("report_runs.png" if part == 0 else f"report_runs_{part + 1}.png")
+            runs_plot(
+                path,
+                {n: [list(r.jaccard) for r in groups[n]] for n in chunk},
+                named={n: picked[n] for n in chunk},
+                title="every run's gain per touch (grey), their mean (black), the runs to look at (colour)",
             )
             files.append(path)
     return rows, files
