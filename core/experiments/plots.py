@@ -93,7 +93,8 @@ def runs_plot(
     names = list(groups)
     cols = min(4, max(len(names), 1))
     rows = -(-len(names) // cols) if names else 1
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 2.7 * rows), squeeze=False)
+    size = (max(3.6 * cols, 6.5), max(2.7 * rows, 3.6) + 0.3)  # room for the title
+    fig, axes = plt.subplots(rows, cols, figsize=size, squeeze=False)
     named = dict(named or {})
     for k, ax in enumerate(axes.flat):
         if k >= len(names):
