@@ -421,3 +421,19 @@ def test_report_looks_draws_the_named_runs_again_with_the_same_touches(tmp_path,
         assert again["jaccard"] == first["jaccard"]  # the same touches
         assert (folder / "shape_touches.png").read_bytes()[:4] == b"\x89PNG"
     assert main(["report", str(sweep), "--no-plots", "--looks", str(looks)]) == 0  # skipped
+
+
+def test_rises_and_stalled_runs_by_hand(tmp_path):
+    # three runs of one group: rises on touches 1 and 3 (J_3 > J_1: not stalled); on touch 1
+    # only (J_3 = J_1: stalled); on touch 1, then falls below J_1 (stalled)
+    _write(tmp_path, "a", "a", "ideal", "variance", 0, [0.3, 0.4, 0.4, 0.5])
+    _write(tmp_path, "b", "b", "ideal", "variance", 0, [0.3, 0.5, 0.5, 0.5])
+    _write(tmp_path, "c", "c", "ideal", "variance", 0, [0.3, 0.6, 0.55, 0.5])
+    (row,) = group_rows(find_runs(tmp_path))
+    assert row.median_rises == 1.0  # rises 2, 1, 1
+    assert row.stalled_fraction == pytest.approx(2 / 3)
+    write_report(tmp_path, plots=False)
+    csv = read_csv(tmp_path / "report.csv")
+    assert float(csv[0]["stalled_fraction"]) == pytest.approx(2 / 3)
+    assert float(csv[0]["median_rises"]) == 1.0
+    assert "| 1 | 67% |" in (tmp_path / "report.md").read_text()

@@ -80,6 +80,8 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "prior",
     "evidence_step",
     "warp",
+    "stalled_fraction",
+    "median_rises",
 )
 
 #: groups per picture of every run's curve (report_runs.png, report_runs_2.png, ...)
@@ -125,6 +127,10 @@ class GroupRow:
     distance_sum: float = 0.0
     #: the ideal group this one's runs pair with (:attr:`RunSummary.ideal_probe`)
     ideal_probe: str = "ideal"
+    #: share of runs whose touches after the first raised nothing (J_K <= J_1)
+    stalled_fraction: float = float("nan")
+    #: median over runs of the number of touches that raised the Jaccard
+    median_rises: float = float("nan")
 
     @property
     def touches(self) -> int:
@@ -204,6 +210,10 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                     float(d.get("mean_voxels", 0.0)) * int(d["both_contact"]) for d in disc
                 ),
                 ideal_probe=members[0].ideal_probe,
+                stalled_fraction=float(np.mean(runs_j[:, -1] <= runs_j[:, 1] + 1e-12))
+                if k > 1
+                else float("nan"),
+                median_rises=float(np.median((np.diff(runs_j, axis=1) > 1e-12).sum(axis=1))),
             )
         )
     order = _strategy_order()
@@ -258,7 +268,9 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
         "Repeats: the share of touches whose contact voxel lay within 2 voxels of an earlier "
         "touch's with approaches less than 25 degrees apart. Strategies that score candidates "
         "name their rule: [line] (what the touch line is expected to observe) or [target] "
-        "(the thesis's target voxel).",
+        "(the thesis's target voxel). Rises: the median number of touches that raised a "
+        "run's Jaccard; stalled: the share of runs whose touches after the first raised "
+        "nothing (J_K <= J_1).",
         "",
     ]
     note = options_note([r.config for r in runs]) if runs else ""
@@ -305,13 +317,17 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
         # full curves
         k = max(m.touches for m in members)
         head = ["strategy", "probe"] + [f"J_{t}" for t in range(k + 1)]
-        head += ["Δ", "std", "best single", "oracle"]
+        head += ["Δ", "std", "best single", "oracle", "rises (median)", "stalled"]
         lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for m in members:
             js = [_f(x) for x in m.mean_jaccard] + [""] * (k - m.touches)
             cells = [m.strategy, m.probe, *js]
             cells += [f"{m.improvement_mean:+.3f}", _f(m.improvement_std)]
             cells += [_f(m.best_single_mean), _f(m.oracle_weights_mean)]
+            cells += [
+                f"{m.median_rises:g}",
+                "" if not np.isfinite(m.stalled_fraction) else f"{m.stalled_fraction:.0%}",
+            ]
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
         phys = [m for m in members if not m.probe.startswith("ideal")]
@@ -380,6 +396,8 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "chamfer_mm_0": r.chamfer_first,
             "chamfer_mm_final": r.chamfer_last,
             "repeat_fraction": r.repeat_fraction,
+            "stalled_fraction": r.stalled_fraction,
+            "median_rises": r.median_rises,
             "best_single_mean": r.best_single_mean,
             "oracle_weights_mean": r.oracle_weights_mean,
         }
