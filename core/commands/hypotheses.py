@@ -43,8 +43,8 @@ def main(args: argparse.Namespace) -> int:
 
     # the same ranges and memory check as a run's options
     RunConfig(object="x", n=args.n, resolution=args.resolution, seed=args.seed).validate()
-    writable_hypothesis_file(args.out)  # before the sampling: a bad --out fails at once
     obj = resolve_object(object=args.object, mesh=args.mesh)
+    writable_hypothesis_file(args.out)  # before the sampling: a bad --out fails at once
     model = load_learned() if args.prior == PriorKind.LEARNED else None
     prep = prepare(
         obj,
