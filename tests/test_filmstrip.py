@@ -93,3 +93,16 @@ def test_a_touch_without_contact_ends_its_line_where_its_path_ended():
     empty = Observation(path_voxels=np.zeros((0, 3), np.int64), contact_voxel=None,
                         outcome="obstructed")  # fmt: skip
     assert strip_line(replace(record, observation=empty)) == ([5, 0, 3], None, False)
+
+
+def test_a_line_is_clipped_to_its_panel():
+    from core.experiments.plots import _clip_segment
+
+    # from outside the 10 x 10 panel ([-0.5, 9.5]) to a contact inside it
+    seg = _clip_segment(np.array([-5.5, 2.0]), np.array([4.5, 2.0]), (10, 10))
+    np.testing.assert_allclose(seg, [[-0.5, 2.0], [4.5, 2.0]])
+    # a diagonal through a corner region: enters at y = -0.5
+    seg = _clip_segment(np.array([0.0, -4.5]), np.array([4.0, 3.5]), (10, 10))
+    np.testing.assert_allclose(seg, [[2.0, -0.5], [4.0, 3.5]])
+    assert _clip_segment(np.array([12.0, 0.0]), np.array([15.0, 3.0]), (10, 10)) is None
+    assert _clip_segment(np.array([3.0, 20.0]), np.array([3.0, 12.0]), (10, 10)) is None

@@ -371,47 +371,100 @@ def touch_strip(
     lines = dict(lines or {})
     notes = dict(notes or {})
     views = [(0, "seen from -x"), (1, "seen from -y"), (2, "seen from above")]
-    fig, axes = plt.subplots(3, len(shown), figsize=(1.45 * len(shown) + 0.6, 4.9), squeeze=False)
-    contacts_before: list[NDArray[np.float64]] = []
-    all_contacts = {
+    # one image of every panel (rows: views, top to bottom; columns: touches), drawn on one
+    # axes: a tenth of the artists of one axes a panel, and a third of the time
+    size = max(g.shape)
+    gap = max(2, size // 8)
+    step = size + gap
+    composite = np.ones((3 * step - gap, len(shown) * step - gap, 3))
+    contacts = {
         t: np.asarray(end, dtype=np.float64)
         for t, (_, end, contact) in lines.items()
         if end is not None and contact
     }
+    segments: list[NDArray[np.float64]] = []
+    frames: list[NDArray[np.float64]] = []  # each panel's outline: the grid's edge
+    dots: list[tuple[float, float]] = []
+    crosses: list[tuple[float, float]] = []
+    circles: list[tuple[float, float]] = []
     for col, t in enumerate(shown):
-        contacts_before = [c for u, c in all_contacts.items() if u < t]
-        for row, (axis, label) in enumerate(views):
-            ax = axes[row, col]
+        x0 = col * step
+        for row, (axis, _) in enumerate(views):
+            y0 = (2 - row) * step
             keep = [d for d in range(3) if d != axis]
-            ax.imshow(
-                error_xray(shapes[t], g, axis).transpose(1, 0, 2),
-                origin="lower",
-                interpolation="nearest",
-            )
-            for c in contacts_before:
-                ax.plot(c[keep[0]], c[keep[1]], ".", color="black", ms=2.5)
+            img = error_xray(shapes[t], g, axis).transpose(1, 0, 2)  # rows keep[1], cols keep[0]
+            composite[y0 : y0 + img.shape[0], x0 : x0 + img.shape[1]] = img
+            box = (img.shape[1], img.shape[0])
+            lx, ly, hx, hy = x0 - 0.5, y0 - 0.5, x0 + box[0] - 0.5, y0 + box[1] - 0.5
+            frames.append(np.array([[lx, ly], [hx, ly], [hx, hy], [lx, hy], [lx, ly]]))
+            for u, c in contacts.items():
+                if u < t:
+                    dots.append((x0 + c[keep[0]], y0 + c[keep[1]]))
             if t in lines:
                 start, end, contact = lines[t]
-                s = np.asarray(start, dtype=np.float64)
-                e = s if end is None else np.asarray(end, dtype=np.float64)
-                ax.plot([s[keep[0]], e[keep[0]]], [s[keep[1]], e[keep[1]]], "-",
-                        color="black", lw=0.8)  # fmt: skip
-                if contact:
-                    ax.plot(e[keep[0]], e[keep[1]], "x", color="black", ms=5, mew=1.2)
-                else:
-                    ax.plot(e[keep[0]], e[keep[1]], "o", color="black", ms=3, mfc="none")
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if col == 0:
-                ax.set_ylabel(label, fontsize=7)
+                a = np.asarray(start, dtype=np.float64)[keep]
+                b = a if end is None else np.asarray(end, dtype=np.float64)[keep]
+                seg = _clip_segment(a, b, box)
+                if seg is not None:
+                    segments.append(seg + np.array([x0, y0], dtype=np.float64))
+                (crosses if contact else circles).append((x0 + b[0], y0 + b[1]))
+    width = 1.45 * len(shown) + 0.6
+    fig, ax = plt.subplots(figsize=(width, 4.9))
+    ax.imshow(composite, origin="lower", interpolation="nearest")
+    from matplotlib.collections import LineCollection
+
+    ax.add_collection(LineCollection(frames, colors="0.3", linewidths=0.6))
+    if segments:
+        ax.add_collection(LineCollection(segments, colors="black", linewidths=0.8))
+    markers: list[tuple[list[tuple[float, float]], dict[str, Any]]] = [
+        (dots, {"marker": ".", "ms": 2.5}),
+        (crosses, {"marker": "x", "ms": 5, "mew": 1.2}),
+        (circles, {"marker": "o", "ms": 3, "mfc": "none"}),
+    ]
+    for points, style in markers:
+        if points:
+            xy = np.asarray(points)
+            ax.plot(xy[:, 0], xy[:, 1], ls="none", color="black", **style)
+    ax.set_xlim(-1.0, composite.shape[1])  # half a pixel beyond the outer frames
+    ax.set_ylim(-1.0, composite.shape[0])
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for side in ax.spines.values():
+        side.set_visible(False)
+    for col, t in enumerate(shown):
         j = float(jaccard[t]) if t < len(jaccard) else float("nan")
-        head = f"touch {t}" if t else "before"
         note = notes.get(t, "")
-        axes[0, col].set_title(f"{head}\nJ {j:.3f}" + (f"\n{note}" if note else ""), fontsize=7)
+        head = (f"touch {t}" if t else "before") + f"\nJ {j:.3f}" + (f"\n{note}" if note else "")
+        ax.text(col * step + size / 2, 3 * step - gap + 1, head, ha="center", va="bottom",
+                fontsize=7)  # fmt: skip
+    for row, (_, label) in enumerate(views):
+        ax.text(-gap, (2 - row) * step + size / 2, label, ha="right", va="center", fontsize=7,
+                rotation=90)  # fmt: skip
     key = (
         "grey right, red false (projected only), blue missed; x this touch's contact, "
         "o where a touch without one stopped"
     )
     fig.suptitle((f"{title}\n" if title else "") + key, fontsize=8)
-    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.02, top=0.80, wspace=0.05, hspace=0.05)
+    fig.subplots_adjust(left=0.03, right=0.995, bottom=0.01, top=0.78)
     _save(fig, path, dpi=80, tight=False)
+
+
+def _clip_segment(
+    a: NDArray[np.float64], b: NDArray[np.float64], box: tuple[int, int]
+) -> NDArray[np.float64] | None:
+    """The part (2, 2) of the segment ``a -> b`` (pixel coordinates) inside the panel
+    ``[-0.5, box - 0.5]`` (Liang-Barsky), or ``None`` when none of it is."""
+    lo = np.array([-0.5, -0.5])
+    hi = np.array([box[0] - 0.5, box[1] - 0.5])
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for k in range(2):
+        if d[k] == 0.0:
+            if not lo[k] <= a[k] <= hi[k]:
+                return None
+            continue
+        ta, tb = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
+        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+    if t0 > t1:
+        return None
+    return np.array([a + t0 * d, a + t1 * d])
