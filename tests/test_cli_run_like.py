@@ -105,3 +105,24 @@ def test_config_like_reads_what_an_old_run_meant(plain_run, tmp_path):
     assert config.update == "least-change"  # what it recorded
     with pytest.raises(ConfigError, match="no finished run"):
         config_like(tmp_path / "missing")
+
+
+def test_a_run_made_like_one_whose_curve_it_does_not_repeat_says_so(plain_run, tmp_path, capsys):
+    import shutil
+
+    # a recorded run whose curve today's code does not give (as after a change to the loop)
+    changed = tmp_path / "recorded"
+    shutil.copytree(plain_run, changed)
+    s = _summary(changed)
+    s["jaccard"][2] += 0.01
+    (changed / "summary.json").write_text(json.dumps(s))
+    again = tmp_path / "again"
+    capsys.readouterr()
+    assert main(["run", "--like", str(changed), "--quiet", "--out", str(again)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "warning" in err[0] and "differs from touch 2 on" in err[0], err
+    # the unchanged run repeats its curve: no warning; nor where an option given changes it
+    assert main(["run", "--like", str(plain_run), "--quiet", "--out", str(tmp_path / "b")]) == 0
+    assert main(["run", "--like", str(changed), "--seed", "4", "--quiet",
+                 "--out", str(tmp_path / "c")]) == 0  # fmt: skip
+    assert capsys.readouterr().err.strip() == ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from core.commands.common import (
@@ -13,7 +14,13 @@ from core.commands.common import (
 )
 from core.errors import ConfigError
 from core.experiments.config import FLAT_KEYS, add_run_options, config_from_args, not_applicable
-from core.experiments.like import check_same_inputs, config_like, recorded_config
+from core.experiments.like import (
+    SAME_TOUCHES,
+    check_same_inputs,
+    config_like,
+    curve_differs,
+    recorded_config,
+)
 
 HELP = "run one exploration (one object, probe and strategy) and write its results folder"
 
@@ -34,6 +41,7 @@ def main(args: argparse.Namespace) -> int:
 
     like = Path(args.like) if getattr(args, "like", None) is not None else None
     recorded = None if like is None else recorded_config(like)
+    changes: dict[str, object] = {}
     if like is not None and recorded is not None:
         # the options named on the command line win over the recorded ones, at any value
         given = options_named(add_arguments, getattr(args, "_argv", None) or [])
@@ -50,4 +58,9 @@ def main(args: argparse.Namespace) -> int:
         check_same_inputs(like, recorded, resolver.resolved())
     res = run_experiment(config, args.out, force=args.force, quiet=args.quiet, resolver=resolver)
     report_done("run", res)
+    if like is not None and not set(changes) - SAME_TOUCHES:
+        # nothing that changes the touches was changed: the curve must be the recorded one
+        differs = curve_differs(like, res.summary)
+        if differs is not None:
+            print(f"tactile-glances run: warning: {differs}", file=sys.stderr)
     return 0

@@ -25,6 +25,8 @@ from core.experiments.results import with_compatible_defaults
 
 #: what ``summary.json`` records about the run's input files, checked by :func:`check_same_inputs`
 INPUT_DIGESTS = ("object_sha256", "hypotheses_sha256")
+#: options that do not change a run's touches (its pictures and recordings only)
+SAME_TOUCHES = frozenset({"plots", "snapshots", "video"})
 
 
 def recorded_config(folder: str | Path) -> dict[str, Any]:
@@ -85,4 +87,41 @@ def check_same_inputs(
             )
 
 
-__all__ = ["INPUT_DIGESTS", "check_same_inputs", "config_like", "recorded_config"]
+def curve_differs(
+    folder: str | Path, again: Mapping[str, Any], recorded: Mapping[str, Any] | None = None
+) -> str | None:
+    """``None`` when the summary ``again`` of a run made like the one in ``folder`` has that
+    run's Jaccard curve exactly, else one line saying from which touch it differs and which
+    source commits made the two (the code changed since: the same options and seed no longer
+    give the same touches). ``recorded``: the folder's summary when already read."""
+    then = recorded if recorded is not None else _summary(Path(folder))
+    a, b = list(then.get("jaccard", [])), list(again.get("jaccard", []))
+    if a == b:
+        return None
+    first = next((t for t, (x, y) in enumerate(zip(a, b, strict=False)) if x != y), min(len(a),
+                 len(b)))  # fmt: skip
+    commits = [str((s.get("versions") or {}).get("git_commit", "?"))[:12] for s in (then, again)]
+    return (
+        f"{folder}: the run made like it differs from touch {first} on (J {b[first]:.3f} "
+        f"against {a[first]:.3f}; source {commits[0]} then, {commits[1]} now)"
+        if first < min(len(a), len(b))
+        else f"{folder}: the run made like it has {len(b) - 1} touches, the recorded {len(a) - 1}"
+    )
+
+
+def _summary(folder: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"--like {folder}/summary.json: not a readable summary ({exc})") from None
+    return data if isinstance(data, dict) else {}
+
+
+__all__ = [
+    "INPUT_DIGESTS",
+    "SAME_TOUCHES",
+    "check_same_inputs",
+    "config_like",
+    "curve_differs",
+    "recorded_config",
+]

@@ -5,16 +5,18 @@ at" names (:func:`core.experiments.look.named_runs`) again with its recorded opt
 pictures on (:func:`core.experiments.like.config_like`), into ``LOOKS/<the run's folder below DIR>/``:
 the same options and seed give the same touches, now with ``shape_touches.png`` and the other
 pictures that a sweep's runs skip. A look already drawn is skipped (a finished run with the
-same config), so drawing again costs nothing.
+same config), so drawing again costs nothing. A look whose Jaccard curve is not the named
+run's (the code changed since that run) is drawn with a warning saying from which touch.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from core.errors import ResultsError
 from core.experiments.inputs import Resolver
-from core.experiments.like import check_same_inputs, config_like, recorded_config
+from core.experiments.like import check_same_inputs, config_like, curve_differs, recorded_config
 from core.experiments.look import named_runs
 from core.experiments.run import run_experiment
 from core.experiments.summaries import find_runs
@@ -56,7 +58,10 @@ def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> li
         resolver = Resolver(config)
         check_same_inputs(folder, recorded, resolver.resolved())
         target = out / _relative(folder, root)
-        run_experiment(config, target, quiet=quiet, resolver=resolver)
+        res = run_experiment(config, target, quiet=quiet, resolver=resolver)
+        differs = curve_differs(folder, res.summary)
+        if differs is not None:  # the code changed since the run: the look is another run
+            print(f"tactile-glances report: warning: {differs}", file=sys.stderr)
         folders.append(target)
     return folders
 
