@@ -4,6 +4,7 @@ numbers. The README's and docs/study.md's numbers about single runs come from he
     python bench/look_at_run.py results/mug/ideal --cavity --contact 4
     python bench/look_at_run.py results/mug/physical --cavity
     python bench/look_at_run.py looks/runs/<the wood blocks' run>
+    python bench/look_at_run.py results/study/runs/NAME --strip NAME.png   # a sweep run's strip
 
 Per touch (0 = before the first): the Jaccard, the projected shape's voxels, its false
 (projected only) and missed (truth only) voxels, the effective hypotheses, the outcome and
@@ -11,7 +12,9 @@ how many of the touch's observed-empty path voxels lie in the cavity. ``--cavity
 voxels inside the truth's outline, slice by slice along z (a cup's or a mug's inside), and how
 many of them the projected shape fills. ``--contact T``: the hypotheses that have touch T's
 contact voxel (value >= 0.5): their weight before and after it and, with ``--cavity``, the
-share of the cavity they fill against the others'. The beliefs are rebuilt bit for bit
+share of the cavity they fill against the others'. ``--strip PNG``: the run's film strip,
+drawn from its files (:func:`core.experiments.replay.strip_from_files`: the recorded run,
+whatever today's code would do). The beliefs are rebuilt bit for bit
 (:mod:`core.experiments.replay`): the Jaccard column is the run's own curve.
 """
 
@@ -24,7 +27,7 @@ import numpy as np
 from scipy import ndimage
 
 from core.audit import effective_hypotheses
-from core.experiments.replay import run_beliefs, run_inputs
+from core.experiments.replay import run_beliefs, run_inputs, strip_from_files
 from core.experiments.results import TOUCHES, parse_vector, read_csv
 from core.metrics import jaccard
 
@@ -43,7 +46,11 @@ def main() -> None:
     ap.add_argument("--cavity", action="store_true", help="count the cavity's filled voxels")
     ap.add_argument("--contact", type=int, default=None, metavar="T",
                     help="the hypotheses that have touch T's contact voxel")  # fmt: skip
+    ap.add_argument("--strip", type=Path, default=None, metavar="PNG",
+                    help="also draw the run's film strip from its files into PNG")  # fmt: skip
     args = ap.parse_args()
+    if args.strip is not None:
+        print(f"film strip: {strip_from_files(args.folder, args.strip)}")
     inputs = run_inputs(args.folder)
     g = np.asarray(inputs.ground_truth, dtype=bool)
     rows = read_csv(args.folder / TOUCHES)

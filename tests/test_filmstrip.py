@@ -106,3 +106,27 @@ def test_a_line_is_clipped_to_its_panel():
     np.testing.assert_allclose(seg, [[2.0, -0.5], [4.0, 3.5]])
     assert _clip_segment(np.array([12.0, 0.0]), np.array([15.0, 3.0]), (10, 10)) is None
     assert _clip_segment(np.array([3.0, 20.0]), np.array([3.0, 12.0]), (10, 10)) is None
+
+
+def test_the_strip_drawn_from_the_files_is_the_one_the_run_drew(tmp_path, monkeypatch):
+    from core.experiments import replay
+
+    drawn = []
+
+    def capture(path, truth, shapes, jaccard, lines=None, notes=None, title=""):
+        drawn.append({"shapes": dict(shapes), "jaccard": list(jaccard), "lines": dict(lines),
+                      "notes": dict(notes)})  # fmt: skip
+
+    monkeypatch.setattr(plots, "touch_strip", capture)
+    monkeypatch.setattr(replay, "touch_strip", capture)
+    out = tmp_path / "run"
+    assert main(["run", "--object", "box", "--resolution", "16", "--n", "12", "--touches", "4",
+                 "--no-bounds", "--quiet", "--out", str(out)]) == 0  # fmt: skip
+    replay.strip_from_files(out, tmp_path / "again.png")
+    live, files = drawn
+    assert sorted(live["shapes"]) == sorted(files["shapes"]) == [0, 1, 2, 3, 4]
+    for t in live["shapes"]:
+        np.testing.assert_array_equal(live["shapes"][t], files["shapes"][t])
+    assert live["jaccard"] == files["jaccard"]
+    assert {t: (list(s), e, c) for t, (s, e, c) in live["lines"].items()} == files["lines"]
+    assert live["notes"] == files["notes"]

@@ -13,6 +13,7 @@ exactly: tested).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,7 +24,8 @@ from core.belief import Belief
 from core.errors import ResultsError
 from core.experiments.inputs import Inputs, Resolver
 from core.experiments.like import check_same_inputs, config_like, recorded_config
-from core.experiments.results import TOUCHES, parse_vector, read_csv
+from core.experiments.plots import strip_touches, touch_strip
+from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv
 from core.warp import warp_to_contact
 
 #: the weights file of a run folder
@@ -81,4 +83,52 @@ def projected_shapes(folder: str | Path) -> list[NDArray[np.bool_]]:
     return [b.projected() for b in run_beliefs(folder)]
 
 
-__all__ = ["WEIGHTS", "projected_shapes", "run_beliefs", "run_inputs"]
+def strip_from_files(folder: str | Path, path: str | Path) -> Path:
+    """Draw the film strip of the run in ``folder`` (:func:`core.experiments.plots.touch_strip`)
+    from its files alone, into ``path``: the recorded run as it was, whatever today's code
+    would do with the same options. Returns ``path``."""
+    folder = Path(folder)
+    inputs = run_inputs(folder)
+    beliefs = list(run_beliefs(folder, inputs))
+    rows = read_csv(folder / TOUCHES) if len(beliefs) > 1 else []
+    shown = strip_touches(len(rows))
+    shapes = {t: beliefs[t].projected() for t in shown}
+    obs = np.load(folder / OBSERVATIONS)
+    lines: dict[int, tuple[list[int], list[int] | None, bool]] = {}
+    notes: dict[int, str] = {}
+    for t, row in enumerate(rows, start=1):
+        start = parse_vector(row["start"], int)
+        contact = parse_vector(row["contact_voxel"], int)
+        lo, hi = int(obs["path_offsets"][t - 1]), int(obs["path_offsets"][t])
+        path_end = obs["path_voxels"][hi - 1].tolist() if hi > lo else None
+        end = contact.tolist() if contact is not None else path_end
+        if start is not None:
+            lines[t] = (start.tolist(), end, contact is not None)
+        parts = [] if row["outcome"] == "contact" else [row["outcome"]]
+        if row.get("effective_hypotheses"):
+            parts.append(f"eff. {float(row['effective_hypotheses']):.1f}")
+        if row.get("repeat") == "True":
+            parts.append("repeat")
+        notes[t] = " ".join(parts)
+    recorded = recorded_config(folder)
+    jaccard = [float(j) for j in _jaccard_curve(folder)]
+    touch_strip(
+        path,
+        np.asarray(inputs.ground_truth, dtype=bool),
+        shapes,
+        jaccard,
+        lines=lines,
+        notes=notes,
+        title=f"{inputs.obj.name}: the projected shape after each touch ({recorded.get('probe')} "
+        f"{recorded.get('strategy')}, seed {recorded.get('seed')}; drawn from the run's files)",
+    )
+    return Path(path)
+
+
+def _jaccard_curve(folder: Path) -> list[float]:
+    """The recorded Jaccard curve of the run in ``folder``."""
+    data = json.loads((folder / "summary.json").read_text())
+    return list(data.get("jaccard", []))
+
+
+__all__ = ["WEIGHTS", "projected_shapes", "run_beliefs", "run_inputs", "strip_from_files"]
