@@ -44,3 +44,19 @@ def test_weights_that_do_not_match_the_touches_are_one_line(warped_run, tmp_path
     np.savez(broken / "weights.npz", weights=w[:-1])
     with pytest.raises(ResultsError, match=r"5 rows of weights for 5 touches"):
         projected_shapes(broken)
+
+
+def test_a_strip_from_files_refuses_a_run_its_files_do_not_rebuild(warped_run, tmp_path):
+    import shutil
+
+    from core.experiments.replay import strip_from_files
+
+    assert strip_from_files(warped_run, tmp_path / "ok.png").read_bytes()[:4] == b"\x89PNG"
+    changed = tmp_path / "changed"
+    shutil.copytree(warped_run, changed)
+    s = json.loads((changed / "summary.json").read_text())
+    s["jaccard"][3] += 0.01  # a curve these weights and warps do not give
+    (changed / "summary.json").write_text(json.dumps(s))
+    with pytest.raises(ResultsError, match=r"does not rebuild this run.*after touch 3"):
+        strip_from_files(changed, tmp_path / "no.png")
+    assert not (tmp_path / "no.png").exists()

@@ -437,3 +437,29 @@ def test_rises_and_stalled_runs_by_hand(tmp_path):
     assert float(csv[0]["stalled_fraction"]) == pytest.approx(2 / 3)
     assert float(csv[0]["median_rises"]) == 1.0
     assert "| 1 | 67% |" in (tmp_path / "report.md").read_text()
+
+
+def test_a_look_that_is_another_run_gets_the_recorded_runs_strip_beside_it(
+    tmp_path, capsys, monkeypatch
+):
+    from types import SimpleNamespace
+
+    from core.cli import main
+    from core.experiments import redraw
+
+    sweep = tmp_path / "sweep"
+    args = ["--objects", "box", "--resolution", "16", "--n", "8", "--touches", "3",
+            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
+    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+
+    def another_run(config, target, **kwargs):  # as if the loop had changed since the sweep
+        target.mkdir(parents=True)
+        return SimpleNamespace(summary={"jaccard": [0.1, 0.2, 0.3, 0.4], "versions": {}})
+
+    monkeypatch.setattr(redraw, "run_experiment", another_run)
+    capsys.readouterr()
+    assert main(["report", str(sweep), "--no-plots", "--looks", str(tmp_path / "looks")]) == 0
+    err = capsys.readouterr().err
+    assert "differs from touch 0 on" in err
+    (look,) = list((tmp_path / "looks" / "runs").iterdir())
+    assert (look / redraw.RECORDED_STRIP).read_bytes()[:4] == b"\x89PNG"

@@ -6,7 +6,9 @@ pictures on (:func:`core.experiments.like.config_like`), into ``LOOKS/<the run's
 the same options and seed give the same touches, now with ``shape_touches.png`` and the other
 pictures that a sweep's runs skip. A look already drawn is skipped (a finished run with the
 same config), so drawing again costs nothing. A look whose Jaccard curve is not the named
-run's (the code changed since that run) is drawn with a warning saying from which touch.
+run's (the code changed since that run) is drawn with a warning saying from which touch, and
+beside it the named run's own film strip, from its files (``shape_touches_recorded.png``,
+:func:`core.experiments.replay.strip_from_files`), where today's code rebuilds it.
 """
 
 from __future__ import annotations
@@ -18,8 +20,12 @@ from core.errors import ResultsError
 from core.experiments.inputs import Resolver
 from core.experiments.like import check_same_inputs, config_like, curve_differs, recorded_config
 from core.experiments.look import named_runs
+from core.experiments.replay import strip_from_files
 from core.experiments.run import run_experiment
 from core.experiments.summaries import find_runs
+
+#: the film strip drawn from a named run's files when running it again gave another run
+RECORDED_STRIP = "shape_touches_recorded.png"
 
 
 def check_looks_folder(root: str | Path, looks: str | Path) -> Path:
@@ -62,8 +68,12 @@ def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> li
         differs = curve_differs(folder, res.summary)
         if differs is not None:  # the code changed since the run: the look is another run
             print(f"tactile-glances report: warning: {differs}", file=sys.stderr)
+            try:  # the recorded run's own strip, from its files, beside the new run's
+                strip_from_files(folder, target / RECORDED_STRIP)
+            except ResultsError as exc:
+                print(f"tactile-glances report: warning: {exc}", file=sys.stderr)
         folders.append(target)
     return folders
 
 
-__all__ = ["check_looks_folder", "draw_looks"]
+__all__ = ["RECORDED_STRIP", "check_looks_folder", "draw_looks"]

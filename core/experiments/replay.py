@@ -26,6 +26,7 @@ from core.experiments.inputs import Inputs, Resolver
 from core.experiments.like import check_same_inputs, config_like, recorded_config
 from core.experiments.plots import strip_touches, touch_strip
 from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv
+from core.metrics import jaccard as jaccard_index
 from core.warp import warp_to_contact
 
 #: the weights file of a run folder
@@ -93,6 +94,15 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
     rows = read_csv(folder / TOUCHES) if len(beliefs) > 1 else []
     shown = strip_touches(len(rows))
     shapes = {t: beliefs[t].projected() for t in shown}
+    recorded_curve = _jaccard_curve(folder)
+    g = np.asarray(inputs.ground_truth, dtype=bool)
+    for t, shape in shapes.items():  # the rebuilt beliefs must be the run's: else say so
+        if t < len(recorded_curve) and jaccard_index(shape, g) != recorded_curve[t]:
+            raise ResultsError(
+                f"{folder}: today's code does not rebuild this run from its files (the replayed "
+                f"Jaccard after touch {t} is {jaccard_index(shape, g):.6f}, the run recorded "
+                f"{recorded_curve[t]:.6f})"
+            )
     obs = np.load(folder / OBSERVATIONS)
     lines: dict[int, tuple[list[int], list[int] | None, bool]] = {}
     notes: dict[int, str] = {}
@@ -111,12 +121,11 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
             parts.append("repeat")
         notes[t] = " ".join(parts)
     recorded = recorded_config(folder)
-    jaccard = [float(j) for j in _jaccard_curve(folder)]
     touch_strip(
         path,
-        np.asarray(inputs.ground_truth, dtype=bool),
+        g,
         shapes,
-        jaccard,
+        [float(j) for j in recorded_curve],
         lines=lines,
         notes=notes,
         title=f"{inputs.obj.name}: the projected shape after each touch ({recorded.get('probe')} "
