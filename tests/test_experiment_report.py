@@ -463,3 +463,29 @@ def test_a_look_that_is_another_run_gets_the_recorded_runs_strip_beside_it(
     assert "differs from touch 0 on" in err
     (look,) = list((tmp_path / "looks" / "runs").iterdir())
     assert (look / redraw.RECORDED_STRIP).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_looks_from_files_draws_the_recorded_strips_without_running(
+    tmp_path, capsys, monkeypatch
+):
+    from core.cli import main
+    from core.experiments import redraw
+
+    sweep = tmp_path / "sweep"
+    args = ["--objects", "box", "can", "--resolution", "16", "--n", "8", "--touches", "3",
+            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
+    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+
+    def never(*a, **k):
+        raise AssertionError("ran a run again")
+
+    monkeypatch.setattr(redraw, "run_experiment", never)
+    capsys.readouterr()
+    assert main(["report", str(sweep), "--no-plots", "--from-files"]) == 2  # needs --looks
+    assert "give --looks" in capsys.readouterr().err
+    looks = tmp_path / "looks"
+    assert main(["report", str(sweep), "--no-plots", "--looks", str(looks), "--from-files"]) == 0
+    pictures = sorted((looks / "runs").iterdir())
+    assert len(pictures) == 2 and all(p.suffix == ".png" for p in pictures)
+    names = {p.name[: -len(".png")] for p in pictures}
+    assert names <= {f.name for f in (sweep / "runs").iterdir()}

@@ -25,6 +25,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="also run every run the report's 'Runs to look at' names again, as it ran, with "
         "its pictures (shape_touches.png, ...), into LOOKS/<the run folder below DIR> (LOOKS outside DIR)",
     )
+    p.add_argument(
+        "--from-files",
+        action="store_true",
+        help="with --looks: draw only each named run's film strip, from its files (no run made "
+        "again, nothing simulated), as LOOKS/<the run folder below DIR>.png",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -33,6 +39,8 @@ def main(args: argparse.Namespace) -> int:
     from core.experiments.report import write_report
 
     looks = getattr(args, "looks", None)
+    if getattr(args, "from_files", False) and looks is None:
+        raise ResultsError("--from-files draws the looks: give --looks LOOKS too")
     if looks is not None:  # before the report is written: a bad --looks changes nothing
         from core.experiments.redraw import check_looks_folder
 
@@ -47,7 +55,12 @@ def main(args: argparse.Namespace) -> int:
             f"{args.dir}: cannot write the report there ({exc.strerror or exc})"
         ) from None
     print(f"report: {len(rows)} groups from {args.dir}; wrote {', '.join(str(f) for f in files)}")
-    if looks is not None:
+    if looks is not None and getattr(args, "from_files", False):
+        from core.experiments.redraw import draw_looks_from_files
+
+        pictures = draw_looks_from_files(args.dir, looks)
+        print(f"looks: {len(pictures)} film strips drawn from the runs' files under {looks}")
+    elif looks is not None:
         from core.experiments.redraw import draw_looks
 
         drawn = draw_looks(args.dir, looks)

@@ -76,4 +76,19 @@ def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> li
     return folders
 
 
-__all__ = ["RECORDED_STRIP", "check_looks_folder", "draw_looks"]
+def draw_looks_from_files(root: str | Path, looks: str | Path) -> list[Path]:
+    """The film strip of every run the report of ``root`` names, drawn from its files alone
+    (:func:`core.experiments.replay.strip_from_files`: no run made again, nothing simulated)
+    into ``looks/<its folder below root>.png``; returns the pictures, in the report's order.
+    A run that today's code no longer rebuilds from its files is a one-line error."""
+    out = check_looks_folder(root, looks)
+    pictures: list[Path] = []
+    for look in named_runs(find_runs(root)):
+        folder = look.run.folder
+        target = out / f"{_relative(folder, root)}.png"  # the name may hold dots
+        target.parent.mkdir(parents=True, exist_ok=True)
+        pictures.append(strip_from_files(folder, target))
+    return pictures
+
+
+__all__ = ["RECORDED_STRIP", "check_looks_folder", "draw_looks", "draw_looks_from_files"]
