@@ -25,8 +25,8 @@ from core.experiments.results import with_compatible_defaults
 
 #: what ``summary.json`` records about the run's input files, checked by :func:`check_same_inputs`
 INPUT_DIGESTS = ("object_sha256", "hypotheses_sha256")
-#: options that do not change a run's touches (its pictures and recordings only)
-SAME_TOUCHES = frozenset({"plots", "snapshots", "video"})
+#: options that do not change a run's touches (its pictures, recordings and upper bounds)
+SAME_TOUCHES = frozenset({"plots", "snapshots", "video", "bounds"})
 
 
 def recorded_config(folder: str | Path) -> dict[str, Any]:
