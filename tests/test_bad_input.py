@@ -387,3 +387,13 @@ def test_a_ray_address_where_nothing_listens_fails_at_once(tmp_path, capsys):
                  "--out", str(out)])  # fmt: skip
     err = _err_line(capsys)
     assert code == 2 and len(err) == 1 and "no Ray head answers" in err[0], err
+
+
+@pytest.mark.parametrize("out", ["", " ", ".", "..", "/", "sub/"])
+def test_a_hypotheses_out_that_names_no_file_is_one_line(out, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code = main(["hypotheses", "--object", "box", "--n", "4", "--resolution", "16",
+                 "--out", out])  # fmt: skip
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and ("folder" in err[0] or "empty" in err[0]), err
+    assert list(tmp_path.iterdir()) == []  # nothing written, no folder made

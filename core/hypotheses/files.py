@@ -89,7 +89,13 @@ def writable_hypothesis_file(path: str | os.PathLike[str]) -> Path:
     """The file :func:`save_hypotheses` writes for ``path`` (``.npz`` appended when it has
     another suffix), with its folder made; else a one-line :class:`HypothesisError` (a
     folder of that name, or a file where a folder should be), before anything is computed."""
+    text = os.fspath(path)
+    if not str(text).strip():
+        raise HypothesisError("an empty path: expected a hypothesis file (.npz) to write")
     p = Path(path)
+    # ".", "/", "..", "name/", a folder: no file name to write
+    if not p.name or p.name == ".." or str(text).endswith(("/", os.sep)) or p.is_dir():
+        raise HypothesisError(f"{text}: is a folder, expected a hypothesis file (.npz) to write")
     if p.suffix != ".npz":
         p = p.with_name(p.name + ".npz")
     if p.is_dir():
