@@ -300,7 +300,8 @@ def test_an_empty_out_and_a_bad_choice_are_one_line_errors(tmp_path, capsys, mon
     monkeypatch.chdir(tmp_path)
     for argv in (["run", "--object", "box", "--out", ""],
                  ["sweep", "--objects", "box", "--out", " "],
-                 ["run", "--object", "box", "--strategy", "bogus", "--out", "x"]):  # fmt: skip
+                 ["run", "--object", "box", "--strategy", "bogus", "--out", "x"],
+                 ["report", ""], ["report", ".", "--looks", " "]):  # fmt: skip
         with pytest.raises(SystemExit) as exc:
             main(argv)
         err = _err_line(capsys)

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+from core.commands.common import out_folder
+
 HELP = "tables (Markdown + CSV) and plots of mean Jaccard per touch from a sweep or results folder"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("dir", metavar="DIR", help="sweep folder or any folder of run results")
+    p.add_argument(
+        "dir", metavar="DIR", type=out_folder, help="sweep folder or any folder of run results"
+    )
     p.add_argument("--no-plots", dest="plots", action="store_false", help="tables only")
     p.add_argument(
         "--export",
@@ -21,6 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--looks",
         metavar="LOOKS",
+        type=out_folder,
         default=None,
         help="also run every run the report's 'Runs to look at' names again, as it ran, with "
         "its pictures (shape_touches.png, ...), into LOOKS/<the run folder below DIR> (LOOKS outside DIR)",
