@@ -489,3 +489,18 @@ def test_report_looks_from_files_draws_the_recorded_strips_without_running(
     assert len(pictures) == 2 and all(p.suffix == ".png" for p in pictures)
     names = {p.name[: -len(".png")] for p in pictures}
     assert names <= {f.name for f in (sweep / "runs").iterdir()}
+
+
+def test_runs_of_another_touch_count_are_looked_at_in_their_own_group(tmp_path):
+    from core.experiments.look import named_runs, run_groups
+
+    # three 3-touch runs and one 1-touch run whose small gain is not the 3-touch runs' lowest
+    for obj, j in (("a", [0.3, 0.4, 0.5, 0.6]), ("b", [0.3, 0.5, 0.6, 0.7]),
+                   ("c", [0.3, 0.35, 0.4, 0.45])):  # fmt: skip
+        _write(tmp_path, obj, obj, "ideal", "variance", 0, j)
+    _write(tmp_path, "d", "d", "ideal", "variance", 0, [0.3, 0.31])
+    groups = run_groups(find_runs(tmp_path))
+    assert sorted(len(m) for m in groups.values()) == [1, 3]
+    assert any("(1 touches)" in name for name in groups)
+    lowest = {look.group: look.run.object for look in named_runs(find_runs(tmp_path), lowest=1)}
+    assert sorted(lowest.values()) == ["c", "d"]  # c is the 3-touch runs' lowest, not d

@@ -9,7 +9,7 @@ with its pictures (``tactile-glances run --like FOLDER``, :mod:`core.experiments
 
 from __future__ import annotations
 
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -47,10 +47,16 @@ class Look:
 
 def run_groups(runs: Sequence[RunSummary]) -> dict[str, list[RunSummary]]:
     """The runs by group (weights, step size, update, strategy, probe), named
-    ``"strategy, probe, weights, step S, update"``, in the order they first appear."""
+    ``"strategy, probe, weights, step S, update"``, in the order they first appear. Runs with
+    another number of touches than most are their own group (``"strategy (K touches)"``), as
+    in the report's tables: a 10-touch run's gain is not compared with a 20-touch run's."""
+    counts = Counter(len(r.jaccard) - 1 for r in runs)
+    usual = counts.most_common(1)[0][0] if counts else 0
     groups: dict[tuple[str, float, str, str, str], list[RunSummary]] = defaultdict(list)
     for r in runs:
-        groups[(r.weights, r.step_size, r.update, r.strategy, r.probe)].append(r)
+        t = len(r.jaccard) - 1
+        strategy = r.strategy if t == usual else f"{r.strategy} ({t} touches)"
+        groups[(r.weights, r.step_size, r.update, strategy, r.probe)].append(r)
     return {
         f"{strategy}, {probe}, {weights}, step {step:g}, {update}": members
         for (weights, step, update, strategy, probe), members in groups.items()
