@@ -21,7 +21,7 @@ from typing import Any
 
 from core.errors import ConfigError
 from core.experiments.config import RunConfig
-from core.experiments.results import with_compatible_defaults
+from core.experiments.results import read_summary, with_compatible_defaults
 
 #: what ``summary.json`` records about the run's input files, checked by :func:`check_same_inputs`
 INPUT_DIGESTS = ("object_sha256", "hypotheses_sha256")
@@ -87,14 +87,12 @@ def check_same_inputs(
             )
 
 
-def curve_differs(
-    folder: str | Path, again: Mapping[str, Any], recorded: Mapping[str, Any] | None = None
-) -> str | None:
+def curve_differs(folder: str | Path, again: Mapping[str, Any]) -> str | None:
     """``None`` when the summary ``again`` of a run made like the one in ``folder`` has that
     run's Jaccard curve exactly, else one line saying from which touch it differs and which
     source commits made the two (the code changed since: the same options and seed no longer
-    give the same touches). ``recorded``: the folder's summary when already read."""
-    then = recorded if recorded is not None else _summary(Path(folder))
+    give the same touches)."""
+    then = read_summary(folder)
     a, b = list(then.get("jaccard", [])), list(again.get("jaccard", []))
     if a == b:
         return None
@@ -107,14 +105,6 @@ def curve_differs(
         if first < min(len(a), len(b))
         else f"{folder}: the run made like it has {len(b) - 1} touches, the recorded {len(a) - 1}"
     )
-
-
-def _summary(folder: Path) -> dict[str, Any]:
-    try:
-        data = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"--like {folder}/summary.json: not a readable summary ({exc})") from None
-    return data if isinstance(data, dict) else {}
 
 
 __all__ = [

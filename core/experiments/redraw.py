@@ -17,10 +17,9 @@ import sys
 from pathlib import Path
 
 from core.errors import ResultsError
-from core.experiments.inputs import Resolver
-from core.experiments.like import check_same_inputs, config_like, curve_differs, recorded_config
+from core.experiments.like import curve_differs
 from core.experiments.look import named_runs
-from core.experiments.replay import strip_from_files
+from core.experiments.replay import run_resolver, strip_from_files
 from core.experiments.run import run_experiment
 from core.experiments.summaries import find_runs
 
@@ -59,12 +58,9 @@ def draw_looks(root: str | Path, looks: str | Path, *, quiet: bool = True) -> li
     folders: list[Path] = []
     for look in named_runs(find_runs(root)):
         folder = look.run.folder
-        recorded = recorded_config(folder)
-        config = config_like(folder, recorded=recorded)
-        resolver = Resolver(config)
-        check_same_inputs(folder, recorded, resolver.resolved())
+        resolver = run_resolver(folder)
         target = out / _relative(folder, root)
-        res = run_experiment(config, target, quiet=quiet, resolver=resolver)
+        res = run_experiment(resolver.config, target, quiet=quiet, resolver=resolver)
         differs = curve_differs(folder, res.summary)
         if differs is not None:  # the code changed since the run: the look is another run
             print(f"tactile-glances report: warning: {differs}", file=sys.stderr)

@@ -13,9 +13,9 @@ exactly: tested).
 
 from __future__ import annotations
 
-import json
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +25,7 @@ from core.errors import ResultsError
 from core.experiments.inputs import Inputs, Resolver
 from core.experiments.like import check_same_inputs, config_like, recorded_config
 from core.experiments.plots import strip_touches, touch_strip
-from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv
+from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv, read_summary
 from core.metrics import jaccard as jaccard_index
 from core.warp import warp_to_contact
 
@@ -33,14 +33,20 @@ from core.warp import warp_to_contact
 WEIGHTS = "weights.npz"
 
 
-def run_inputs(folder: str | Path) -> Inputs:
-    """The inputs the run in ``folder`` ran on, resolved from its recorded config (a
-    one-line error when its mesh or hypotheses file changed since)."""
+def run_resolver(folder: str | Path, changes: Mapping[str, Any] | None = None) -> Resolver:
+    """The :class:`Resolver` of a run made like the one in ``folder`` (its recorded config
+    with ``changes``: :func:`core.experiments.like.config_like`), its input files checked
+    against the ones the run recorded (a one-line error when its mesh or hypotheses file
+    changed since); ``resolver.config`` is the run's config."""
     recorded = recorded_config(folder)
-    config = config_like(folder, {"plots": False}, recorded=recorded)
-    resolver = Resolver(config)
+    resolver = Resolver(config_like(folder, changes, recorded=recorded))
     check_same_inputs(folder, recorded, resolver.resolved())
-    return resolver.inputs()
+    return resolver
+
+
+def run_inputs(folder: str | Path) -> Inputs:
+    """The inputs the run in ``folder`` ran on (:func:`run_resolver`)."""
+    return run_resolver(folder, {"plots": False}).inputs()
 
 
 def run_beliefs(folder: str | Path, inputs: Inputs | None = None) -> Iterator[Belief]:
@@ -94,7 +100,8 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
     rows = read_csv(folder / TOUCHES) if len(beliefs) > 1 else []
     shown = strip_touches(len(rows))
     shapes = {t: beliefs[t].projected() for t in shown}
-    recorded_curve = _jaccard_curve(folder)
+    summary = read_summary(folder)
+    recorded_curve = [float(j) for j in summary["jaccard"]]
     g = np.asarray(inputs.ground_truth, dtype=bool)
     for t, shape in shapes.items():  # the rebuilt beliefs must be the run's: else say so
         if t < len(recorded_curve) and jaccard_index(shape, g) != recorded_curve[t]:
@@ -120,12 +127,12 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
         if row.get("repeat") == "True":
             parts.append("repeat")
         notes[t] = " ".join(parts)
-    recorded = recorded_config(folder)
+    recorded = summary["config"]
     touch_strip(
         path,
         g,
         shapes,
-        [float(j) for j in recorded_curve],
+        recorded_curve,
         lines=lines,
         notes=notes,
         title=f"{inputs.obj.name}: the projected shape after each touch ({recorded.get('probe')} "
@@ -134,10 +141,11 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
     return Path(path)
 
 
-def _jaccard_curve(folder: Path) -> list[float]:
-    """The recorded Jaccard curve of the run in ``folder``."""
-    data = json.loads((folder / "summary.json").read_text())
-    return list(data.get("jaccard", []))
-
-
-__all__ = ["WEIGHTS", "projected_shapes", "run_beliefs", "run_inputs", "strip_from_files"]
+__all__ = [
+    "WEIGHTS",
+    "projected_shapes",
+    "run_beliefs",
+    "run_inputs",
+    "run_resolver",
+    "strip_from_files",
+]
