@@ -345,6 +345,17 @@ def strip_touches(touches: int, columns: int = 16) -> list[int]:
     return sorted({int(round(x)) for x in np.linspace(0, k, c)})
 
 
+def strip_note(outcome: str, effective_hypotheses: float, repeat: bool) -> str:
+    """A film strip column's note: the touch's outcome unless a contact, the effective
+    hypotheses after its update (when known), and ``repeat`` for a repeated touch."""
+    parts = [] if outcome == "contact" else [outcome]
+    if np.isfinite(effective_hypotheses):
+        parts.append(f"eff. {effective_hypotheses:.1f}")
+    if repeat:
+        parts.append("repeat")
+    return " ".join(parts)
+
+
 def touch_strip(
     path: str | Path,
     ground_truth: NDArray[np.bool_],

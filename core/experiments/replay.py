@@ -24,7 +24,7 @@ from core.belief import Belief
 from core.errors import ResultsError
 from core.experiments.inputs import Inputs, Resolver
 from core.experiments.like import check_same_inputs, config_like, recorded_config
-from core.experiments.plots import strip_touches, touch_strip
+from core.experiments.plots import strip_note, strip_touches, touch_strip
 from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv, read_summary
 from core.metrics import jaccard as jaccard_index
 from core.warp import warp_to_contact
@@ -121,12 +121,8 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
         end = contact.tolist() if contact is not None else path_end
         if start is not None:
             lines[t] = (start.tolist(), end, contact is not None)
-        parts = [] if row["outcome"] == "contact" else [row["outcome"]]
-        if row.get("effective_hypotheses"):
-            parts.append(f"eff. {float(row['effective_hypotheses']):.1f}")
-        if row.get("repeat") == "True":
-            parts.append("repeat")
-        notes[t] = " ".join(parts)
+        effective = float(row.get("effective_hypotheses") or "nan")
+        notes[t] = strip_note(row["outcome"], effective, row.get("repeat") == "True")
     recorded = summary["config"]
     touch_strip(
         path,

@@ -373,7 +373,10 @@ def write_run_files(
             strip,
             exploration.jaccard,
             lines={r.touch: strip_line(r) for r in records},
-            notes={r.touch: strip_note(r) for r in records},
+            notes={
+                r.touch: plots.strip_note(r.outcome, r.effective_hypotheses, r.repeat)
+                for r in records
+            },
             title=f"{name}: the projected shape after each touch ({config.probe} "
             f"{config.strategy}, seed {config.seed})",
         )
@@ -388,17 +391,6 @@ def strip_line(record: TouchRecord) -> tuple[list[int], list[int] | None, bool]:
     path = None if obs is None else np.asarray(obs.path_voxels).reshape(-1, 3)
     end = None if path is None or path.shape[0] == 0 else [int(v) for v in path[-1]]
     return list(record.start), end, False
-
-
-def strip_note(record: TouchRecord) -> str:
-    """A film strip column's note: the outcome unless a contact, the effective hypotheses
-    after the update, and ``repeat`` for a repeated touch."""
-    parts = [] if record.outcome == "contact" else [record.outcome]
-    if np.isfinite(record.effective_hypotheses):
-        parts.append(f"eff. {record.effective_hypotheses:.1f}")
-    if record.repeat:
-        parts.append("repeat")
-    return " ".join(parts)
 
 
 def table_floor(inputs: Inputs) -> float:
