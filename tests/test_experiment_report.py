@@ -37,6 +37,17 @@ def _write(
     (folder / "summary.json").write_text(json.dumps(summary))
 
 
+def _small_sweep(tmp_path, *objects):
+    """A finished 3-touch sweep of ``objects`` (R = 16, N = 8, one seed) in tmp_path/sweep."""
+    from core.cli import main
+
+    sweep = tmp_path / "sweep"
+    args = ["--objects", *objects, "--resolution", "16", "--n", "8", "--touches", "3",
+            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
+    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+    return sweep
+
+
 def test_groups_average_seeds_first_then_objects(tmp_path):
     # object a: two seeds; object b: one seed -> per-object curves, then the mean over objects
     _write(tmp_path, "a0", "a", "ideal", "entropy", 0, [0.2, 0.4, 0.5])
@@ -403,10 +414,7 @@ def test_paired_by_object_averages_each_objects_seeds_first():
 def test_report_looks_draws_the_named_runs_again_with_the_same_touches(tmp_path, capsys):
     from core.cli import main
 
-    sweep = tmp_path / "sweep"
-    args = ["--objects", "box", "can", "--resolution", "16", "--n", "8", "--touches", "3",
-            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
-    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+    sweep = _small_sweep(tmp_path, "box", "can")
     inside = main(["report", str(sweep), "--no-plots", "--looks", str(sweep / "looks")])
     err = capsys.readouterr().err.strip().splitlines()
     assert inside == 2 and len(err) == 1 and "inside" in err[0]
@@ -447,10 +455,7 @@ def test_a_look_that_is_another_run_gets_the_recorded_runs_strip_beside_it(
     from core.cli import main
     from core.experiments import redraw
 
-    sweep = tmp_path / "sweep"
-    args = ["--objects", "box", "--resolution", "16", "--n", "8", "--touches", "3",
-            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
-    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+    sweep = _small_sweep(tmp_path, "box")
 
     def another_run(config, target, **kwargs):  # as if the loop had changed since the sweep
         target.mkdir(parents=True)
@@ -471,10 +476,7 @@ def test_report_looks_from_files_draws_the_recorded_strips_without_running(
     from core.cli import main
     from core.experiments import redraw
 
-    sweep = tmp_path / "sweep"
-    args = ["--objects", "box", "can", "--resolution", "16", "--n", "8", "--touches", "3",
-            "--no-plots", "--no-bounds", "--no-progress"]  # fmt: skip
-    assert main(["sweep", *args, "--out", str(sweep)]) == 0
+    sweep = _small_sweep(tmp_path, "box", "can")
 
     def never(*a, **k):
         raise AssertionError("ran a run again")
