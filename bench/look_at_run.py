@@ -28,7 +28,7 @@ from scipy import ndimage
 
 from core.audit import effective_hypotheses
 from core.experiments.replay import run_beliefs, run_inputs, strip_from_files
-from core.experiments.results import TOUCHES, parse_vector, read_csv
+from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv
 from core.metrics import jaccard
 
 
@@ -56,6 +56,7 @@ def main() -> None:
     rows = read_csv(args.folder / TOUCHES)
     beliefs = list(run_beliefs(args.folder, inputs))
     cav = cavity_of(g) if args.cavity else None
+    obs = np.load(args.folder / OBSERVATIONS)  # every touch's path voxels, read once
     if cav is not None:
         print(f"cavity: {int(cav.sum())} voxels (empty, inside the truth's outline per z slice)")
     print("touch | outcome | J | projected | false | missed | effective hypotheses"
@@ -70,7 +71,6 @@ def main() -> None:
         if cav is not None:
             inside = 0
             if t:
-                obs = np.load(args.folder / "observations.npz")
                 lo, hi = obs["path_offsets"][t - 1], obs["path_offsets"][t]
                 path = obs["path_voxels"][lo:hi]
                 inside = int(cav[tuple(path.T)].sum()) if len(path) else 0
