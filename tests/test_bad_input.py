@@ -398,3 +398,24 @@ def test_a_hypotheses_out_that_names_no_file_is_one_line(out, tmp_path, capsys, 
     err = _err_line(capsys)
     assert code == 2 and len(err) == 1 and ("folder" in err[0] or "empty" in err[0]), err
     assert list(tmp_path.iterdir()) == []  # nothing written, no folder made
+
+
+def test_a_hypotheses_file_named_as_written_without_npz_says_which_file_exists(
+    tmp_path, capsys, monkeypatch
+):
+    # `hypotheses --out h.txt` writes h.txt.npz (and says so); `run --hypotheses h.txt` then
+    # names the file that exists instead of only saying there is none
+    monkeypatch.chdir(tmp_path)
+    assert main(["hypotheses", "--object", "box", "--n", "4", "--resolution", "12",
+                 "--out", "h.txt"]) == 0  # fmt: skip
+    assert (tmp_path / "h.txt.npz").is_file() and not (tmp_path / "h.txt").exists()
+    capsys.readouterr()
+    code = main(["run", "--object", "box", "--hypotheses", "h.txt", "--touches", "1",
+                 "--no-plots", "--out", "out"])  # fmt: skip
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and err[0].endswith("did you mean h.txt.npz?"), err
+    code = main(["run", "--object", "box", "--hypotheses", "none.npz", "--touches", "1",
+                 "--no-plots", "--out", "out"])  # fmt: skip
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1 and "did you mean" not in err[0], err
+    assert not (tmp_path / "out").exists()

@@ -103,7 +103,10 @@ class Resolver:
         if config.hypotheses is not None:
             path = Path(config.hypotheses)
             if not path.is_file():
-                raise ConfigError(f"--hypotheses {path}: no such file (expected an .npz)")
+                # `hypotheses --out NAME` writes NAME.npz when NAME has another suffix
+                written = path.with_name(path.name + ".npz")
+                hint = f"; did you mean {written}?" if written.is_file() else ""
+                raise ConfigError(f"--hypotheses {path}: no such file (expected an .npz){hint}")
             self.hypothesis_set = load_hypotheses(path)
             self.hypotheses_sha256 = file_sha256(path)
 
