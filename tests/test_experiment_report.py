@@ -153,7 +153,68 @@ def test_intervals_half_gap_and_paired_tests_by_hand(tmp_path):
     # Wilcoxon exact two-sided p for three positive differences is 2/8 = 0.25
     assert "| variance [target] - random | ideal, normalized, step 1, thesis | 3 | +0.267 [" in md
     assert "| 0.25 |" in md
-    assert "| 0.25 | 3 | +0.267 [" in md  # by object: one seed each, the same values
+    # one comparison: Holm leaves its p as it is; by object: one seed each, the same values
+    assert "| 0.25 | 0.25 | 3 | +0.267 [" in md
+    paired_rows = read_csv(tmp_path / "report_paired.csv")
+    assert len(paired_rows) == 1
+    row = paired_rows[0]
+    assert row["comparison"] == "variance [target] - random"
+    assert row["setting"] == "ideal, normalized, step 1, thesis"
+    assert (row["pairs"], row["objects"]) == ("3", "3")
+    assert float(row["difference"]) == pytest.approx(0.26666667)
+    assert float(row["p_value"]) == float(row["p_holm"]) == pytest.approx(0.25)
+
+
+def test_holm_adjusts_a_family_by_hand_and_by_its_definition():
+    from core.experiments.stats import holm
+
+    # sorted 0.005, 0.01, 0.03, 0.04 -> x4, x3, x2, x1 = 0.02, 0.03, 0.06, 0.04 -> the running
+    # maximum makes the last 0.06; back in the given order
+    assert holm([0.01, 0.04, 0.03, 0.005]) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    assert holm([0.6, 0.5]) == pytest.approx([1.0, 1.0])  # capped at 1
+    out = holm([0.02, float("nan"), 0.01])  # NaN stays NaN and is not counted
+    assert np.isnan(out[1]) and out[[0, 2]] == pytest.approx([0.02, 0.02])
+    assert holm([]).shape == (0,)
+    # the definition: reject H_(i) at alpha iff p_(j) <= alpha / (m - j + 1) for every j <= i
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        p = rng.random(7) ** 3
+        adjusted = holm(p)
+        order = np.argsort(p)
+        for alpha in (0.01, 0.05, 0.2):
+            ok = np.cumprod([p[order[j]] <= alpha / (7 - j) for j in range(7)]).astype(bool)
+            rejected = np.zeros(7, dtype=bool)
+            rejected[order] = ok
+            assert np.array_equal(adjusted <= alpha, rejected)
+
+
+def test_the_paired_csv_holds_every_comparison_with_holm_over_them(tmp_path):
+    # four objects x one seed; variance and entropy each against random: two comparisons
+    curves = {
+        "a": ([0.3, 0.4], [0.3, 0.7], [0.3, 0.5]),
+        "b": ([0.5, 0.5], [0.5, 0.6], [0.5, 0.7]),
+        "c": ([0.1, 0.2], [0.1, 0.5], [0.1, 0.4]),
+        "d": ([0.2, 0.2], [0.2, 0.6], [0.2, 0.3]),
+    }
+    for obj, (jr, jv, je) in curves.items():
+        _write(tmp_path, f"r{obj}", obj, "ideal", "random", 0, jr)
+        _write(tmp_path, f"v{obj}", obj, "ideal", "variance", 0, jv)
+        _write(tmp_path, f"e{obj}", obj, "ideal", "entropy", 0, je)
+    write_report(tmp_path, plots=False)
+    rows = {r["comparison"]: r for r in read_csv(tmp_path / "report_paired.csv")}
+    assert set(rows) == {"variance [target] - random", "entropy [target] - random"}
+    # four positive differences each: exact two-sided Wilcoxon p = 2 / 16 = 0.125; Holm over
+    # the two: 0.125 x 2 = 0.25 for both (the running maximum)
+    for r in rows.values():
+        assert float(r["p_value"]) == pytest.approx(0.125)
+        assert float(r["p_holm"]) == pytest.approx(0.25)
+        assert float(r["p_by_object_holm"]) == pytest.approx(0.25)
+    # variance gains 0.4, 0.1, 0.4, 0.4 against random's 0.1, 0, 0.1, 0: mean of 0.3, 0.1,
+    # 0.3, 0.4
+    assert float(rows["variance [target] - random"]["difference"]) == pytest.approx(0.275)
+    md = (tmp_path / "report.md").read_text()
+    assert "Holm: the p-value adjusted over the 2 comparisons" in md
+    assert "| entropy [target] - random | ideal, normalized, step 1, thesis | 4 |" in md
 
 
 def test_report_errors_name_the_folder(tmp_path):

@@ -22,10 +22,13 @@ Besides, per group: the mean gain over runs (object x seed) with its 95%
 Student-t interval, the touches to close half the gap to the oracle bound and
 the Chamfer distance before and after; and paired comparisons
 (:mod:`core.experiments.stats`) on (object, seed): ideal vs physical, each
-strategy vs random, least-change vs thesis update.
+strategy vs random, least-change vs thesis update, with their p-values also
+Holm-adjusted over the report's comparisons.
 
 Writes ``DIR/report.md``, ``DIR/report.csv`` (:data:`REPORT_COLUMNS` then
-``j_0 .. j_K``) and ``DIR/report_<weights>_d<step>.png`` plots (mean curves
+``j_0 .. j_K``), ``DIR/report_paired.csv`` (one row per paired comparison,
+:data:`core.experiments.comparisons.PAIRED_COLUMNS`; only the header when there
+are none) and ``DIR/report_<weights>_d<step>.png`` plots (mean curves
 with 95% interval bands over runs).
 """
 
@@ -39,7 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from core.experiments.comparisons import paired_markdown
+from core.experiments.comparisons import (
+    PAIRED_COLUMNS,
+    Comparison,
+    paired_comparisons,
+    paired_csv_rows,
+    paired_markdown,
+)
 from core.experiments.config import options_note
 from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of, warp_of
 from core.experiments.look import named_runs, run_groups, runs_to_look_at
@@ -250,9 +259,16 @@ def _f(x: float) -> str:
     return "" if x is None or not np.isfinite(x) else f"{x:.3f}"
 
 
-def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = None) -> str:
+def markdown(
+    rows: list[GroupRow],
+    root: Path,
+    runs: list[RunSummary] | None = None,
+    comparisons: list[Comparison] | None = None,
+) -> str:
     """The report as Markdown: one section per (weights, step size); with ``runs``, a line
-    naming the options that differ from the defaults (:func:`options_note`)."""
+    naming the options that differ from the defaults (:func:`options_note`).
+    ``comparisons``: :func:`core.experiments.comparisons.paired_comparisons` of ``rows`` when
+    already made."""
     lines = [
         f"# tactile-glances report: {root}",
         "",
@@ -362,7 +378,7 @@ def markdown(rows: list[GroupRow], root: Path, runs: list[RunSummary] | None = N
                 ]
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
-    lines += paired_markdown(rows)
+    lines += paired_markdown(rows, comparisons)
     lines += priors_markdown(runs or [])
     lines += runs_to_look_at(runs or [])
     objs = sorted({o for r in rows for o in r.objects})
@@ -423,13 +439,15 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
     for reason in skipped:
         print(f"tactile-glances report: warning: skipped {reason}", file=sys.stderr)
     rows = group_rows(runs)
-    files = [root / "report.md", root / "report.csv"]
-    text = markdown(rows, root, runs)
+    files = [root / "report.md", root / "report.csv", root / "report_paired.csv"]
+    comparisons = paired_comparisons(rows)
+    text = markdown(rows, root, runs, comparisons)
     if skipped:
         text += f"\nSkipped {len(skipped)} malformed run folder(s): " + "; ".join(skipped) + "\n"
     atomic_write_text(files[0], text)
     data, cols = csv_rows(rows)
     write_csv(files[1], data, cols)
+    write_csv(files[2], paired_csv_rows(comparisons), list(PAIRED_COLUMNS))
     if plots:
         plot_sections: dict[tuple[str, float, str], list[GroupRow]] = defaultdict(list)
         for r in rows:

@@ -11,16 +11,18 @@
 * :func:`paired_by_cluster`: the same with each cluster of units (an object's
   seeds) as one value, its mean difference: the interval and p-value a
   reviewer asks for when the seeds of one object are not independent draws.
+* :func:`holm`: Holm's step-down adjustment of a family of p-values, so a table
+  of many comparisons can be read at one family-wise error rate.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable, Mapping
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 LEVEL = 0.95
@@ -90,3 +92,24 @@ def paired_by_cluster(
     d = np.array([np.mean(v) for v in sums.values()], dtype=np.float64)
     p = float(stats.wilcoxon(d).pvalue) if np.any(d != 0) and d.size > 1 else 1.0
     return Paired(t_interval(d), p)
+
+
+def holm(p_values: Sequence[float]) -> NDArray[np.float64]:
+    """Holm-Bonferroni adjusted p-values (m,) of a family of ``m`` tests, in their order.
+
+    The i-th smallest p-value is multiplied by ``m - i + 1`` (i from 1), each adjusted
+    value is at least the one before it in that order, and none exceeds 1: rejecting
+    every test whose adjusted p-value is at most ``alpha`` keeps the chance of any false
+    rejection in the family at most ``alpha``, whatever the tests' dependence (Holm 1979).
+    NaN p-values are left NaN and do not count in ``m``.
+    """
+    p = np.asarray(p_values, dtype=np.float64).reshape(-1)
+    out = np.full(p.shape, np.nan)
+    ok = np.flatnonzero(np.isfinite(p))
+    if ok.size == 0:
+        return out
+    order = ok[np.argsort(p[ok], kind="stable")]
+    m = order.size
+    scaled = p[order] * (m - np.arange(m))
+    out[order] = np.minimum(np.maximum.accumulate(scaled), 1.0)
+    return out
