@@ -81,10 +81,12 @@ def named_runs(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[Look
     return looks
 
 
-def runs_to_look_at(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[str]:
+def runs_to_look_at(
+    runs: Sequence[RunSummary], *, lowest: int = LOWEST, looks: Sequence[Look] | None = None
+) -> list[str]:
     """Markdown lines: :func:`named_runs`, each with its curve's ends and the command that
-    draws it; ``[]`` without runs."""
-    looks = named_runs(runs, lowest=lowest)
+    draws it; ``[]`` without runs. ``looks``: :func:`named_runs` of ``runs`` when already made."""
+    looks = named_runs(runs, lowest=lowest) if looks is None else list(looks)
     if not looks:
         return []
     lines = [

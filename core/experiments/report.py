@@ -51,7 +51,7 @@ from core.experiments.comparisons import (
 )
 from core.experiments.config import options_note
 from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of, warp_of
-from core.experiments.look import named_runs, run_groups, runs_to_look_at
+from core.experiments.look import Look, named_runs, run_groups, runs_to_look_at
 from core.experiments.plots import jaccard_plot, runs_plot
 from core.experiments.priors import priors_markdown
 from core.experiments.results import write_csv
@@ -264,11 +264,12 @@ def markdown(
     root: Path,
     runs: list[RunSummary] | None = None,
     comparisons: list[Comparison] | None = None,
+    looks: list[Look] | None = None,
 ) -> str:
     """The report as Markdown: one section per (weights, step size); with ``runs``, a line
     naming the options that differ from the defaults (:func:`options_note`).
-    ``comparisons``: :func:`core.experiments.comparisons.paired_comparisons` of ``rows`` when
-    already made."""
+    ``comparisons``: :func:`core.experiments.comparisons.paired_comparisons` of ``rows``, and
+    ``looks``: :func:`core.experiments.look.named_runs` of ``runs``, when already made."""
     lines = [
         f"# tactile-glances report: {root}",
         "",
@@ -380,7 +381,7 @@ def markdown(
             lines.append("")
     lines += paired_markdown(rows, comparisons)
     lines += priors_markdown(runs or [])
-    lines += runs_to_look_at(runs or [])
+    lines += runs_to_look_at(runs or [], looks=looks)
     objs = sorted({o for r in rows for o in r.objects})
     lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
     return "\n".join(lines)
@@ -441,7 +442,8 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
     rows = group_rows(runs)
     files = [root / "report.md", root / "report.csv", root / "report_paired.csv"]
     comparisons = paired_comparisons(rows)
-    text = markdown(rows, root, runs, comparisons)
+    looks = named_runs(runs)  # ranked once: the Markdown's table and report_runs.png
+    text = markdown(rows, root, runs, comparisons, looks)
     if skipped:
         text += f"\nSkipped {len(skipped)} malformed run folder(s): " + "; ".join(skipped) + "\n"
     atomic_write_text(files[0], text)
@@ -470,7 +472,7 @@ def write_report(root: str | Path, plots: bool = True) -> tuple[list[GroupRow], 
             files.append(path)
         groups = run_groups(runs)
         picked: dict[str, list[tuple[str, list[float]]]] = defaultdict(list)
-        for look in named_runs(runs):
+        for look in looks:
             run = look.run
             picked[look.group].append((f"{run.object} s{run.seed} ({look.why})", list(run.jaccard)))
         names = list(groups)
