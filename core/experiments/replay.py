@@ -4,7 +4,7 @@ A run folder holds the weights after every touch (``weights.npz``) and, per touc
 contact, approach and whether its ``--warp`` moved the hypotheses (``touches.csv``). With
 the run's inputs (its object and hypotheses, resolved as it resolved them, their SHA-256
 checked) that is enough to rebuild the belief it held after each touch, bit for bit: the
-prior's hypotheses, warped touch by touch (:func:`core.warp.warp_to_contact`, the calls the
+prior's hypotheses, warped touch by touch (:func:`core.warp.warps_touch_by_touch`, the calls the
 run made, in its order), with that touch's weights. :func:`run_beliefs` yields them;
 :func:`projected_shapes` gives their projected shapes (``c >= 0.5``), from which any
 per-touch measure of one's own can be computed (the Jaccard of each is the run's curve,
@@ -27,7 +27,7 @@ from core.experiments.like import check_same_inputs, config_like, recorded_confi
 from core.experiments.plots import strip_note, strip_touches, touch_strip
 from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv, read_summary
 from core.metrics import jaccard as jaccard_index
-from core.warp import warp_to_contact
+from core.warp import warps_touch_by_touch
 
 #: the weights file of a run folder
 WEIGHTS = "weights.npz"
@@ -49,9 +49,14 @@ def run_inputs(folder: str | Path) -> Inputs:
     return run_resolver(folder, {"plots": False}).inputs()
 
 
-def run_beliefs(folder: str | Path, inputs: Inputs | None = None) -> Iterator[Belief]:
+def run_beliefs(
+    folder: str | Path,
+    inputs: Inputs | None = None,
+    rows: list[dict[str, str]] | None = None,
+) -> Iterator[Belief]:
     """The belief of the run in ``folder`` before its first touch, then after each touch
-    (``K + 1`` of them). ``inputs``: :func:`run_inputs` of the folder when already made."""
+    (``K + 1`` of them). ``inputs``: :func:`run_inputs` of the folder, and ``rows``: its
+    ``touches.csv`` (:func:`core.experiments.results.read_csv`), when already read."""
     path = Path(folder)
     recorded = recorded_config(path)
     inputs = run_inputs(path) if inputs is None else inputs
@@ -59,7 +64,8 @@ def run_beliefs(folder: str | Path, inputs: Inputs | None = None) -> Iterator[Be
         weights = np.load(path / WEIGHTS)["weights"]
     except (OSError, KeyError, ValueError) as exc:
         raise ResultsError(f"{path / WEIGHTS}: unreadable weights ({exc})") from None
-    rows = read_csv(path / TOUCHES) if weights.shape[0] > 1 else []
+    if rows is None:
+        rows = read_csv(path / TOUCHES) if weights.shape[0] > 1 else []
     if weights.ndim != 2 or weights.shape[0] != len(rows) + 1:
         raise ResultsError(
             f"{path}: {weights.shape[0]} rows of weights for {len(rows)} touches, expected one "
@@ -68,19 +74,20 @@ def run_beliefs(folder: str | Path, inputs: Inputs | None = None) -> Iterator[Be
     sigma, cap = float(recorded.get("warp", 0.0)), float(recorded.get("warp_cap", 1.0))
     keep = None if inputs.hidden is None else ~np.asarray(inputs.hidden, dtype=bool)
     mode = str(recorded.get("weights", "normalized"))
+    contacts = [parse_vector(row["contact_voxel"], int) for row in rows]
+    warped = [sigma > 0.0 and bool(row.get("warped_hypotheses", "")) for row in rows]
+    approaches = []
+    for row, contact, did in zip(rows, contacts, warped, strict=True):
+        approach = parse_vector(row["approach"])
+        if approach is None and did and contact is not None:
+            raise ResultsError(f"{path / TOUCHES}: touch {row['touch']} has no approach")
+        approaches.append(np.zeros(3) if approach is None else approach)
     hypotheses = np.asarray(inputs.hypotheses, dtype=np.float32)
     belief = Belief(hypotheses, weights=weights[0], mode=mode)
     yield belief
-    for row, w in zip(rows, weights[1:], strict=True):
-        contact = parse_vector(row["contact_voxel"], int)
-        approach = parse_vector(row["approach"])
-        if sigma > 0.0 and contact is not None and row.get("warped_hypotheses", ""):
-            if approach is None:
-                raise ResultsError(f"{path / TOUCHES}: touch {row['touch']} has no approach")
-            hypotheses = warp_to_contact(hypotheses, contact, approach, sigma, cap, keep=keep)
-            belief = Belief(hypotheses, weights=w, mode=mode)
-        else:
-            belief = belief.with_weights(w)
+    replayed = warps_touch_by_touch(hypotheses, contacts, approaches, warped, sigma, cap, keep)
+    for (hypotheses, moved), w in zip(replayed, weights[1:], strict=True):
+        belief = Belief(hypotheses, weights=w, mode=mode) if moved else belief.with_weights(w)
         yield belief
 
 
@@ -96,8 +103,9 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
     would do with the same options. Returns ``path``."""
     folder = Path(folder)
     inputs = run_inputs(folder)
-    beliefs = list(run_beliefs(folder, inputs))
-    rows = read_csv(folder / TOUCHES) if len(beliefs) > 1 else []
+    read = read_csv(folder / TOUCHES) if (folder / TOUCHES).is_file() else None
+    beliefs = list(run_beliefs(folder, inputs, read))  # without the file: its own error
+    rows = read or []
     shown = strip_touches(len(rows))
     shapes = {t: beliefs[t].projected() for t in shown}
     summary = read_summary(folder)
