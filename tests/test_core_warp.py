@@ -29,6 +29,7 @@ from core.warp import (
     shift_toward,
     surface_offsets,
     warp_to_contact,
+    warps_touch_by_touch,
 )
 from core.warp import trilinear as shared_trilinear
 
@@ -160,6 +161,16 @@ def test_a_contact_no_hypothesis_has_is_learned_when_the_hypotheses_follow_it():
     assert all(r.extras["warped_hypotheses"] >= 1 for r in recs if "warped_hypotheses" in r.extras)
     with pytest.raises(ConfigError, match="one of each per touch"):
         replay_warps(h, [None], [], [], 2.0, 1.0)
+    # touch by touch: one step per touch, the last the run's end, and a touch that did not
+    # warp leaves the array it was given
+    flags = ["warped_hypotheses" in r.extras for r in recs]
+    steps = list(warps_touch_by_touch(
+        h, [r.contact_voxel for r in recs], [r.approach for r in recs], flags, 2.0, 1.0,
+    ))  # fmt: skip
+    assert len(steps) == len(recs) and [m for _, m in steps] == flags
+    np.testing.assert_array_equal(steps[-1][0], warped.belief.hypotheses)
+    for (before, _), (after, moved) in zip(steps[:-1], steps[1:], strict=True):
+        assert (after is before) == (not moved)
 
 
 def test_the_option_is_checked_recorded_and_labelled():
