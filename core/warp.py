@@ -33,7 +33,7 @@ run's Jaccard can therefore exceed the oracle bound of the prior's hypotheses.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -231,30 +231,31 @@ def replay_warps(
     (``touches.csv``: ``contact_voxel``, ``approach``, ``warped_hypotheses`` not empty), with
     the run's ``--warp`` / ``--warp-cap`` and the view's voxels as ``keep``. The same array
     the run's belief held, bit for bit (the same calls in the same order)."""
-    h = np.asarray(hypotheses, dtype=np.float32)
-    for after, _ in warps_touch_by_touch(h, contacts, approaches, warped, sigma, cap, keep):
-        h = after
-    return h
-
-
-def warps_touch_by_touch(
-    hypotheses: NDArray[np.float32],
-    contacts: Sequence[ArrayLike | None],
-    approaches: Sequence[ArrayLike],
-    warped: Sequence[bool],
-    sigma: float,
-    cap: float,
-    keep: NDArray[np.bool_] | None = None,
-) -> Iterator[tuple[NDArray[np.float32], bool]]:
-    """:func:`replay_warps` one touch at a time: after each touch, the hypotheses the run
-    held then and whether that touch warped them (the same array as before it when not)."""
     if not (len(contacts) == len(approaches) == len(warped)):
         raise ConfigError(
             f"replay_warps: {len(contacts)} contacts, {len(approaches)} approaches and "
             f"{len(warped)} warp flags, expected one of each per touch"
         )
     h = np.asarray(hypotheses, dtype=np.float32)
-    for contact, approach, did in zip(contacts, approaches, warped, strict=True):
+    touches = list(zip(contacts, approaches, warped, strict=True))
+    for after, _ in warps_touch_by_touch(h, touches, sigma, cap, keep):
+        h = after
+    return h
+
+
+def warps_touch_by_touch(
+    hypotheses: NDArray[np.float32],
+    touches: Iterable[tuple[ArrayLike | None, ArrayLike, bool]],
+    sigma: float,
+    cap: float,
+    keep: NDArray[np.bool_] | None = None,
+) -> Iterator[tuple[NDArray[np.float32], bool]]:
+    """:func:`replay_warps` one touch at a time. ``touches``: per touch, its contact voxel
+    (``None``: no contact), approach and whether it warped. Yields, after each touch, the
+    hypotheses the run held then and whether that touch warped them (when not, the same
+    array as before it)."""
+    h = np.asarray(hypotheses, dtype=np.float32)
+    for contact, approach, did in touches:
         if did and contact is not None:
             h = warp_to_contact(h, contact, approach, sigma, cap, keep=keep)
             yield h, True

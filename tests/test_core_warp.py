@@ -164,9 +164,8 @@ def test_a_contact_no_hypothesis_has_is_learned_when_the_hypotheses_follow_it():
     # touch by touch: one step per touch, the last the run's end, and a touch that did not
     # warp leaves the array it was given
     flags = ["warped_hypotheses" in r.extras for r in recs]
-    steps = list(warps_touch_by_touch(
-        h, [r.contact_voxel for r in recs], [r.approach for r in recs], flags, 2.0, 1.0,
-    ))  # fmt: skip
+    touches = [(r.contact_voxel, r.approach, f) for r, f in zip(recs, flags, strict=True)]
+    steps = list(warps_touch_by_touch(h, touches, 2.0, 1.0))
     assert len(steps) == len(recs) and [m for _, m in steps] == flags
     np.testing.assert_array_equal(steps[-1][0], warped.belief.hypotheses)
     for (before, _), (after, moved) in zip(steps[:-1], steps[1:], strict=True):

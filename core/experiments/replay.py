@@ -85,7 +85,8 @@ def run_beliefs(
     hypotheses = np.asarray(inputs.hypotheses, dtype=np.float32)
     belief = Belief(hypotheses, weights=weights[0], mode=mode)
     yield belief
-    replayed = warps_touch_by_touch(hypotheses, contacts, approaches, warped, sigma, cap, keep)
+    touches = zip(contacts, approaches, warped, strict=True)
+    replayed = warps_touch_by_touch(hypotheses, touches, sigma, cap, keep)
     for (hypotheses, moved), w in zip(replayed, weights[1:], strict=True):
         belief = Belief(hypotheses, weights=w, mode=mode) if moved else belief.with_weights(w)
         yield belief
