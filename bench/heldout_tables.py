@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import wilcoxon
 
-from core.experiments.stats import paired_by_cluster, t_interval
+from core.experiments.stats import holm, paired_by_cluster, t_interval
 
 Config = tuple[str, str, float]  # score, update, warp
 #: today's default, its counterpart without the warp, the default before issue 15
@@ -78,7 +78,8 @@ def summary_row(c: Config, runs: dict[tuple[str, int], dict[str, object]]) -> st
 
 def paired_row(
     a: Config, b: Config, runs: dict[Config, dict[tuple[str, int], dict[str, object]]]
-) -> str:
+) -> tuple[list[str], float]:
+    """The row's cells and its J_10 Wilcoxon p (before the Holm column is put in)."""
     keys = sorted(set(runs[a]) & set(runs[b]))
     ja = np.stack([np.asarray(runs[a][k]["jaccard"]) for k in keys])
     jb = np.stack([np.asarray(runs[b][k]["jaccard"]) for k in keys])
@@ -91,11 +92,11 @@ def paired_row(
         lambda key: key[0],
     )
     assert scan is not None
-    return (
-        f"| {label(a)} - {label(b)} | {len(keys)} | {t_interval(d10).text()} | {p_value(d10)} | "
-        f"{np.mean(d10 > 1e-12):.0%} | {t_interval(d210).text()} | {p_value(d210)} | "
-        f"{scan.difference.n} | {scan.difference.text()} | {scan.p_value:.2g} |"
-    )
+    p10 = float(wilcoxon(d10).pvalue) if np.any(d10 != 0) else 1.0
+    cells = [f"{label(a)} - {label(b)}", str(len(keys)), t_interval(d10).text(), f"{p10:.2g}",
+             f"{np.mean(d10 > 1e-12):.0%}", t_interval(d210).text(), p_value(d210),
+             str(scan.difference.n), scan.difference.text(), f"{scan.p_value:.2g}"]  # fmt: skip
+    return cells, p10
 
 
 def main() -> None:
@@ -118,17 +119,18 @@ def main() -> None:
         print(summary_row(c, runs[c]))
     print()
     print(
-        "| paired on (scan, seed) | pairs | J_10 difference [95% CI] | p (Wilcoxon) | "
+        "| paired on (scan, seed) | pairs | J_10 difference [95% CI] | p (Wilcoxon) | Holm p | "
         "better in | gain over touches 2-10 difference | p | scans | J_10 difference by scan "
         "(its seeds' mean) | p |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     pairs = [(DEFAULT, OLD), (DEFAULT, FIXED), (DEFAULT, LEAST),
              (LEAST, ("line", "least-change", 0.0)), (FIXED, ("line", "least-change", 0.0)),
              (FIXED, ("target", "tempered", 0.0)), (("line", "least-change", 0.0), OLD)]  # fmt: skip
-    for a, b in pairs:
-        if a in runs and b in runs:
-            print(paired_row(a, b, runs))
+    made = [paired_row(a, b, runs) for a, b in pairs if a in runs and b in runs]
+    # J_10's p Holm-adjusted over this table's comparisons (a family-wise 5%)
+    for (cells, _), adjusted in zip(made, holm([p for _, p in made]), strict=True):
+        print("| " + " | ".join([*cells[:4], f"{adjusted:.2g}", *cells[4:]]) + " |")
     commits = sorted({str(r["commit"]) for rr in runs.values() for r in rr.values()})
     print(f"\nsource commits: {', '.join(commits)}")
     if args.csv is not None:
