@@ -60,3 +60,27 @@ def test_a_strip_from_files_refuses_a_run_its_files_do_not_rebuild(warped_run, t
     with pytest.raises(ResultsError, match=r"does not rebuild this run.*after touch 3"):
         strip_from_files(changed, tmp_path / "no.png")
     assert not (tmp_path / "no.png").exists()
+
+
+def test_a_warped_run_written_before_the_warp_column_is_replayed_the_same(warped_run, tmp_path):
+    # runs made before touches.csv had `warped_hypotheses` (the studies' folders of 2026-12-22)
+    # warped on every contact whose update ran; without that column the replay once applied
+    # no warp at all and gave other shapes without a word
+    import csv
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(warped_run, old)
+    with (old / "touches.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert any(r["warped_hypotheses"] for r in rows)
+    columns = [c for c in rows[0] if c != "warped_hypotheses"]
+    with (old / "touches.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    g = np.asarray(run_inputs(old).ground_truth)
+    s = json.loads((old / "summary.json").read_text())
+    assert [jaccard(p, g) for p in projected_shapes(old)] == s["jaccard"]
+    new_end = list(run_beliefs(warped_run))[-1].hypotheses
+    np.testing.assert_array_equal(list(run_beliefs(old))[-1].hypotheses, new_end)

@@ -75,7 +75,13 @@ def run_beliefs(
     keep = None if inputs.hidden is None else ~np.asarray(inputs.hidden, dtype=bool)
     mode = str(recorded.get("weights", "normalized"))
     contacts = [parse_vector(row["contact_voxel"], int) for row in rows]
-    warped = [sigma > 0.0 and bool(row.get("warped_hypotheses", "")) for row in rows]
+    if not rows or "warped_hypotheses" in rows[0]:
+        warped = [sigma > 0.0 and bool(row.get("warped_hypotheses", "")) for row in rows]
+    else:  # written before the column: a touch warped when its update ran on a contact
+        warped = [
+            sigma > 0.0 and contact is not None and float(row.get("update_s") or 0.0) > 0.0
+            for row, contact in zip(rows, contacts, strict=True)
+        ]
     approaches = []
     for row, contact, did in zip(rows, contacts, warped, strict=True):
         approach = parse_vector(row["approach"])

@@ -47,7 +47,10 @@ A run's folder holds (a stable contract; outside scripts read these):
     strategy's score of the chosen line (variance, bits, ...; NaN for random),
     ``warped_hypotheses`` how many hypotheses the touch's warp shifted (``--warp``; empty
     where nothing was warped: no contact, nothing new observed, or ``--warp 0``; the
-    touches with a value are the ones :func:`core.warp.replay_warps` replays). Floats are written with ``repr`` so they round-trip
+    touches with a value are the ones :func:`core.warp.replay_warps` replays; files written
+    before the column, 2026-12-22, warped on every contact whose update ran, ``update_s > 0``,
+    which :func:`core.experiments.replay.run_beliefs` uses for them). Floats are written with
+    ``repr`` so they round-trip
     exactly. Read them back with :func:`read_touches_csv` / :func:`parse_vector`.
 ``weights.npz``
     ``weights``: (K + 1, N) float64, the hypotheses' weights after each touch
