@@ -60,6 +60,13 @@ def test_a_strip_from_files_refuses_a_run_its_files_do_not_rebuild(warped_run, t
     with pytest.raises(ResultsError, match=r"does not rebuild this run.*after touch 3"):
         strip_from_files(changed, tmp_path / "no.png")
     assert not (tmp_path / "no.png").exists()
+    # the beliefs themselves are checked: touches 0-2 are given, touch 3 is refused
+    beliefs = run_beliefs(changed)
+    assert len([next(beliefs) for _ in range(3)]) == 3
+    with pytest.raises(ResultsError, match=r"does not rebuild this run.*after touch 3"):
+        next(beliefs)
+    with pytest.raises(ResultsError, match=r"after touch 3"):
+        projected_shapes(changed)
 
 
 def test_a_warped_run_written_before_the_warp_column_is_replayed_the_same(warped_run, tmp_path):

@@ -56,9 +56,15 @@ def run_beliefs(
 ) -> Iterator[Belief]:
     """The belief of the run in ``folder`` before its first touch, then after each touch
     (``K + 1`` of them). ``inputs``: :func:`run_inputs` of the folder, and ``rows``: its
-    ``touches.csv`` (:func:`core.experiments.results.read_csv`), when already read."""
+    ``touches.csv`` (:func:`core.experiments.results.read_csv`), when already read.
+
+    Each belief is checked before it is given: its projected shape's Jaccard must be the one
+    the run recorded after that touch (``summary.json``'s ``jaccard``), exactly, else a
+    one-line :class:`ResultsError` (a run today's code does not rebuild from its files is
+    never passed off as that run)."""
     path = Path(folder)
     recorded = recorded_config(path)
+    curve = [float(j) for j in read_summary(path).get("jaccard", [])]
     inputs = run_inputs(path) if inputs is None else inputs
     try:
         weights = np.load(path / WEIGHTS)["weights"]
@@ -88,14 +94,25 @@ def run_beliefs(
         if approach is None and did and contact is not None:
             raise ResultsError(f"{path / TOUCHES}: touch {row['touch']} has no approach")
         approaches.append(np.zeros(3) if approach is None else approach)
+    g = np.asarray(inputs.ground_truth, dtype=bool)
+
+    def checked(belief: Belief, t: int) -> Belief:
+        j = jaccard_index(belief.projected(), g)
+        if t < len(curve) and j != curve[t]:
+            raise ResultsError(
+                f"{path}: today's code does not rebuild this run from its files (the replayed "
+                f"Jaccard after touch {t} is {j:.6f}, the run recorded {curve[t]:.6f})"
+            )
+        return belief
+
     hypotheses = np.asarray(inputs.hypotheses, dtype=np.float32)
     belief = Belief(hypotheses, weights=weights[0], mode=mode)
-    yield belief
+    yield checked(belief, 0)
     touches = zip(contacts, approaches, warped, strict=True)
     replayed = warps_touch_by_touch(hypotheses, touches, sigma, cap, keep)
-    for (hypotheses, moved), w in zip(replayed, weights[1:], strict=True):
+    for t, ((hypotheses, moved), w) in enumerate(zip(replayed, weights[1:], strict=True), 1):
         belief = Belief(hypotheses, weights=w, mode=mode) if moved else belief.with_weights(w)
-        yield belief
+        yield checked(belief, t)
 
 
 def projected_shapes(folder: str | Path) -> list[NDArray[np.bool_]]:
@@ -114,17 +131,10 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
     beliefs = list(run_beliefs(folder, inputs, read))  # without the file: its own error
     rows = read or []
     shown = strip_touches(len(rows))
-    shapes = {t: beliefs[t].projected() for t in shown}
+    shapes = {t: beliefs[t].projected() for t in shown}  # run_beliefs checked each one
     summary = read_summary(folder)
     recorded_curve = [float(j) for j in summary["jaccard"]]
     g = np.asarray(inputs.ground_truth, dtype=bool)
-    for t, shape in shapes.items():  # the rebuilt beliefs must be the run's: else say so
-        if t < len(recorded_curve) and jaccard_index(shape, g) != recorded_curve[t]:
-            raise ResultsError(
-                f"{folder}: today's code does not rebuild this run from its files (the replayed "
-                f"Jaccard after touch {t} is {jaccard_index(shape, g):.6f}, the run recorded "
-                f"{recorded_curve[t]:.6f})"
-            )
     obs = np.load(folder / OBSERVATIONS)
     lines: dict[int, tuple[list[int], list[int] | None, bool]] = {}
     notes: dict[int, str] = {}
