@@ -567,3 +567,37 @@ def test_runs_of_another_touch_count_are_looked_at_in_their_own_group(tmp_path):
     assert any("(1 touches)" in name for name in groups)
     lowest = {look.group: look.run.object for look in named_runs(find_runs(tmp_path), lowest=1)}
     assert sorted(lowest.values()) == ["c", "d"]  # c is the 3-touch runs' lowest, not d
+
+
+def test_the_report_says_which_commits_and_versions_made_its_runs(tmp_path):
+    # one group of three runs: two from commit a, one from b (dirty); another group from a
+    versions_a = {"git_commit": "a" * 40, "numpy": "2.4.6", "scipy": "1.17.1"}
+    versions_b = {"git_commit": "b" * 40 + "+dirty", "numpy": "2.4.5", "scipy": "1.17.1"}
+    for obj, seed, versions in (("x", 0, versions_a), ("y", 0, versions_a), ("z", 0, versions_b)):
+        _write(tmp_path, f"v{obj}", obj, "ideal", "variance", seed, [0.3, 0.5],
+               extra={"versions": versions})  # fmt: skip
+        _write(tmp_path, f"r{obj}", obj, "ideal", "random", seed, [0.3, 0.4],
+               extra={"versions": versions_a})  # fmt: skip
+    write_report(tmp_path, plots=False)
+    md = (tmp_path / "report.md").read_text()
+    assert f"Source commits (runs): {'a' * 10}:5 {'b' * 10}+dirty:1." in md
+    assert "numpy 2.4.5 (1 run) / 2.4.6 (5 runs), scipy 1.17.1." in md
+    assert "**1 group(s) pool runs of more than one source commit**" in md
+    assert f"variance [target], ideal, normalized, step 1, thesis ({'a' * 10}:2 " in md
+    rows = {r["strategy"]: r for r in read_csv(tmp_path / "report.csv")}
+    assert rows["variance"]["source_commits"] == f"{'a' * 10}:2 {'b' * 10}+dirty:1"
+    assert rows["random"]["source_commits"] == f"{'a' * 10}:3"
+
+
+def test_runs_that_recorded_no_versions_are_unknown_not_dropped(tmp_path):
+    _write(tmp_path, "old", "x", "ideal", "variance", 0, [0.3, 0.5])  # no "versions"
+    write_report(tmp_path, plots=False)
+    md = (tmp_path / "report.md").read_text()
+    assert "Source commits (runs): unknown:1." in md and "Packages:" not in md
+    assert read_csv(tmp_path / "report.csv")[0]["source_commits"] == "unknown:1"
+    _write(tmp_path, "new", "y", "ideal", "variance", 0, [0.3, 0.5],
+           extra={"versions": {"git_commit": "c" * 40, "numpy": "2.4.6"}})  # fmt: skip
+    write_report(tmp_path, plots=False)
+    md = (tmp_path / "report.md").read_text()
+    assert "Packages: numpy 2.4.6 (1 run) / not recorded (1 run)." in md
+    assert "pool runs of more than one source commit" in md  # unknown and c: two

@@ -54,6 +54,7 @@ from core.experiments.labels import base_strategy, evidence_step_of, prior_of, s
 from core.experiments.look import Look, named_runs, run_groups, runs_to_look_at
 from core.experiments.plots import jaccard_plot, runs_plot
 from core.experiments.priors import priors_markdown
+from core.experiments.provenance import commits_cell, provenance_markdown
 from core.experiments.results import write_csv
 from core.experiments.stats import Interval, t_interval
 from core.experiments.summaries import RunSummary, find_runs
@@ -91,6 +92,7 @@ REPORT_COLUMNS: tuple[str, ...] = (
     "warp",
     "stalled_fraction",
     "median_rises",
+    "source_commits",
 )
 
 #: groups per picture of every run's curve (report_runs.png, report_runs_2.png, ...)
@@ -140,6 +142,8 @@ class GroupRow:
     stalled_fraction: float = float("nan")
     #: median over runs of the number of touches that raised the Jaccard
     median_rises: float = float("nan")
+    #: the group's runs by the source commit they recorded
+    commits: dict[str, int] = field(default_factory=dict)
 
     @property
     def touches(self) -> int:
@@ -223,6 +227,7 @@ def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
                 if k > 1
                 else float("nan"),
                 median_rises=float(np.median((np.diff(runs_j, axis=1) > 1e-12).sum(axis=1))),
+                commits=dict(Counter(r.commit for r in members)),
             )
         )
     order = _strategy_order()
@@ -382,6 +387,9 @@ def markdown(
     lines += paired_markdown(rows, comparisons)
     lines += priors_markdown(runs or [])
     lines += runs_to_look_at(runs or [], looks=looks)
+    named = {f"{r.strategy}, {r.probe}, {r.weights}, step {r.step_size:g}, {r.update}": r.commits
+             for r in rows}  # fmt: skip
+    lines += provenance_markdown(runs or [], named)
     objs = sorted({o for r in rows for o in r.objects})
     lines += [f"Objects ({len(objs)}): {', '.join(objs)}", ""]
     return "\n".join(lines)
@@ -415,6 +423,7 @@ def csv_rows(rows: list[GroupRow]) -> tuple[list[dict[str, Any]], list[str]]:
             "repeat_fraction": r.repeat_fraction,
             "stalled_fraction": r.stalled_fraction,
             "median_rises": r.median_rises,
+            "source_commits": commits_cell(r.commits),
             "best_single_mean": r.best_single_mean,
             "oracle_weights_mean": r.oracle_weights_mean,
         }

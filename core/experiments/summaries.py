@@ -12,6 +12,7 @@ from typing import Any
 from core.errors import ResultsError
 from core.experiments.config import DEFAULTS, PHYSICAL_ONLY, not_applicable_keys, note_value
 from core.experiments.labels import _repeats, prior_of, strategy_label
+from core.experiments.provenance import UNKNOWN
 from core.experiments.results import NON_RESULT_KEYS, compatible_value
 from core.prior.split import split_category
 
@@ -38,6 +39,10 @@ class RunSummary:
     #: the probe label an ideal run made the same way would have (what a physical set-up's
     #: runs are paired with; ``ideal`` unless the report's runs differ in other options)
     ideal_probe: str = "ideal"
+    #: the source commit the run recorded (``versions.git_commit``; ``unknown`` without it)
+    commit: str = UNKNOWN
+    #: the package versions it recorded (``versions`` without ``git_commit``)
+    versions: dict[str, str] = field(default_factory=dict)
 
     @property
     def unit(self) -> tuple[str, int]:
@@ -169,6 +174,8 @@ def _run_summary(path: Path, data: dict[str, Any], cfg: dict[str, Any]) -> RunSu
         raise ValueError(f"'jaccard' must be a list of numbers, got {jac!r}"[:160]) from None
     chamfer = _field(data, "chamfer_mm", list, []) or []
     outcomes = _field(data, "outcomes", dict, {}) or {}
+    versions = {str(k): str(v) for k, v in (_field(data, "versions", dict, {}) or {}).items()}
+    commit = versions.pop("git_commit", UNKNOWN) or UNKNOWN
     return RunSummary(
         folder=path.parent,
         object=str(cfg.get("object")),
@@ -187,6 +194,8 @@ def _run_summary(path: Path, data: dict[str, Any], cfg: dict[str, Any]) -> RunSu
         config=dict(cfg),
         prior=prior_of(strategy_label(cfg)),
         category=_category(data, str(cfg.get("object"))),
+        commit=commit,
+        versions=versions,
     )
 
 
