@@ -25,7 +25,7 @@ from scipy import stats
 
 from core.experiments.labels import strategy_label
 from core.experiments.results import write_csv
-from core.experiments.stats import t_interval
+from core.experiments.stats import holm, t_interval
 
 
 def interval(x: np.ndarray) -> str:
@@ -100,9 +100,10 @@ def main() -> None:
             f"| {np.median(eff) if eff else float('nan'):.0f} |"
         )
     print()
-    print("| weights | comparison | pairs | gain difference [95% CI] | Wilcoxon p "
+    print("| weights | comparison | pairs | gain difference [95% CI] | Wilcoxon p | Holm p "
           "| J_K - J_1 difference | p |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
+    made: list[tuple[list[str], float]] = []
     for (weights, strategy), runs in sorted(groups.items()):
         others = []
         if strategy != args.baseline and (weights, args.baseline) in groups:
@@ -126,10 +127,12 @@ def main() -> None:
             ])  # fmt: skip
             p_all = stats.wilcoxon(d_all).pvalue if np.any(d_all != 0) else 1.0
             p_late = stats.wilcoxon(d_late).pvalue if np.any(d_late != 0) else 1.0
-            print(
-                f"| {weights} | {strategy} - {other} | {len(common)} | {interval(d_all)} "
-                f"| {p_all:.2g} | {interval(d_late)} | {p_late:.2g} |"
-            )
+            cells = [weights, f"{strategy} - {other}", str(len(common)), interval(d_all),
+                     f"{p_all:.2g}", interval(d_late), f"{p_late:.2g}"]  # fmt: skip
+            made.append((cells, float(p_all)))
+    # the gain's p Holm-adjusted over this table's comparisons (a family-wise 5%)
+    for (cells, _), adjusted in zip(made, holm([p for _, p in made]), strict=True):
+        print("| " + " | ".join([*cells[:5], f"{adjusted:.2g}", *cells[5:]]) + " |")
 
 
 if __name__ == "__main__":
