@@ -589,6 +589,22 @@ def test_the_report_says_which_commits_and_versions_made_its_runs(tmp_path):
     assert rows["random"]["source_commits"] == f"{'a' * 10}:3"
 
 
+def test_the_report_command_warns_of_a_group_of_two_commits(tmp_path, capsys):
+    from core.cli import main
+
+    versions = [{"git_commit": "a" * 40}, {"git_commit": "b" * 40}]
+    for k, obj in enumerate(("x", "y")):
+        _write(tmp_path / "one", f"v{obj}", obj, "ideal", "variance", 0, [0.3, 0.5],
+               extra={"versions": versions[0]})  # fmt: skip
+        _write(tmp_path / "two", f"v{obj}", obj, "ideal", "variance", 0, [0.3, 0.5],
+               extra={"versions": versions[k]})  # fmt: skip
+    assert main(["report", str(tmp_path / "one"), "--no-plots"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert main(["report", str(tmp_path / "two"), "--no-plots"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "1 group(s) pool runs of more than one source commit" in err[0]
+
+
 def test_runs_that_recorded_no_versions_are_unknown_not_dropped(tmp_path):
     _write(tmp_path, "old", "x", "ideal", "variance", 0, [0.3, 0.5])  # no "versions"
     write_report(tmp_path, plots=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from core.commands.common import out_folder
 
@@ -60,6 +61,11 @@ def main(args: argparse.Namespace) -> int:
             f"{args.dir}: cannot write the report there ({exc.strerror or exc})"
         ) from None
     print(f"report: {len(rows)} groups from {args.dir}; wrote {', '.join(str(f) for f in files)}")
+    mixed = [r for r in rows if len(r.commits) > 1]
+    if mixed:  # said where it is seen, not only at the end of report.md
+        print(f"tactile-glances report: warning: {len(mixed)} group(s) pool runs of more than one "
+              "source commit, so their numbers may mix two versions of the code (report.md, "
+              "'How these runs were made')", file=sys.stderr)  # fmt: skip
     if looks is not None and getattr(args, "from_files", False):
         from core.experiments.redraw import draw_looks_from_files
 
