@@ -45,22 +45,33 @@ class Look:
     touch: int
 
 
-def run_groups(runs: Sequence[RunSummary]) -> dict[str, list[RunSummary]]:
-    """The runs by group (weights, step size, update, strategy, probe), named
-    ``"strategy, probe, weights, step S, update"``, in the order they first appear. Runs with
-    another number of touches than most are their own group (``"strategy (K touches)"``), as
-    in the report's tables: a 10-touch run's gain is not compared with a 20-touch run's."""
+#: a group of runs: (probe, weights, step size, strategy label, update)
+GroupKey = tuple[str, str, float, str, str]
+
+
+def keyed_groups(runs: Sequence[RunSummary]) -> dict[GroupKey, list[RunSummary]]:
+    """The runs by :data:`GroupKey`, in the order the groups first appear. Runs with another
+    number of touches than most are their own group (strategy label ``"strategy (K
+    touches)"``): a 10-touch run's gain is not compared with a 20-touch run's."""
     counts = Counter(len(r.jaccard) - 1 for r in runs)
     usual = counts.most_common(1)[0][0] if counts else 0
-    groups: dict[tuple[str, float, str, str, str], list[RunSummary]] = defaultdict(list)
+    groups: dict[GroupKey, list[RunSummary]] = defaultdict(list)
     for r in runs:
         t = len(r.jaccard) - 1
         strategy = r.strategy if t == usual else f"{r.strategy} ({t} touches)"
-        groups[(r.weights, r.step_size, r.update, strategy, r.probe)].append(r)
-    return {
-        f"{strategy}, {probe}, {weights}, step {step:g}, {update}": members
-        for (weights, step, update, strategy, probe), members in groups.items()
-    }
+        groups[(r.probe, r.weights, r.step_size, strategy, r.update)].append(r)
+    return dict(groups)
+
+
+def group_name(key: GroupKey) -> str:
+    """A group's name, ``"strategy, probe, weights, step S, update"``."""
+    probe, weights, step, strategy, update = key
+    return f"{strategy}, {probe}, {weights}, step {step:g}, {update}"
+
+
+def run_groups(runs: Sequence[RunSummary]) -> dict[str, list[RunSummary]]:
+    """:func:`keyed_groups` by :func:`group_name`, as the report's tables group them."""
+    return {group_name(key): members for key, members in keyed_groups(runs).items()}
 
 
 def named_runs(runs: Sequence[RunSummary], *, lowest: int = LOWEST) -> list[Look]:
@@ -119,4 +130,15 @@ def runs_to_look_at(
     return lines
 
 
-__all__ = ["DROP", "LOWEST", "Look", "largest_drop", "named_runs", "run_groups", "runs_to_look_at"]
+__all__ = [
+    "DROP",
+    "LOWEST",
+    "GroupKey",
+    "Look",
+    "group_name",
+    "keyed_groups",
+    "largest_drop",
+    "named_runs",
+    "run_groups",
+    "runs_to_look_at",
+]

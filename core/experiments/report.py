@@ -51,7 +51,14 @@ from core.experiments.comparisons import (
 )
 from core.experiments.config import options_note
 from core.experiments.labels import base_strategy, evidence_step_of, prior_of, score_of, warp_of
-from core.experiments.look import Look, named_runs, run_groups, runs_to_look_at
+from core.experiments.look import (
+    Look,
+    group_name,
+    keyed_groups,
+    named_runs,
+    run_groups,
+    runs_to_look_at,
+)
 from core.experiments.plots import jaccard_plot, runs_plot
 from core.experiments.priors import priors_markdown
 from core.experiments.provenance import commits_cell, provenance_markdown
@@ -152,15 +159,9 @@ class GroupRow:
 
 def group_rows(runs: list[RunSummary]) -> list[GroupRow]:
     """Aggregate runs into table rows (see the module docstring for the statistics)."""
-    groups: dict[tuple, list[RunSummary]] = defaultdict(list)
-    counts = Counter(len(r.jaccard) - 1 for r in runs)
-    usual = counts.most_common(1)[0][0] if counts else 0
-    for r in runs:  # runs with other touch counts are never pooled: their own group
-        t = len(r.jaccard) - 1
-        label = r.strategy if t == usual else f"{r.strategy} ({t} touches)"
-        groups[(r.probe, r.weights, r.step_size, label, r.update)].append(r)
     rows = []
-    for (probe, weights, step, strategy, update), members in groups.items():
+    # runs with other touch counts are never pooled: their own group
+    for (probe, weights, step, strategy, update), members in keyed_groups(runs).items():
         k = min(len(r.jaccard) for r in members)
         by_obj: dict[str, list[RunSummary]] = defaultdict(list)
         for r in members:
@@ -387,7 +388,7 @@ def markdown(
     lines += paired_markdown(rows, comparisons)
     lines += priors_markdown(runs or [])
     lines += runs_to_look_at(runs or [], looks=looks)
-    named = {f"{r.strategy}, {r.probe}, {r.weights}, step {r.step_size:g}, {r.update}": r.commits
+    named = {group_name((r.probe, r.weights, r.step_size, r.strategy, r.update)): r.commits
              for r in rows}  # fmt: skip
     lines += provenance_markdown(runs or [], named)
     objs = sorted({o for r in rows for o in r.objects})

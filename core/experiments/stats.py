@@ -67,13 +67,9 @@ class Paired:
 
 
 def paired(a: Mapping[K, float], b: Mapping[K, float]) -> Paired | None:
-    """Paired comparison of ``a`` and ``b`` (``None`` without a common unit)."""
-    common = [k for k in a if k in b and np.isfinite(a[k]) and np.isfinite(b[k])]
-    if not common:
-        return None
-    d = np.array([a[k] - b[k] for k in common], dtype=np.float64)
-    p = float(stats.wilcoxon(d).pvalue) if np.any(d != 0) and d.size > 1 else 1.0
-    return Paired(t_interval(d), p)
+    """Paired comparison of ``a`` and ``b`` (``None`` without a common unit): each unit its
+    own cluster of :func:`paired_by_cluster` (the mean of one difference is that difference)."""
+    return paired_by_cluster(a, b, lambda key: key)
 
 
 def paired_by_cluster(
