@@ -54,7 +54,7 @@ def main() -> None:
     inputs = run_inputs(args.folder)
     g = np.asarray(inputs.ground_truth, dtype=bool)
     rows = read_csv(args.folder / TOUCHES)
-    beliefs = list(run_beliefs(args.folder, inputs))
+    beliefs = list(run_beliefs(args.folder, inputs, rows))  # touches.csv read once
     cav = cavity_of(g) if args.cavity else None
     obs = np.load(args.folder / OBSERVATIONS)  # every touch's path voxels, read once
     if cav is not None:
