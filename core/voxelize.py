@@ -31,6 +31,9 @@ from core.grid import Grid
 _COLUMN_JITTER = np.array([0.7548776662e-6, 0.5698402910e-6])  # voxels; irrational-ish, tiny
 _BOUNDARY_EPS = 1e-6  # voxels
 _SAMPLES_PER_VOXEL = 3.0  # surface samples per voxel edge (spacing < pitch / 3)
+#: a triangle longer than this many grid widths is split (and its parts outside the grid
+#: dropped) before it is sampled, so the work is bounded by the grid, not by the mesh
+_SPLIT_GRID_WIDTHS = 8.0
 
 
 def ground_truth_voxels(mesh, grid: Grid) -> NDArray[np.bool_]:
@@ -97,8 +100,31 @@ def _inside(tri: NDArray[np.float64], shape: tuple[int, int, int]) -> NDArray[np
     return np.cumsum(delta, axis=2)[:, :, :nz] > 0
 
 
+def _split_to_grid(tri: NDArray[np.float64], shape: tuple[int, int, int]) -> NDArray[np.float64]:
+    """``tri`` (F, 3, 3) with every triangle longer than ``_SPLIT_GRID_WIDTHS`` grid widths
+    split into four at its edge midpoints, repeatedly, and the parts whose bounding box
+    misses the grid dropped: the same surface inside the grid, with at most a few hundred
+    samples per edge whatever the mesh's size (a mesh in millimetres read as metres)."""
+    limit = _SPLIT_GRID_WIDTHS * float(max(shape))
+    upper = np.asarray(shape, dtype=np.float64)
+    keep = []
+    while tri.size:
+        longest = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+        big = longest > limit
+        keep.append(tri[~big])
+        tri = tri[big]
+        tri = tri[np.all((tri.min(axis=1) <= upper + 1.0) & (tri.max(axis=1) >= -1.0), axis=1)]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        tri = np.concatenate(
+            [np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))]
+        )
+    return np.concatenate(keep)
+
+
 def _surface(tri: NDArray[np.float64], shape: tuple[int, int, int]) -> NDArray[np.bool_]:
     out = np.zeros(shape, dtype=bool)
+    tri = _split_to_grid(tri, shape)
     edges = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]], axis=1)
     longest = np.linalg.norm(edges, axis=2).max(axis=1)
     subdiv = np.maximum(np.ceil(longest * _SAMPLES_PER_VOXEL).astype(np.int64), 1)

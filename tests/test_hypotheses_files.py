@@ -100,6 +100,27 @@ def test_grid_mismatch(tmp_path):
         load_hypotheses(tmp_path / "neg.npz")
 
 
+@pytest.mark.parametrize(
+    ("key", "value", "held"),
+    [
+        ("pitch", np.array("abc"), "<U3"),
+        ("pitch", np.complex128(0.01 + 1j), "complex128"),  # not silently 0.01
+        ("origin", np.array(["0", "0", "0"]), "<U1"),
+        ("view_occupied", np.full(G.shape, "x"), "<U1"),
+    ],
+)
+def test_a_grid_or_view_that_holds_no_numbers_is_a_one_line_error(tmp_path, key, value, held):
+    members = {"hypotheses": _h(), "origin": np.zeros(3), "pitch": 0.01, key: value}
+    np.savez(tmp_path / "text.npz", **members)
+    with pytest.raises(HypothesisError) as e:
+        load_hypotheses(tmp_path / "text.npz")
+    assert str(
+        e.value
+    ) == f"{tmp_path / 'text.npz'}: {key} holds {held} values, expected numbers " + (
+        "() metres" if key == "pitch" else "(3,) metres" if key == "origin" else "(R, R, R) bool"
+    )
+
+
 def test_pickled_object_arrays_are_a_one_line_error(tmp_path):
     objects = np.empty(2, dtype=object)
     objects[:] = [np.zeros((2, 2, 2)), "not a hypothesis"]

@@ -75,6 +75,20 @@ def test_mesh_partly_outside_the_grid_is_clipped():
     assert gt.sum() == 5 * 5 * 5
 
 
+def test_a_mesh_a_million_times_the_grid_is_voxelised_inside_the_grid():
+    # a box whose top face (z = 4.5, mid-layer 4) spans 2e6 voxels: sampling each face
+    # whole needed a lattice of 1e13 points (it ran out of memory); split to the grid,
+    # the known answer: layers 0-3 inside, layer 4 cut by the face, nothing above
+    g = unit_grid(10)
+    box = trimesh.creation.box(bounds=[[-1e6, -1e6, -1e6], [1e6, 1e6, 4.5]])
+    expected = np.zeros(g.shape, bool)
+    expected[:, :, :5] = True
+    assert np.array_equal(ground_truth_voxels(box, g), expected)
+    surface = np.zeros(g.shape, bool)
+    surface[:, :, 4] = True
+    assert np.array_equal(surface_voxels(box, g), surface)
+
+
 def test_ycb_bowl_thin_walls(shared_objects):
     from core.objects import load_mesh
 

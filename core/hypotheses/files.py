@@ -162,8 +162,8 @@ def load_hypotheses(path: str | os.PathLike[str], grid: Grid | None = None) -> H
                     f"{p}: missing key(s) {', '.join(missing)} (has {', '.join(data.files)})"
                 )
             h = _member(data, "hypotheses", p, "(N, R, R, R) in [0, 1]")
-            origin = np.asarray(_member(data, "origin", p, "(3,)"), dtype=float).reshape(-1)
-            pitch = np.asarray(_member(data, "pitch", p, "()"), dtype=float).reshape(-1)
+            origin = _numbers(data, "origin", p, "(3,) metres").reshape(-1)
+            pitch = _numbers(data, "pitch", p, "() metres").reshape(-1)
             if origin.shape != (3,) or pitch.shape != (1,):
                 raise HypothesisError(
                     f"{p}: origin must have 3 values and pitch 1, got {origin.shape}, {pitch.shape}"
@@ -171,13 +171,17 @@ def load_hypotheses(path: str | os.PathLike[str], grid: Grid | None = None) -> H
             if h.ndim != 4:
                 raise HypothesisError(f"{p}: hypotheses must be (N, R, R, R), got shape {h.shape}")
             try:
-                file_grid = Grid(tuple(h.shape[1:]), tuple(origin), float(pitch[0]))
+                file_grid = Grid(
+                    tuple(h.shape[1:]),
+                    (float(origin[0]), float(origin[1]), float(origin[2])),
+                    float(pitch[0]),
+                )
             except GridError as exc:
                 raise GridError(f"{p}: {exc}") from exc
             if "view_occupied" in data.files:
-                occ = np.asarray(_member(data, "view_occupied", p, "(R, R, R)"), dtype=bool)
+                occ = _numbers(data, "view_occupied", p, "(R, R, R) bool").astype(bool)
             if "view_free" in data.files:
-                free = np.asarray(_member(data, "view_free", p, "(R, R, R)"), dtype=bool)
+                free = _numbers(data, "view_free", p, "(R, R, R) bool").astype(bool)
         if grid is not None and not file_grid.is_close(grid):
             raise GridError(
                 f"{p}: hypotheses live on grid shape {file_grid.shape} origin "
@@ -189,6 +193,15 @@ def load_hypotheses(path: str | os.PathLike[str], grid: Grid | None = None) -> H
         if mask is not None and mask.shape != file_grid.shape:
             raise HypothesisError(f"{p}: {name} has shape {mask.shape}, expected {file_grid.shape}")
     return HypothesisSet(h.astype(np.float32, copy=False), file_grid, occ, free, p)
+
+
+def _numbers(data: Any, key: str, path: Path, shape: str) -> NDArray[np.float64]:
+    """Member ``key`` of an open ``.npz`` as float64, else a one-line HypothesisError naming
+    the file, the key and what it holds (text, say, where numbers were expected)."""
+    a = _member(data, key, path, shape)
+    if a.dtype.kind not in "biuf":  # bool, integers, floats: not text, complex or dates
+        raise HypothesisError(f"{path}: {key} holds {a.dtype} values, expected numbers {shape}")
+    return a.astype(np.float64)
 
 
 def _member(data: Any, key: str, path: Path, shape: str) -> NDArray[Any]:
