@@ -107,6 +107,24 @@ def test_config_like_reads_what_an_old_run_meant(plain_run, tmp_path):
         config_like(tmp_path / "missing")
 
 
+def test_an_ideal_run_from_before_the_fingertips_speed_option_runs_again(plain_run, tmp_path):
+    # without approach_speed / waypoint_spacing a run meant the fingertip's old motion
+    # (LEGACY_VALUES); on the ideal probe that motion is unused, and read as an option set
+    # away from its default it made `--like` refuse the run as "options it would ignore"
+    old = tmp_path / "old"
+    old.mkdir()
+    s = _summary(plain_run)
+    for key in ("approach_speed", "waypoint_spacing"):
+        s["config"].pop(key)
+    (old / "summary.json").write_text(json.dumps(s))
+    again = tmp_path / "again"
+    assert main(["run", "--like", str(old), "--no-plots", "--out", str(again)]) == 0
+    assert _summary(again)["jaccard"] == _summary(plain_run)["jaccard"]
+    physical = dict(s, config=dict(s["config"], probe="physical"))
+    (old / "summary.json").write_text(json.dumps(physical))
+    assert config_like(old).physical.approach_speed == 0.04  # what its absence meant there
+
+
 def test_a_run_made_like_one_whose_curve_it_does_not_repeat_says_so(plain_run, tmp_path, capsys):
     import shutil
 

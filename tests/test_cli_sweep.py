@@ -188,6 +188,25 @@ def test_a_failed_run_does_not_stop_the_sweep(tmp_path, capsys):
     assert (foreign / "summary.json").read_text() == text
 
 
+@pytest.mark.parametrize("text", ['{"config": 3}', "[1, 2]", "null", '{"jaccard'])
+def test_a_summary_that_is_not_a_runs_fails_its_run_only_and_is_kept(text, tmp_path, capsys):
+    from core.experiments.config import RunConfig
+    from core.experiments.sweep import run_folder
+
+    root = tmp_path / "s"
+    grid = ["--objects", "box", "--strategies", "entropy", "--resolution", "16", "--n", "10",
+            "--touches", "1", "--no-plots", "--no-bounds", "--no-progress", "--workers", "1"]  # fmt: skip
+    cfg = RunConfig(object="box", strategy="entropy", resolution=16, n=10, touches=1,
+                    plots=False, bounds=False)  # fmt: skip
+    folder = run_folder(root, cfg)
+    folder.mkdir(parents=True)
+    (folder / "summary.json").write_text(text)  # '{"config": 3}' was a TypeError traceback
+    assert main(["sweep", *grid, "--out", str(root)]) == 1
+    assert "move it away to run it again" in read_csv(root / "runs.csv")[0]["error"]
+    assert "moved away first" in capsys.readouterr().err
+    assert (folder / "summary.json").read_text() == text
+
+
 def test_sweep_config_file_fills_options_the_command_line_does_not_give(tmp_path, capsys):
     cfg = tmp_path / "study.toml"
     cfg.write_text(

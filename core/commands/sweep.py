@@ -175,7 +175,8 @@ def main(args: argparse.Namespace) -> int:
     if res.failed:
         print(
             f"tactile-glances sweep: {res.failed} run(s) failed (see the error column of "
-            f"{res.root / 'runs.csv'}); start the sweep again to retry them",
+            f"{res.root / 'runs.csv'}); start the sweep again to retry them (a folder it "
+            "refused to overwrite must be moved away first)",
             file=sys.stderr,
         )
         return 1

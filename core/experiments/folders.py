@@ -142,10 +142,13 @@ def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = Fa
             existing = json.loads(path.read_text()).get("config")
         except (OSError, ValueError, AttributeError) as exc:
             raise ResultsError(
-                f"{path}: unreadable results file ({exc}); not overwriting {folder}"
+                f"{path}: unreadable results file ({exc}); not overwriting {folder} "
+                "(move it away to run it again)"
             ) from exc
         if not isinstance(existing, dict):
-            raise ResultsError(f"{path}: has no 'config'; not overwriting {folder}")
+            raise ResultsError(
+                f"{path}: has no 'config'; not overwriting {folder} (move it away to run it again)"
+            )
         diff = config_diff(existing, config)
         if diff:
             shown = ", ".join(

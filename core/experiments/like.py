@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ConfigError
-from core.experiments.config import RunConfig
-from core.experiments.results import read_summary, with_compatible_defaults
+from core.experiments.config import DEFAULTS, RunConfig
+from core.experiments.results import PHYSICAL_ONLY_KEYS, read_summary, with_compatible_defaults
 
 #: what ``summary.json`` records about the run's input files, checked by :func:`check_same_inputs`
 INPUT_DIGESTS = ("object_sha256", "hypotheses_sha256")
@@ -60,7 +60,13 @@ def config_like(
     e.g. the options given on the command line) applied; pictures on unless ``changes`` says
     ``plots``. Unknown recorded keys (resolved extras such as ``command``) are left out.
     ``recorded``: the folder's :func:`recorded_config` when already read."""
-    recorded = with_compatible_defaults(recorded_config(folder) if recorded is None else recorded)
+    given = recorded_config(folder) if recorded is None else recorded
+    recorded = with_compatible_defaults(given)
+    if recorded.get("probe") != "physical":
+        # an ideal run from before a physical-only option: what its absence meant (a legacy
+        # value) did not touch this run, and would read as an option set that it ignores
+        for key in PHYSICAL_ONLY_KEYS - set(given):
+            recorded[key] = DEFAULTS[key]
     if recorded.get("mesh"):  # a mesh run records the mesh's name as its object too
         recorded["object"] = None
     merged = {"plots": True, **dict(changes or {})}

@@ -143,6 +143,8 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
         existing = summary.get("config", {})
     except (OSError, ValueError, AttributeError):
         return False
+    if not isinstance(existing, dict):  # not a run's summary: the run refuses the folder
+        return False
     if config.bounds and not summary.get("upper_bounds"):
         return False  # run with --no-bounds: done again to fill them in
     want = _key_dict(config)
