@@ -21,12 +21,14 @@ whatever today's code would do). The beliefs are rebuilt bit for bit
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
 from core.audit import effective_hypotheses
+from core.errors import TactileGlancesError
 from core.experiments.replay import run_beliefs, run_inputs, strip_from_files
 from core.experiments.results import OBSERVATIONS, TOUCHES, parse_vector, read_csv
 from core.metrics import jaccard
@@ -96,4 +98,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except TactileGlancesError as exc:  # a folder that is not a readable run: one line
+        sys.exit(f"look_at_run: error: {exc}")

@@ -91,3 +91,50 @@ def test_a_warped_run_written_before_the_warp_column_is_replayed_the_same(warped
     assert [jaccard(p, g) for p in projected_shapes(old)] == s["jaccard"]
     new_end = list(run_beliefs(warped_run))[-1].hypotheses
     np.testing.assert_array_equal(list(run_beliefs(old))[-1].hypotheses, new_end)
+
+
+def _spoil(name, how, folder):
+    path = folder / name
+    if how == "bytes":
+        path.write_bytes(b"\x00\xff not a results file")
+    elif how == "missing":
+        path.unlink()
+    elif how == "npy":
+        np.save(folder / "x.npy", np.zeros(3))
+        (folder / "x.npy").rename(path)
+    elif how == "no key":
+        np.savez(path, other=np.zeros(3))
+    elif how == "short row":
+        lines = path.read_text().splitlines()
+        path.write_text("\n".join([*lines[:2], "1,2", *lines[3:]]) + "\n")
+    elif how == "renamed column":
+        path.write_text(path.read_text().replace("contact_voxel", "contact", 1))
+
+
+@pytest.mark.parametrize(
+    ("name", "how", "said"),
+    [
+        ("touches.csv", "bytes", r"touches.csv: unreadable results file \('utf-8' codec"),
+        ("touches.csv", "short row", r"touches.csv: row 3 has 2 cells, expected \d+$"),
+        ("touches.csv", "renamed column", r"touches.csv: no column contact_voxel"),
+        ("weights.npz", "bytes", r"weights.npz: unreadable weights \(not an .npz file\)$"),
+        ("weights.npz", "missing", r"weights.npz: no such file \(the run's weights\)$"),
+        ("weights.npz", "npy", r"weights.npz: unreadable weights \(an .npy array, not an .npz\)"),
+        ("weights.npz", "no key", r"weights.npz: unreadable weights \(no weights in it\)$"),
+        ("observations.npz", "bytes", r"observations.npz: unreadable observations \(not an"),
+        ("observations.npz", "no key", r"observations.npz: unreadable observations \(no path_"),
+    ],
+)
+def test_a_spoilt_run_file_is_one_line_naming_it(warped_run, tmp_path, name, how, said):
+    # each was a traceback (UnicodeDecodeError, AttributeError, numpy's "pickled data"
+    # advice) from report --looks --from-files and bench/look_at_run.py
+    import shutil
+
+    from core.experiments.replay import strip_from_files
+
+    spoilt = tmp_path / "spoilt"
+    shutil.copytree(warped_run, spoilt)
+    _spoil(name, how, spoilt)
+    with pytest.raises(ResultsError, match=said) as e:
+        strip_from_files(spoilt, tmp_path / "no.png")
+    assert "\n" not in str(e.value) and not (tmp_path / "no.png").exists()

@@ -49,6 +49,31 @@ def run_inputs(folder: str | Path) -> Inputs:
     return run_resolver(folder, {"plots": False}).inputs()
 
 
+def _arrays(path: Path, keys: tuple[str, ...], what: str) -> dict[str, NDArray[Any]]:
+    """The arrays ``keys`` of the ``.npz`` file ``path``, else a one-line ResultsError naming
+    the file and what is wrong with it (missing, not an ``.npz``, a key absent)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in keys if k not in data.files]
+            if missing:
+                raise ResultsError(f"{path}: unreadable {what} (no {', '.join(missing)} in it)")
+            return {k: np.asarray(data[k]) for k in keys}
+    except FileNotFoundError:
+        raise ResultsError(f"{path}: no such file (the run's {what})") from None
+    except (OSError, ValueError, EOFError) as exc:  # not a zip: numpy says "pickled data"
+        why = "not an .npz file" if "pickled" in str(exc) else str(exc)
+        raise ResultsError(f"{path}: unreadable {what} ({why})") from None
+    except TypeError:  # a .npy array, not an .npz archive: no context manager
+        raise ResultsError(f"{path}: unreadable {what} (an .npy array, not an .npz)") from None
+
+
+def _need_columns(rows: list[dict[str, str]], path: Path, names: tuple[str, ...]) -> None:
+    """A one-line ResultsError when ``rows`` (of ``path``) lack one of the columns ``names``."""
+    missing = [n for n in names if rows and n not in rows[0]]
+    if missing:
+        raise ResultsError(f"{path}: no column {', '.join(missing)} (not a run's touches.csv?)")
+
+
 def run_beliefs(
     folder: str | Path,
     inputs: Inputs | None = None,
@@ -66,12 +91,10 @@ def run_beliefs(
     recorded = recorded_config(path)
     curve = [float(j) for j in read_summary(path).get("jaccard", [])]
     inputs = run_inputs(path) if inputs is None else inputs
-    try:
-        weights = np.load(path / WEIGHTS)["weights"]
-    except (OSError, KeyError, ValueError) as exc:
-        raise ResultsError(f"{path / WEIGHTS}: unreadable weights ({exc})") from None
+    weights = _arrays(path / WEIGHTS, ("weights",), "weights")["weights"]
     if rows is None:
         rows = read_csv(path / TOUCHES) if weights.shape[0] > 1 else []
+    _need_columns(rows, path / TOUCHES, ("touch", "contact_voxel", "approach"))
     if weights.ndim != 2 or weights.shape[0] != len(rows) + 1:
         raise ResultsError(
             f"{path}: {weights.shape[0]} rows of weights for {len(rows)} touches, expected one "
@@ -135,7 +158,8 @@ def strip_from_files(folder: str | Path, path: str | Path) -> Path:
     summary = read_summary(folder)
     recorded_curve = [float(j) for j in summary["jaccard"]]
     g = np.asarray(inputs.ground_truth, dtype=bool)
-    obs = np.load(folder / OBSERVATIONS)
+    obs = _arrays(folder / OBSERVATIONS, ("path_offsets", "path_voxels"), "observations")
+    _need_columns(rows, folder / TOUCHES, ("start",))
     lines: dict[int, tuple[list[int], list[int] | None, bool]] = {}
     notes: dict[int, str] = {}
     for t, row in enumerate(rows, start=1):

@@ -329,8 +329,19 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
     path = Path(path)
     if not path.is_file():
         raise ResultsError(f"{path}: no such results file")
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))
+    try:
+        with path.open(newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            width = len(reader.fieldnames or [])
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ResultsError(f"{path}: unreadable results file ({exc})") from None
+    for line, row in enumerate(rows, start=2):
+        extra = row.pop(None, None)
+        cells = sum(v is not None for v in row.values()) + len(extra or [])
+        if cells != width:  # a cut or edited file: never read as empty cells
+            raise ResultsError(f"{path}: row {line} has {cells} cells, expected {width}")
+    return rows
 
 
 read_touches_csv = read_csv
