@@ -139,3 +139,34 @@ def test_an_unknown_source_is_one_line():
 
     with pytest.raises(ConfigError, match="unknown data source 'foo:1'"):
         make_pair(DataItem("foo:1", 0, 0.0))
+
+
+def test_prior_split_never_overwrites_what_is_not_this_split(tmp_path, capsys):
+    from core.cli import main
+
+    mine = tmp_path / "notes.txt"
+    mine.write_text("keep me")
+    assert main(["prior", "split", "--out", str(mine)]) == 2
+    assert "holds a file that is not a split; not overwriting it" in capsys.readouterr().err
+    assert mine.read_text() == "keep me"
+    path = tmp_path / "split.json"
+    assert main(["prior", "split", "--out", str(path)]) == 0
+    first = path.read_bytes()
+    assert main(["prior", "split", "--out", str(path)]) == 0  # the same split again: fine
+    assert path.read_bytes() == first
+    assert main(["prior", "split", "--seed", "4", "--out", str(path)]) == 2
+    assert "holds another split (seed 0)" in capsys.readouterr().err
+    assert path.read_bytes() == first
+    assert main(["prior", "split", "--seed", "-3", "--out", str(tmp_path / "x.json")]) == 2
+    assert "--seed: got -3, expected an integer >= 0" in capsys.readouterr().err
+
+
+def test_a_prior_config_with_keys_it_does_not_know_is_refused(tmp_path, capsys):
+    # a sweep's config passed to `prior data` made training data on the default settings
+    from core.cli import main
+
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('objects = ["mug"]\nseeds = [0]\n')
+    assert main(["prior", "data", "--config", str(sweep), "--limit", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown key 'objects'; a prior config has out, data, net, train, sampling" in err

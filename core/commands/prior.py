@@ -54,10 +54,17 @@ def main(args: argparse.Namespace) -> int:
     from core.prior.split import load_split, make_split, split_path
 
     if args.action == "split":
-        from core.io import atomic_write_json
+        from pathlib import Path
 
+        from core.errors import ConfigError
+        from core.io import atomic_write_json
+        from core.prior.split import check_split_target
+
+        if args.seed < 0:
+            raise ConfigError(f"--seed: got {args.seed}, expected an integer >= 0")
         split = make_split(ycb_names(), seed=args.seed)
-        path = args.out or split_path()
+        path = Path(args.out) if args.out else split_path()
+        check_split_target(path, split)  # never over a file that is not this split
         atomic_write_json(path, split.to_dict())
         print(f"{path}: {len(split.training_models)} training models, "
               f"{len(split.holdout_models)} holdout models")  # fmt: skip

@@ -24,6 +24,10 @@ class PriorConfig:
     sampling: SamplingConfig = SamplingConfig()
 
 
+#: what a prior config holds at its top level
+TOP_LEVEL_KEYS = ("out", "data", "net", "train", "sampling")
+
+
 def _table(d: dict, key: str, cls: type, label: str) -> Any:
     table = d.get(key, {})
     if not isinstance(table, dict):
@@ -49,6 +53,11 @@ def load_config(path: str | Path) -> PriorConfig:
         raise ConfigError(f"{label}: no such config file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{label}: not a readable TOML file ({exc})") from None
+    unknown = sorted(set(d) - set(TOP_LEVEL_KEYS))
+    if unknown:  # a sweep's config, say: never trained on its defaults instead
+        raise ConfigError(
+            f"{label}: unknown key {unknown[0]!r}; a prior config has {', '.join(TOP_LEVEL_KEYS)}"
+        )
     train = _table(d, "train", TrainConfig, label)
     net = _table(d, "net", NetConfig, label)
     data = _table(d, "data", DataSpec, label)

@@ -191,6 +191,30 @@ def split_path() -> Path:
     return Path(str(files("assets").joinpath(SPLIT_FILE)))
 
 
+def check_split_target(path: Path, split: PriorSplit) -> None:
+    """A one-line :class:`ConfigError` unless ``path`` is free, or already holds ``split``
+    itself (writing it again changes nothing): a file of another kind, or another split,
+    which the learned prior's provenance may name, is never overwritten."""
+    if path.is_dir():
+        raise ConfigError(f"--out {path}: is a folder, expected a split file (.json)")
+    if not path.exists():
+        return
+    try:
+        held = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        held = None
+    if held == json.loads(json.dumps(split.to_dict())):
+        return
+    what = (
+        f"another split (seed {held.get('seed')!r})"
+        if isinstance(held, dict) and "training_models" in held
+        else "a file that is not a split"
+    )
+    raise ConfigError(
+        f"--out {path}: holds {what}; not overwriting it: remove it or choose another"
+    )
+
+
 def load_split(path: str | Path | None = None) -> PriorSplit:
     """The split file (default: the shipped one).
 
