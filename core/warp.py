@@ -56,7 +56,7 @@ def check_warp(sigma: float, cap: float) -> tuple[float, float]:
         raise ConfigError(f"--warp {sigma!r} must be a finite number of voxels >= 0 (0: off)")
     if s > 0.0 and not (np.isfinite(c) and 0.0 < c < MAX_CAP_RATIO * s):
         raise ConfigError(
-            f"--warp-cap {cap!r} must lie in (0, {MAX_CAP_RATIO * s:.3g}) voxels at --warp {s:g} "
+            f"--warp-cap {cap!r} must lie in (0, {MAX_CAP_RATIO * s:.4g}) voxels at --warp {s:g} "
             "(a larger shift would fold the surface)"
         )
     return s, c

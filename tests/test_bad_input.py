@@ -31,6 +31,13 @@ RUN_CASES = [
     (["--tip-radius", "-0.01"], "--tip-radius"),
     (["--patch-radius", "inf"], "--patch-radius"),
     (["--coacd-timeout", "nan"], "--coacd-timeout"),
+    # accepted before, then a run that never ends (a µm/s approach, a nanometre waypoint
+    # step) or an error in the simulator's own words (a 1 nm fingertip, no parts at all)
+    (["--probe", "physical", "--approach-speed", "1e-6"], "--approach-speed: got 1e-06"),
+    (["--probe", "physical", "--waypoint-spacing", "1e-9"], "--waypoint-spacing: got 1e-09"),
+    (["--probe", "physical", "--tip-radius", "1e-9"], "--tip-radius: got 1e-09"),
+    (["--probe", "physical", "--coacd-max-hulls", "0"], "--coacd-max-hulls: got 0"),
+    (["--warp-cap", "3.3"], "must lie in (0, 3.297) voxels at --warp 2"),
     # sizes that cannot fit
     (["--n", "100000000"], "--n"),
     (["--resolution", "100000"], "--resolution"),

@@ -270,6 +270,8 @@ class RunConfig:
                 f"{_gibibytes(memory_bytes())}; at most --n {fits} fits"
             )
         check_warp(self.warp, self.warp_cap)
+        if self.physical.coacd.max_hulls == 0:
+            raise ConfigError("--coacd-max-hulls: got 0, expected -1 (no limit) or at least 1")
         if self.evidence_step != 1.0 and self.update != UpdateMethod.TEMPERED:
             raise ConfigError(f"--evidence-step {self.evidence_step:g} needs --update tempered")
         p = self.physical

@@ -200,7 +200,7 @@ class PhysicalOptions:
         0.005,
         "physical probe: fingertip sphere radius in metres",
         metavar="M",
-        bounds=Bounds(0.0, 0.1, "m", lo_open=True, hi_open=True),
+        bounds=Bounds(0.001, 0.02, "m"),  # what the scene builds (sim.scene)
     )
     track_object: bool = option(
         False, "physical probe: re-attach the grid to the object's pose before each touch"
@@ -227,14 +227,14 @@ class PhysicalOptions:
         0.08,
         "physical probe: fingertip speed inside the grid box, m/s (before this option: 0.04)",
         metavar="M/S",
-        bounds=Bounds(0.0, 0.5, "m/s", lo_open=True),
+        bounds=Bounds(0.001, 0.5, "m/s"),  # slower: a touch takes minutes of simulation
     )
     waypoint_spacing: float = option(
         0.003,
         "physical probe: IK waypoint spacing along the line inside the grid box, metres "
         "(before this option: 0.001)",
         metavar="M",
-        bounds=Bounds(0.0, 0.02, "m", lo_open=True),
+        bounds=Bounds(0.0001, 0.02, "m"),  # finer: thousands of IK solves a touch
     )
     arm: ArmKind = option(
         ArmKind.BUILTIN,
