@@ -143,10 +143,8 @@ def is_finished(folder: Path, config: RunConfig, object_sha256: str | None = Non
         existing = summary.get("config", {})
     except (OSError, ValueError, AttributeError):
         return False
-    if not isinstance(existing, dict):  # not a run's summary: the run refuses the folder
-        return False
-    if config.bounds and not summary.get("upper_bounds"):
-        return False  # run with --no-bounds: done again to fill them in
+    if not isinstance(existing, dict) or (config.bounds and not summary.get("upper_bounds")):
+        return False  # not a run's (the run refuses it), or run with --no-bounds: done again
     want = _key_dict(config)
     if config.mesh is not None:
         want.pop("object")  # resolved to the mesh's name
