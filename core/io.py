@@ -15,6 +15,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from core.errors import ConfigError
+
 T = TypeVar("T")
 
 #: What reading a damaged or stale cache entry can raise; such an entry is recomputed.
@@ -36,11 +38,18 @@ def cache_dir() -> Path:
     """
     env = os.environ.get("TACTILE_GLANCES_CACHE")
     if env:
-        path = Path(env)
+        path, named = Path(env), f"TACTILE_GLANCES_CACHE={env}"
     else:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         path = Path(base) / "tactile-glances"
-    path.mkdir(parents=True, exist_ok=True)
+        named = f"the cache folder {path}"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file there, no permission, a read-only disk
+        why = "is a file" if path.is_file() else (exc.strerror or str(exc)).lower()
+        raise ConfigError(
+            f"{named}: {why}, expected a folder it can write (set TACTILE_GLANCES_CACHE to one)"
+        ) from None
     return path
 
 

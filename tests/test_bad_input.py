@@ -426,3 +426,17 @@ def test_a_hypotheses_file_named_as_written_without_npz_says_which_file_exists(
     err = _err_line(capsys)
     assert code == 2 and len(err) == 1 and "did you mean" not in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_cache_folder_that_is_a_file_is_one_line(tmp_path, capsys, monkeypatch):
+    cache = tmp_path / "cache"
+    cache.write_text("not a folder")
+    monkeypatch.setenv("TACTILE_GLANCES_CACHE", str(cache))
+    argv = ["run", "--object", "box", *SMALL, "--out", str(tmp_path / "out")]
+    assert main(argv) == 2  # was a FileExistsError traceback
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"tactile-glances run: error: TACTILE_GLANCES_CACHE={cache}: is a file, expected a "
+        "folder it can write (set TACTILE_GLANCES_CACHE to one)"
+    ]
+    assert cache.read_text() == "not a folder"
