@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import platform
 
+import numpy as np
 import pytest
 
 from core.cli import main
@@ -440,3 +441,22 @@ def test_a_cache_folder_that_is_a_file_is_one_line(tmp_path, capsys, monkeypatch
         "folder it can write (set TACTILE_GLANCES_CACHE to one)"
     ]
     assert cache.read_text() == "not a folder"
+
+
+def test_hypotheses_out_replaces_a_hypothesis_file_but_never_another_file(tmp_path, capsys):
+    small = ["--n", "4", "--resolution", "12"]
+    mine = tmp_path / "mine.npz"
+    mine.write_text("the user's own data")
+    np.savez(tmp_path / "arrays.npz", a=np.arange(3))
+    for path in (mine, tmp_path / "arrays.npz"):
+        before = path.read_bytes()
+        assert main(["hypotheses", "--object", "box", *small, "--out", str(path)]) == 2
+        assert _err_line(capsys) == [
+            f"tactile-glances hypotheses: error: {path}: holds a file that is not a hypothesis "
+            "file; not overwriting it: remove it or choose another --out"
+        ]
+        assert path.read_bytes() == before
+    ours = tmp_path / "h.npz"  # a hypothesis file is replaced, as --help says
+    assert main(["hypotheses", "--object", "box", *small, "--out", str(ours)]) == 0
+    assert main(["hypotheses", "--object", "mug", *small, "--out", str(ours)]) == 0
+    assert np.load(ours)["hypotheses"].shape[0] == 4

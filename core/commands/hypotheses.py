@@ -27,7 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"default: {DEFAULTS['prior']})",
     )
     parser.add_argument(
-        "--out", required=True, metavar="FILE.npz", help="output file (overwritten atomically)"
+        "--out",
+        required=True,
+        metavar="FILE.npz",
+        help="output file (a hypothesis file there is replaced atomically; any other file is kept)",
     )
     parser.add_argument(
         "--no-cache", action="store_true", help="do not read or write the on-disk cache"

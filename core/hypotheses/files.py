@@ -103,6 +103,11 @@ def writable_hypothesis_file(path: str | os.PathLike[str]) -> Path:
     above = next((a for a in p.parents if a.exists()), None)
     if above is not None and not above.is_dir():
         raise HypothesisError(f"{p}: cannot be written, {above} is a file, not a folder")
+    if p.is_file() and not _is_hypothesis_file(p):  # a hypothesis file is replaced, else kept
+        raise HypothesisError(
+            f"{p}: holds a file that is not a hypothesis file; not overwriting it: "
+            "remove it or choose another --out"
+        )
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -110,6 +115,16 @@ def writable_hypothesis_file(path: str | os.PathLike[str]) -> Path:
             f"{p}: cannot write a hypothesis file there ({exc.strerror or exc})"
         ) from None
     return p
+
+
+def _is_hypothesis_file(path: Path) -> bool:
+    """Whether ``path`` is an ``.npz`` with the members :func:`save_hypotheses` writes
+    (hypotheses, origin, pitch); its values are not checked."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {"hypotheses", "origin", "pitch"} <= set(data.files)
+    except (OSError, ValueError, TypeError, EOFError):  # not an archive, an .npy
+        return False
 
 
 def load_hypotheses(path: str | os.PathLike[str], grid: Grid | None = None) -> HypothesisSet:
