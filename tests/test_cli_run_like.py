@@ -28,6 +28,17 @@ def _summary(folder):
     return json.loads((folder / "summary.json").read_text())
 
 
+def _old_run(run, folder, missing):
+    """A copy of ``run``'s summary in ``folder`` without the config keys ``missing`` (a run
+    from before those options existed); returns the summary written."""
+    folder.mkdir()
+    s = _summary(run)
+    for key in missing:
+        s["config"].pop(key)
+    (folder / "summary.json").write_text(json.dumps(s))
+    return s
+
+
 def test_like_runs_the_same_run_again_with_its_pictures(plain_run, tmp_path):
     again = tmp_path / "again"
     assert main(["run", "--like", str(plain_run), "--quiet", "--out", str(again)]) == 0
@@ -94,11 +105,7 @@ def test_config_like_reads_what_an_old_run_meant(plain_run, tmp_path):
     # a summary from before --warp and --score existed: their absence meant no warp and the
     # thesis's target rule (core.experiments.results.LEGACY_VALUES), not today's defaults
     old = tmp_path / "old"
-    old.mkdir()
-    s = _summary(plain_run)
-    for key in ("warp", "score"):
-        s["config"].pop(key)
-    (old / "summary.json").write_text(json.dumps(s))
+    _old_run(plain_run, old, ("warp", "score"))
     assert "warp" not in recorded_config(old)
     config = config_like(old)
     assert config.warp == 0.0 and config.score == "target" and config.plots is True
@@ -112,11 +119,7 @@ def test_an_ideal_run_from_before_the_fingertips_speed_option_runs_again(plain_r
     # (LEGACY_VALUES); on the ideal probe that motion is unused, and read as an option set
     # away from its default it made `--like` refuse the run as "options it would ignore"
     old = tmp_path / "old"
-    old.mkdir()
-    s = _summary(plain_run)
-    for key in ("approach_speed", "waypoint_spacing"):
-        s["config"].pop(key)
-    (old / "summary.json").write_text(json.dumps(s))
+    s = _old_run(plain_run, old, ("approach_speed", "waypoint_spacing"))
     again = tmp_path / "again"
     assert main(["run", "--like", str(old), "--no-plots", "--out", str(again)]) == 0
     assert _summary(again)["jaccard"] == _summary(plain_run)["jaccard"]
