@@ -460,3 +460,25 @@ def test_hypotheses_out_replaces_a_hypothesis_file_but_never_another_file(tmp_pa
     assert main(["hypotheses", "--object", "box", *small, "--out", str(ours)]) == 0
     assert main(["hypotheses", "--object", "mug", *small, "--out", str(ours)]) == 0
     assert np.load(ours)["hypotheses"].shape[0] == 4
+
+
+def test_hypotheses_whose_view_shows_another_object_are_refused(tmp_path, capsys):
+    # the mug's hypotheses on the bundled can: the can's volume lies mostly inside the mug's
+    # grid, so the grid check passed and the run measured the mug's prior against a can
+    small = ["--n", "4", "--resolution", "16"]
+    mug = tmp_path / "mug.npz"
+    assert main(["hypotheses", "--object", "mug", *small, "--out", str(mug)]) == 0
+    capsys.readouterr()
+    run = ["run", "--hypotheses", str(mug), "--touches", "1", "--no-bounds", "--no-plots"]
+    assert main([*run, "--object", "can", "--out", str(tmp_path / "can")]) == 2
+    (err,) = _err_line(capsys)
+    assert f"--hypotheses {mug}: its view does not show can where it stands" in err
+    assert "hypotheses of another object, or another pose?" in err
+    assert not (tmp_path / "can").exists()
+    assert main([*run, "--object", "mug", "--quiet", "--out", str(tmp_path / "mug")]) == 0
+    # a file without view masks says nothing about what was seen: not checked
+    d = np.load(mug)
+    bare = tmp_path / "bare.npz"
+    np.savez(bare, hypotheses=d["hypotheses"], origin=d["origin"], pitch=d["pitch"])
+    run[2] = str(bare)
+    assert main([*run, "--object", "can", "--quiet", "--out", str(tmp_path / "bare")]) == 0

@@ -24,7 +24,8 @@ def holding(folder: str | Path) -> Iterator[Path]:
     """Hold ``folder`` for one run or sweep: create it and its :data:`CLAIM` marker
     atomically (``O_EXCL``), so a second run started into it refuses while this one works;
     a marker left by a process that no longer runs (on this host) is taken over. The marker
-    goes when the block ends.
+    goes when the block ends, and so does the folder if the block made it and left it
+    empty (a run that failed on its inputs leaves nothing behind).
 
     Raises:
         ResultsError: another live process holds it, or the folder cannot be written (a
@@ -34,6 +35,7 @@ def holding(folder: str | Path) -> Iterator[Path]:
     marker = folder / CLAIM
     me = {"pid": os.getpid(), "host": platform.node(), "started": time.time()}
     try:
+        made = not folder.exists()  # a folder this run made and left empty is removed
         folder.mkdir(parents=True, exist_ok=True)
         for _ in range(2):
             try:
@@ -60,6 +62,8 @@ def holding(folder: str | Path) -> Iterator[Path]:
         try:
             if json.loads(marker.read_text()).get("pid") == me["pid"]:
                 marker.unlink()
+            if made and not any(folder.iterdir()):  # failed before writing anything
+                folder.rmdir()
         except (OSError, ValueError, AttributeError):
             pass
 

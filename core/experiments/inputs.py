@@ -83,6 +83,34 @@ def check_file_grid(
         )
 
 
+#: a hypotheses file's view must have seen the object: at least this share of its
+#: seen-occupied voxels occupied in the truth (its own object: 99.4% or more) ...
+MIN_SEEN_IN_TRUTH = 0.9
+#: ... and at most this share of its seen-free voxels (its own object: none)
+MAX_FREE_IN_TRUTH = 0.02
+
+
+def check_file_view(path: str | None, name: str, hs: HypothesisSet, truth: Any) -> None:
+    """Refuse a hypotheses file whose view masks do not show this object where it stands:
+    too few of the voxels its view saw occupied are in the truth, or too many it saw free
+    are (hypotheses of another object, or of this one in another pose); one line giving both
+    shares. Over the 92 bundled objects and scans, each object's own view has 99.4-100% and
+    0%; 150 random pairs of one object's view on another all fail the rule."""
+    if hs.view_occupied is None or hs.view_free is None:
+        return
+    g = np.asarray(truth, dtype=bool)
+    occ, free = np.asarray(hs.view_occupied), np.asarray(hs.view_free)
+    seen = float((occ & g).sum() / max(int(occ.sum()), 1))
+    wrong = float((free & g).sum() / max(int(free.sum()), 1))
+    if seen < MIN_SEEN_IN_TRUTH or wrong > MAX_FREE_IN_TRUTH:
+        raise ConfigError(
+            f"--hypotheses {path}: its view does not show {name} where it stands ({seen:.0%} "
+            f"of the voxels it saw occupied are in {name}, expected at least "
+            f"{MIN_SEEN_IN_TRUTH:.0%}; {wrong:.1%} of those it saw free, expected at most "
+            f"{MAX_FREE_IN_TRUTH:.0%}): hypotheses of another object, or another pose?"
+        )
+
+
 def file_sha256(path: Path) -> str:
     """sha256 hex digest of a file's bytes."""
     h = hashlib.sha256()
@@ -171,6 +199,7 @@ class Resolver:
             outside = volume_outside(self.obj.mesh, grid)
             check_file_grid(c.hypotheses, self.obj.name, grid, outside, self.obj.mesh.extents)
             gt = ground_truth_voxels(self.obj.mesh, grid)
+            check_file_view(c.hypotheses, self.obj.name, hs, gt)
             hidden = hs.view_unknown
             source = "file"
         below = None
