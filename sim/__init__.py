@@ -10,6 +10,12 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
+from sim.gl_setting import check_mujoco_gl
+
+# before any module of this package imports MuJoCo, which refuses a bad MUJOCO_GL with a bare
+# RuntimeError on import: the same rule, as a one-line ProbeError (sim.gl_setting)
+check_mujoco_gl()
+
 _EXPORTS = {
     "Decomposition": "sim.decompose",
     "decompose": "sim.decompose",

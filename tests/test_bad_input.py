@@ -5,6 +5,7 @@ overwrites). Options are checked before any work, on the command line and in TOM
 from __future__ import annotations
 
 import json
+import os
 import platform
 
 import numpy as np
@@ -482,3 +483,28 @@ def test_hypotheses_whose_view_shows_another_object_are_refused(tmp_path, capsys
     np.savez(bare, hypotheses=d["hypotheses"], origin=d["origin"], pitch=d["pitch"])
     run[2] = str(bare)
     assert main([*run, "--object", "can", "--quiet", "--out", str(tmp_path / "bare")]) == 0
+
+
+def test_a_mujoco_gl_that_mujoco_refuses_is_one_line_before_it_is_imported(tmp_path):
+    import subprocess
+    import sys
+
+    from core.errors import ProbeError
+    from sim.gl_setting import check_mujoco_gl, valid_mujoco_gl
+
+    for ok in ("", "egl", " EGL ", "osmesa", "glfw", "off", "0"):
+        check_mujoco_gl({"MUJOCO_GL": ok}, system="Linux")
+    check_mujoco_gl({}, system="Linux")
+    assert "cgl" in valid_mujoco_gl("Darwin") and "egl" not in valid_mujoco_gl("Darwin")
+    with pytest.raises(ProbeError, match=r"MUJOCO_GL='elg' is not a value MuJoCo knows"):
+        check_mujoco_gl({"MUJOCO_GL": "elg"}, system="Linux")
+    # what `import mujoco` itself did with such a value: a RuntimeError traceback
+    env = {**os.environ, "MUJOCO_GL": "elg"}
+    code = ("from core.cli import main; raise SystemExit(main(['run', '--object', 'box', "
+            f"'--touches', '1', '--no-bounds', '--no-plots', '--out', {str(tmp_path / 'o')!r}]))")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert platform.system() != "Linux" or done.stderr.strip().splitlines() == [
+        "tactile-glances run: error: MUJOCO_GL='elg' is not a value MuJoCo knows; expected one "
+        "of glx, egl, osmesa, glfw or unset (egl renders offscreen without a display)"
+    ]
