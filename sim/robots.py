@@ -160,6 +160,12 @@ def _from_mjcf(path: str | os.PathLike[str]) -> ArmModel:
         raise ConfigError(
             f"--arm-mjcf {p}: MuJoCo cannot load it ({str(exc).splitlines()[0][:120]})"
         ) from None
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    if not (np.all(np.isfinite(data.xpos)) and np.all(np.isfinite(data.xquat))):
+        raise ConfigError(  # a NaN or inf in a body's pose: no forward kinematics to drive
+            f"--arm-mjcf {p}: its bodies' poses are not finite (a nan or inf in a pos or quat?)"
+        )
     hinges = [i for i in range(model.njnt) if model.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE]
     if len(hinges) < 6:
         raise ConfigError(

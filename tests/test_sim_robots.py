@@ -118,6 +118,23 @@ def test_an_arm_mjcf_of_ones_own(tmp_path):
         arm_model("builtin", mjcf=bad)
 
 
+def test_an_arm_mjcf_with_a_pose_that_is_not_finite_is_one_line(tmp_path):
+    # six hinged links, one of them placed at nan: it loaded, and the reach check then
+    # failed inside numpy (a zero-size minimum); without the nan it loads as an arm
+    links = "".join(
+        f'<body name="l{i}" pos="0 0 0.1"><joint name="j{i}" axis="0 {i % 2} {1 - i % 2}"/>'
+        '<geom type="capsule" size="0.02" fromto="0 0 0 0 0 0.1"/>'
+        for i in range(6)
+    )
+    text = f"<mujoco><worldbody>{links}{'</body>' * 6}</worldbody></mujoco>"
+    arm = tmp_path / "arm.xml"
+    arm.write_text(text)
+    assert len(arm_model("builtin", mjcf=arm).joints) == 6  # type: ignore[union-attr]
+    arm.write_text(text.replace('pos="0 0 0.1"', 'pos="nan 0 0.1"', 1))
+    with pytest.raises(ConfigError, match=r"arm.xml: its bodies' poses are not finite"):
+        arm_model("builtin", mjcf=arm)
+
+
 def test_unknown_arm_and_missing_extra_are_one_line(monkeypatch):
     with pytest.raises(ConfigError, match="unknown arm 'ur5'"):
         arm_model("ur5")
