@@ -113,7 +113,17 @@ def run_camera(obj: ObjectMesh, *, use_cache: bool = True) -> Camera:
         hit = CAMERA_CACHE.load(key, lambda path: Camera.from_dict(json.loads(path.read_text())))
         if hit is not None:
             return hit
-    cam = aimed_camera(capture(obj.mesh, survey_camera(pose)).points, pose)
+    points = capture(obj.mesh, survey_camera(pose)).points
+    if len(points) == 0:  # say where the object stands, not only that nothing was seen
+        table = np.asarray(obj.mesh.vertices, dtype=float) @ pose[:3, :3].T + pose[:3, 3]
+        lo, hi = table.min(axis=0), table.max(axis=0)
+        where = ", ".join(f"{a} {x:.2f} to {y:.2f}" for a, x, y in zip("xyz", lo, hi, strict=True))
+        raise ConfigError(
+            f"{obj.name}: the survey camera saw nothing of it; it stands at {where} m on the "
+            "table, and the camera looks at the table's origin (about a metre across): move "
+            "the mesh near (0, 0)"
+        )
+    cam = aimed_camera(points, pose)
     if use_cache:
         CAMERA_CACHE.save_json(key, cam.to_dict())
     return cam

@@ -120,3 +120,23 @@ def test_shared_ycb_meshes_load(shared_objects):
 def _write(path, mesh):
     mesh.export(path)
     return path
+
+
+def test_a_mesh_far_from_the_table_origin_says_where_it_stands(tmp_path, capsys):
+    # a scan in its scanner's frame, 1 km away: the survey camera sees nothing of it, and the
+    # error said only that, not why
+    from core.cli import main
+
+    box = trimesh.creation.box((0.05, 0.06, 0.07))
+    box.apply_translation((1000.0, -500.0, 0.0))
+    box.export(tmp_path / "far.obj")
+    out = tmp_path / "out"
+    code = main(["run", "--mesh", str(tmp_path / "far.obj"), "--touches", "1", "--no-bounds",
+                 "--no-plots", "--quiet", "--out", str(out)])  # fmt: skip
+    assert code == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "tactile-glances run: error: far: the survey camera saw nothing of it; it stands at "
+        "x 999.98 to 1000.02, y -500.03 to -499.97, z 0.00 to 0.07 m on the table, and the camera "
+        "looks at the table's origin (about a metre across): move the mesh near (0, 0)"
+    ]
+    assert not out.exists()
