@@ -18,7 +18,13 @@ from core.metrics import jaccard
 from core.observation import Observation, Outcome, Probe
 from core.optimise import check_step_size, update_belief
 from core.probe import validate_ground_truth
-from core.strategies import RandomStrategy, Strategy, infeasible_candidates, similar_lines
+from core.strategies import (
+    RandomStrategy,
+    Selection,
+    Strategy,
+    infeasible_candidates,
+    similar_lines,
+)
 from core.truth import PartialTruth
 from core.warp import check_warp, shift_toward, surface_offsets
 
@@ -103,6 +109,29 @@ class Exploration:
     nothing_to_learn: int = 0
     #: the touch before which the run stopped (``exhausted="stop"``), or None
     stopped_before: int | None = None
+
+
+def _choose(
+    by: Strategy,
+    belief: Belief,
+    truth: PartialTruth,
+    rng: np.random.Generator,
+    exclude: set[int],
+    tried: set[int],
+    ground_truth: NDArray[np.bool_],
+) -> Selection:
+    """``by``'s choice with ``exclude`` and the candidates ``tried`` on earlier touches left
+    out; when that leaves none, ``tried`` is emptied (in place) and the earlier touches'
+    targets may be chosen again (a small object, a long run), so the run goes on."""
+    try:
+        return by.select(
+            belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=ground_truth
+        )
+    except NoCandidateError:
+        if not tried:
+            raise
+        tried.clear()
+        return by.select(belief, truth, rng, exclude=frozenset(exclude), ground_truth=ground_truth)
 
 
 def explore(
@@ -222,28 +251,17 @@ def explore(
             infeasible = infeasible_candidates(ex.belief, truth, probe.feasible, frozenset(tried))
             exclude |= infeasible
         select_s += time.perf_counter() - t0
+
         while True:
             t0 = time.perf_counter()
-            try:
-                sel = chooser.select(
-                    ex.belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=g
-                )
-            except NoCandidateError:
-                if not tried:
-                    raise
-                tried.clear()
-                sel = chooser.select(
-                    ex.belief, truth, rng, exclude=frozenset(exclude), ground_truth=g
-                )
+            sel = _choose(chooser, ex.belief, truth, rng, exclude, tried, g)
             if not sel.informative and chooser is strategy:
                 ex.nothing_to_learn += 1
                 if exhausted == "stop":
                     ex.stopped_before = n
                     break
                 chooser = fallback
-                sel = chooser.select(
-                    ex.belief, truth, rng, exclude=frozenset(exclude | tried), ground_truth=g
-                )
+                sel = _choose(chooser, ex.belief, truth, rng, exclude, tried, g)
             t1 = time.perf_counter()
             probe.begin_touch(n, retries + 1)
             obs = probe.touch(sel.target, sel.approach, sel.start)

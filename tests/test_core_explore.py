@@ -190,6 +190,18 @@ def test_targets_of_earlier_touches_are_not_chosen_again():
     assert len(set(targets)) == 5, targets
 
 
+def test_a_run_longer_than_the_surface_it_can_touch_goes_on_with_touched_targets():
+    # a 2-voxel cube: random lines find at most its 8 voxels as new targets; the 9th touch
+    # stopped the run with "no line ... hit the ground truth" and lost every touch before it
+    gt = np.zeros((6, 6, 6), bool)
+    gt[2:4, 2:4, 2:4] = True
+    b = Belief(np.array([gt, np.roll(gt, 1, axis=0)], dtype=np.float32))
+    ex = explore(b, gt, IdealProbe(gt), make_strategy("random"), touches=20, seed=0)
+    assert len(ex.records) == 20
+    targets = {tuple(r.target) for r in ex.records}
+    assert len(targets) <= 8 and all(gt[t] for t in targets)
+
+
 class NoApproachFromBelow(Probe):
     """An ideal probe with a physical probe's pre-check: no approach pointing up (+z),
     as a pre-approach point under the table would need."""

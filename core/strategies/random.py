@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.belief import Belief
-from core.errors import ConfigError
+from core.errors import ConfigError, NoCandidateError
 from core.geometry import approach_lines, start_voxel, traverse_many
 from core.probe import first_hits, validate_ground_truth
 from core.strategies.base import Selection, Strategy, register
@@ -100,6 +100,11 @@ class RandomStrategy(Strategy):
                 target = tgt[j].astype(np.int64)
                 a = d[hit[j]]
                 return Selection(target, a, start_voxel(shape, target, a), float("nan"))
+        if excl.size:  # every voxel a line reached is excluded (touched, or unreachable)
+            raise NoCandidateError(
+                f"random strategy: none of {self.max_attempts} random lines reached a voxel "
+                f"not yet touched or excluded ({excl.size} excluded)"
+            )
         raise ConfigError(
             f"random strategy: no line out of {self.max_attempts} random lines hit the ground truth"
         )
