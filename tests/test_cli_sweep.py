@@ -388,3 +388,19 @@ def test_a_folder_of_a_run_from_before_an_option_says_what_the_absent_key_meant(
         ResultsError, match=r"approach_speed: 0\.04 \(not recorded: a run from before"
     ):
         claim_folder(folder, new)
+
+
+@pytest.mark.parametrize("text", ["[1]", '{"spec": 3}', '{"spec": {"base": 5}}', "not json"])
+def test_a_sweep_json_that_is_not_a_sweeps_is_one_line_and_kept(text, tmp_path, capsys):
+    root = tmp_path / "s"
+    root.mkdir()
+    (root / "sweep.json").write_text(text)  # the first three were AttributeError tracebacks
+    grid = ["--objects", "box", "--resolution", "16", "--n", "10", "--touches", "1",
+            "--no-plots", "--no-bounds", "--no-progress", "--workers", "1"]  # fmt: skip
+    assert main(["sweep", *grid, "--out", str(root)]) == 2
+    (err,) = capsys.readouterr().err.strip().splitlines()
+    assert err.startswith(
+        f"tactile-glances sweep: error: {root / 'sweep.json'}: not a sweep's file"
+    )
+    assert err.endswith(f"not overwriting {root} (move it away to sweep there)")
+    assert (root / "sweep.json").read_text() == text and sorted(os.listdir(root)) == ["sweep.json"]

@@ -68,6 +68,23 @@ def holding(folder: str | Path) -> Iterator[Path]:
             pass
 
 
+def read_sweep_json(path: Path, root: Path) -> dict[str, Any]:
+    """A sweep's ``sweep.json`` at ``path`` as a dict whose ``spec`` (and its ``base``) are
+    tables, else a one-line :class:`ResultsError`: the folder ``root`` is never overwritten."""
+    try:
+        existing = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        why = str(exc)
+    else:
+        spec = existing.get("spec") if isinstance(existing, dict) else None
+        if isinstance(spec, dict) and isinstance(spec.get("base", {}), dict):
+            return existing
+        why = "no 'spec' table"
+    raise ResultsError(
+        f"{path}: not a sweep's file ({why}); not overwriting {root} (move it away to sweep there)"
+    )
+
+
 def _was(existing: Mapping[str, Any], key: str) -> str:
     """``existing[key]`` for a message; an absent key as what its absence means."""
     if key in existing:

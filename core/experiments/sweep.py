@@ -47,7 +47,7 @@ from core.choices import PriorKind, ProbeKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.cluster import check_ray_address
 from core.experiments.config import DEFAULTS, RunConfig
-from core.experiments.folders import holding, usable_folder
+from core.experiments.folders import holding, read_sweep_json, usable_folder
 from core.experiments.results import (
     COMPATIBLE_DEFAULTS,
     LEGACY_VALUES,
@@ -245,10 +245,7 @@ def _check_sweep_json(root: Path, spec: SweepSpec, *, write: bool = True) -> Non
     path = root / SWEEP_JSON
     grid = {"spec": _normalise_spec(spec)}
     if path.is_file():
-        try:
-            existing = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise ResultsError(f"{path}: unreadable ({exc}); not overwriting {root}") from exc
+        existing = read_sweep_json(path, root)
         probes = {str(p) for p in existing.get("spec", {}).get("probes", [])}
         probes |= {str(p) for p in grid["spec"].get("probes", [])}
         diff = config_diff(
