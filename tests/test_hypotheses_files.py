@@ -44,8 +44,8 @@ def test_round_trip_with_view(tmp_path):
 def test_suffix_added_and_npy_needs_a_grid(tmp_path):
     assert save_hypotheses(tmp_path / "h", _h(), G).name == "h.npz"
     np.save(tmp_path / "raw.npy", _h(2))
-    with pytest.raises(GridError, match="raw.npy"):
-        load_hypotheses(tmp_path / "raw.npy")
+    with pytest.raises(GridError, match=r"raw.npy: a .npy file holds no grid; save the hyp"):
+        load_hypotheses(tmp_path / "raw.npy")  # the command line has no way to give one
     hs = load_hypotheses(tmp_path / "raw.npy", grid=G)
     assert hs.n == 2 and hs.view_occupied is None
     np.save(tmp_path / "bool.npy", _h(2) > 0.5)

@@ -165,7 +165,9 @@ def load_hypotheses(path: str | os.PathLike[str], grid: Grid | None = None) -> H
     if isinstance(data, np.ndarray):
         if grid is None:
             raise GridError(
-                f"{p}: a .npy file holds no grid; give the grid (origin, pitch) it lives on"
+                f"{p}: a .npy file holds no grid; save the hypotheses as an .npz with their "
+                "grid (hypotheses, origin, pitch: core.hypotheses.save_hypotheses), or pass "
+                "grid= when loading it from Python"
             )
         h = data
         file_grid = grid
