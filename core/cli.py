@@ -61,7 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print(
-            f"tactile-glances {args.command}: interrupted; finished results are kept",
+            f"tactile-glances {args.command}: interrupted; finished results are kept, and "
+            "an unfinished run its touches so far (touches.csv; progress.json says where)",
             file=sys.stderr,
         )
         return 130

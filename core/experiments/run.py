@@ -216,8 +216,12 @@ def run_loop(
     shown = set(plots.strip_touches(int(config.touches))) if config.plots and out else set()
     strip: dict[int, NDArray[np.bool_]] = {0: belief0.projected()} if shown else {}
 
+    so_far: list[Exploration] = []  # the exploration as of the last finished touch
+
     def _on_touch(record: TouchRecord, _exploration: Exploration | None = None) -> None:
         curve.append(float(record.jaccard))
+        if _exploration is not None:
+            so_far[:] = [_exploration]
         if record.touch in shown and _exploration is not None:
             strip[record.touch] = _exploration.belief.projected().copy()
         if line_caster is not None:
@@ -236,25 +240,30 @@ def run_loop(
     scorer = SurfaceScorer.of(inputs.obj.mesh, inputs.grid)
     provenance = versions()  # before the run: the sources it ran with
     t0 = time.perf_counter()
-    exploration = explore(
-        belief0,
-        inputs.ground_truth,
-        probe,
-        strategy,
-        touches=int(config.touches),
-        seed=int(config.seed),
-        step_size=float(config.step_size),
-        max_retries=int(config.max_retries),
-        update=config.update,
-        evidence_step=float(config.evidence_step),
-        warp=float(config.warp),
-        warp_cap=float(config.warp_cap),
-        hidden=inputs.hidden,
-        exhausted=config.exhausted,
-        surface=scorer,
-        fallback=fallback,
-        on_touch=_on_touch,
-    )
+    try:
+        exploration = explore(
+            belief0,
+            inputs.ground_truth,
+            probe,
+            strategy,
+            touches=int(config.touches),
+            seed=int(config.seed),
+            step_size=float(config.step_size),
+            max_retries=int(config.max_retries),
+            update=config.update,
+            evidence_step=float(config.evidence_step),
+            warp=float(config.warp),
+            warp_cap=float(config.warp_cap),
+            hidden=inputs.hidden,
+            exhausted=config.exhausted,
+            surface=scorer,
+            fallback=fallback,
+            on_touch=_on_touch,
+        )
+    except BaseException as exc:  # an error or Ctrl-C: keep the touches that were made
+        if out is not None and so_far:
+            keep_touches_so_far(out, resolved, so_far[0], len(curve), lines, inputs.grid, exc)
+        raise
     explore_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     if upper is None:
@@ -318,6 +327,40 @@ def run_loop(
         write_summary(out, summary)
         clear_progress(out)
     return LoopResult(resolved, exploration, belief0, summary, lines)
+
+
+def keep_touches_so_far(
+    out: Path,
+    resolved: dict[str, Any],
+    exploration: Exploration,
+    n_touches: int,
+    lines: list[LineCall],
+    grid: Grid,
+    exc: BaseException,
+) -> None:
+    """Write the first ``n_touches`` touches of a run that stopped (``exc``: an error or
+    Ctrl-C) as ``touches.csv``, ``observations.npz`` and ``weights.npz``, and say in
+    ``progress.json`` after which touch and why; no ``summary.json``, so the folder stays
+    an unfinished run that a run with the same config computes again. Never raises: what
+    stopped the run is what the caller reports."""
+    records = list(exploration.records[:n_touches])
+    reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else (
+        f"{type(exc).__name__}: {exc}".splitlines()[0] if str(exc) else type(exc).__name__
+    )  # fmt: skip
+    try:
+        rows = comparison_rows(records, lines[:n_touches], [], grid) if lines else []
+        same_line = same_line_columns(rows) if len(rows) == len(records) and rows else None
+        write_touches_csv(out / TOUCHES, records, same_line)
+        write_observations(out / OBSERVATIONS, records)
+        atomic_save_npz(
+            out / "weights.npz",
+            weights=np.asarray(exploration.weights_history[: n_touches + 1], dtype=np.float64),
+        )
+        jaccard = [float(r.jaccard) for r in records]  # after each touch, as while it ran
+        write_progress(out, resolved, jaccard=jaccard, stopped_after_touch=n_touches,
+                       stopped_by=reason)  # fmt: skip
+    except Exception:  # noqa: BLE001 - the run's own error is the one to report
+        pass
 
 
 def write_run_files(

@@ -55,6 +55,22 @@ class RunSummary:
         return self.jaccard[-1] - self.jaccard[0]
 
 
+def _unfinished(path: Path) -> str:
+    """One unfinished run's ``progress.json`` in a few words: where it is and how far it got."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return f"{path.parent}"
+    if not isinstance(data, dict):
+        return f"{path.parent}"
+    after, why = data.get("stopped_after_touch"), data.get("stopped_by")
+    if isinstance(after, int) and why:
+        return f"{path.parent} stopped after touch {after} ({why}; its touches.csv has them)"
+    done = data.get("jaccard")
+    n = len(done) if isinstance(done, list) else 0
+    return f"{path.parent}, {n} touches so far"
+
+
 def find_runs(root: str | Path, skipped: list[str] | None = None) -> list[RunSummary]:
     """Every finished single-probe run below ``root`` (sorted by folder).
 
@@ -96,6 +112,9 @@ def find_runs(root: str | Path, skipped: list[str] | None = None) -> list[RunSum
         skipped.extend(reasons)
     if not runs:
         more = f" ({len(reasons)} malformed: {reasons[0]})" if reasons else ""
+        unfinished = sorted(root.rglob("progress.json"))
+        if unfinished and not reasons:
+            more = f" ({len(unfinished)} unfinished: {_unfinished(unfinished[0])})"
         raise ResultsError(f"{root}: no finished runs (summary.json) found below it{more}")
     _tell_objects_apart(runs)
     _tell_settings_apart(runs)
