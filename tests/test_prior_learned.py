@@ -256,3 +256,56 @@ def test_the_learned_prior_runs_at_another_resolution_through_its_own():
     mean = a.hypotheses.mean(axis=0) >= 0.5
     inter = (mean & a.ground_truth).sum()
     assert inter / (mean | a.ground_truth).sum() > 0.3
+
+
+def test_training_never_writes_into_a_file_or_a_folder_of_other_things(tiny_pairs, tmp_path):
+    pytest.importorskip("torch", reason="the train extra is not installed")
+    from core.prior.train import train
+
+    cfg = TrainConfig(steps=1, batch=2, draws=1, eval_every=1, val_examples=2, threads=1)
+    a_file = tmp_path / "notes.txt"
+    a_file.write_text("keep me")
+    with pytest.raises(ConfigError, match="notes.txt: a file, expected a training folder"):
+        train(tiny_pairs, a_file, TINY, cfg)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text("{}")
+    with pytest.raises(ConfigError, match=r"holds files but no training \(checkpoint.pt\)"):
+        train(tiny_pairs, run, TINY, cfg)
+    assert a_file.read_text() == "keep me"
+    assert [p.name for p in run.iterdir()] == ["summary.json"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["data", "--workers", "0"], "argument --workers: got 0, expected an integer >= 1"),
+        (["data", "--limit", "0"], "argument --limit: got 0, expected an integer >= 1"),
+        (["train", "--limit", "-2"], "argument --limit: got -2, expected an integer >= 1"),
+        (["train", "--stop-at", "-1"], "argument --stop-at: got -1, expected an integer >= 0"),
+        (["train", "--max-minutes", "nan"], "got nan, expected a finite number > 0"),
+        (["train", "--max-minutes", "-3"], "got -3, expected a finite number > 0"),
+        (["train", "--max-minutes", "soon"], "got 'soon', expected a number > 0"),
+    ],
+)
+def test_prior_options_out_of_range_are_refused(argv, message, capsys):
+    # `--limit 0` trained on every pair and `--max-minutes nan` never stopped
+    from core.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["prior", *argv])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_export_to_a_file_is_refused(tmp_path, capsys):
+    pytest.importorskip("torch", reason="the train extra is not installed")
+    from core.cli import main
+
+    a_file = tmp_path / "model"
+    a_file.write_text("keep me")
+    config = tmp_path / "prior.toml"
+    config.write_text(f'out = "{tmp_path / "training"}"\n')
+    assert main(["prior", "export", "--config", str(config), "--to", str(a_file)]) == 2
+    assert "a file, expected a folder for completion.onnx" in capsys.readouterr().err
+    assert a_file.read_text() == "keep me"

@@ -170,3 +170,24 @@ def test_a_prior_config_with_keys_it_does_not_know_is_refused(tmp_path, capsys):
     assert main(["prior", "data", "--config", str(sweep), "--limit", "1"]) == 2
     err = capsys.readouterr().err
     assert "unknown key 'objects'; a prior config has out, data, net, train, sampling" in err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[train]\nsteps = 1\nfoo = 2\n")
+    assert main(["prior", "train", "--config", str(bad)]) == 2
+    assert "unknown key 'foo' in [train]" in capsys.readouterr().err
+
+
+def test_the_default_prior_config_outside_the_repository_says_where_it_looked(
+    tmp_path, monkeypatch, capsys
+):
+    # `prior train` run from another folder said only "docs/prior.toml: no such config file"
+    from core.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    for action in ("data", "train", "export"):
+        assert main(["prior", action]) == 2
+        err = capsys.readouterr().err
+        assert f"no such config file in the current folder {tmp_path}" in err
+        assert "pass --config TOML" in err
+    assert main(["prior", "train", "--config", "elsewhere.toml"]) == 2
+    assert "elsewhere.toml: no such config file\n" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []  # nothing written on the way

@@ -62,6 +62,34 @@ def out_folder(text: str) -> str:
     return text
 
 
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= ``low`` (``--limit 0`` meant "no limit" before)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"got {text!r}, expected an integer >= {low}"
+            ) from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"got {value}, expected an integer >= {low}")
+        return value
+
+    return parse
+
+
+def positive_number(text: str) -> float:
+    """An argparse ``type``: a finite number > 0 (minutes, say; ``nan`` is not one)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected a number > 0") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"got {text}, expected a finite number > 0")
+    return value
+
+
 def options_named(
     add_arguments: Callable[[argparse.ArgumentParser], None], argv: Sequence[str]
 ) -> set[str]:

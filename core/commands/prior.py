@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import argparse
 
+from core.commands.common import int_at_least, positive_number
+from core.errors import ConfigError
+
 HELP = "the learned prior: split the YCB scans, make training data, train, export"
 TRAIN_EXTRA = "pip install 'tactile-glances[train]'"
 
@@ -26,19 +29,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         ("export", "write the ONNX model and its metadata from the training checkpoint"),
     ):
         p = sub.add_parser(name, help=text, description=text)
-        p.add_argument("--config", metavar="TOML", default="docs/prior.toml",
-                       help="data, network and training settings (default docs/prior.toml)")  # fmt: skip
+        p.add_argument("--config", metavar="TOML",
+                       help="data, network and training settings (default docs/prior.toml, "
+                       "from the current folder)")  # fmt: skip
         if name == "data":
-            p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
-            p.add_argument("--limit", type=int, help="make only the first LIMIT pairs")
+            p.add_argument("--workers", type=int_at_least(1), default=2,
+                           help="processes (default 2)")  # fmt: skip
+            p.add_argument("--limit", type=int_at_least(1), help="make only the first LIMIT pairs")
         if name == "train":
-            p.add_argument("--limit", type=int, help="train on the first LIMIT pairs only")
+            p.add_argument("--limit", type=int_at_least(1),
+                           help="train on the first LIMIT pairs only")  # fmt: skip
             p.add_argument(
                 "--out", metavar="DIR", help="training folder (default: the config's out)"
             )
-            p.add_argument("--stop-at", type=int, metavar="STEP",
+            p.add_argument("--stop-at", type=int_at_least(0), metavar="STEP",
                            help="end this invocation at STEP (the schedule still runs to steps)")  # fmt: skip
-            p.add_argument("--max-minutes", type=float, help="override the config's max_minutes")
+            p.add_argument("--max-minutes", type=positive_number,
+                           help="override the config's max_minutes")  # fmt: skip
         if name == "export":
             p.add_argument(
                 "--out", metavar="DIR", help="training folder (default: the config's out)"
@@ -46,6 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             p.add_argument(
                 "--to", metavar="DIR", help="where the model goes (default assets/prior)"
             )
+
+
+#: the config ``prior data/train/export`` read without ``--config``, relative to the cwd
+DEFAULT_CONFIG = "docs/prior.toml"
 
 
 def main(args: argparse.Namespace) -> int:
@@ -56,7 +67,6 @@ def main(args: argparse.Namespace) -> int:
     if args.action == "split":
         from pathlib import Path
 
-        from core.errors import ConfigError
         from core.io import atomic_write_json
         from core.prior.split import check_split_target
 
@@ -69,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"{path}: {len(split.training_models)} training models, "
               f"{len(split.holdout_models)} holdout models")  # fmt: skip
         return 0
-    cfg = prior_config.load_config(args.config)
+    cfg = prior_config.load_config(args.config or DEFAULT_CONFIG, default=args.config is None)
     split = load_split()
     if args.action == "data":
         from core.prior.data import make_dataset
@@ -81,8 +91,6 @@ def main(args: argparse.Namespace) -> int:
     try:
         from core.prior import train as training  # torch
     except ImportError:
-        from core.errors import ConfigError
-
         raise ConfigError(f"prior {args.action} needs torch: {TRAIN_EXTRA}") from None
     from pathlib import Path
 
@@ -94,6 +102,7 @@ def main(args: argparse.Namespace) -> int:
     digest = data_hash(cfg.data, items)
     folder = Path(args.out or cfg.out)
     if args.action == "train":
+        training.check_training_folder(folder)  # before the pairs are read
         pairs = load_dataset(data_folder(digest))
         tc = cfg.train
         if args.max_minutes is not None:
@@ -115,6 +124,8 @@ def main(args: argparse.Namespace) -> int:
     from core.prior import export
 
     to = Path(args.to) if args.to else export.default_model_folder()
+    if to.exists() and not to.is_dir():
+        raise ConfigError(f"--to {to}: a file, expected a folder for {export.MODEL_NAME}")
     path = export.export_checkpoint(folder, to, cfg.sampling)
     print(f"{path}: exported")
     return 0

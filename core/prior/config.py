@@ -44,12 +44,21 @@ def _table(d: dict, key: str, cls: type, label: str) -> Any:
         raise ConfigError(f"{label}: [{key}]: {exc}") from None
 
 
-def load_config(path: str | Path) -> PriorConfig:
-    """Read and check ``path``; a missing file or unknown key is a one-line ConfigError."""
+def load_config(path: str | Path, default: bool = False) -> PriorConfig:
+    """Read and check ``path``; a missing file or unknown key is a one-line ConfigError.
+
+    ``default`` says ``path`` was not given but is the command's default, so a missing
+    file's message says it was looked for in the current folder.
+    """
     label = str(path)
     try:
         d = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
+        if default:
+            raise ConfigError(
+                f"{label}: no such config file in the current folder {Path.cwd()} (the default); "
+                "run from the repository root or pass --config TOML"
+            ) from None
         raise ConfigError(f"{label}: no such config file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{label}: not a readable TOML file ({exc})") from None

@@ -168,6 +168,21 @@ def validation_loss(net: CompletionNet, val: PairSet, cfg: TrainConfig) -> float
     return total / len(rows)
 
 
+def check_training_folder(folder: Path) -> None:
+    """Refuse a ``folder`` that is a file or holds files but none of a training's
+    (a run's or a sweep's folder, say), so training never writes among them."""
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"{folder}: a file, expected a training folder")
+    if not folder.is_dir():
+        return
+    names = {p.name for p in folder.iterdir()}
+    if names and not names & {CHECKPOINT, LOSSES, "training.json"}:
+        raise ConfigError(
+            f"{folder}: holds files but no training ({CHECKPOINT}); "
+            "choose a new or empty folder (--out DIR)"
+        )
+
+
 def train(
     pairs: PairSet,
     folder: str | Path,
@@ -186,6 +201,7 @@ def train(
     """
     say = progress or (lambda _m: None)
     folder = Path(folder)
+    check_training_folder(folder)
     folder.mkdir(parents=True, exist_ok=True)
     meta = dict(meta or {})
     torch.set_num_threads(int(cfg.threads))
