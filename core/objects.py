@@ -79,6 +79,7 @@ class ObjectMesh:
 # ----------------------------------------------------------------------------- loading
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
 MILLIMETRE_WARNING_M = 2.0  # largest extent above this looks like millimetres
+TINY_WARNING_M = 0.005  # largest extent below this is too small for the camera and probe
 
 
 def _manifest() -> list[dict]:
@@ -319,6 +320,12 @@ def _mesh_from_bytes(data: bytes, file_type: str, label: str, resolver_dir: Path
         warnings.warn(
             f"{label}: largest extent {float(np.max(extents)):.1f} m looks like millimetres "
             "(meshes are read as metres; scale it by 0.001)",
+            stacklevel=3,
+        )
+    elif float(np.max(extents)) < TINY_WARNING_M:
+        warnings.warn(
+            f"{label}: largest extent {float(np.max(extents)) * 1000:.3g} mm is under "
+            f"{TINY_WARNING_M * 1000:g} mm, too small to see or touch (meshes are read as metres)",
             stacklevel=3,
         )
     return mesh

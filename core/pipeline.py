@@ -20,7 +20,7 @@ from core.errors import ConfigError
 from core.grid import Grid
 from core.hypotheses.generator import GENERATOR_VERSION, PARAMS, generate_hypotheses
 from core.io import DiskCache, content_key
-from core.objects import ObjectMesh
+from core.objects import TINY_WARNING_M, ObjectMesh
 from core.prior.learned import LearnedPrior, load_learned, resample
 from core.view import (
     VIEW_VERSION,
@@ -118,6 +118,13 @@ def run_camera(obj: ObjectMesh, *, use_cache: bool = True) -> Camera:
         table = np.asarray(obj.mesh.vertices, dtype=float) @ pose[:3, :3].T + pose[:3, 3]
         lo, hi = table.min(axis=0), table.max(axis=0)
         where = ", ".join(f"{a} {x:.2f} to {y:.2f}" for a, x, y in zip("xyz", lo, hi, strict=True))
+        size = float(np.max(hi - lo))
+        if size < TINY_WARNING_M:  # at the origin but too small: moving it would not help
+            raise ConfigError(
+                f"{obj.name}: the survey camera saw nothing of it; it is {size * 1000:.3g} mm "
+                f"across (under {TINY_WARNING_M * 1000:g} mm): meshes are read as metres, "
+                "scale it to its real size"
+            )
         raise ConfigError(
             f"{obj.name}: the survey camera saw nothing of it; it stands at {where} m on the "
             "table, and the camera looks at the table's origin (about a metre across): move "

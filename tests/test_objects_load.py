@@ -109,6 +109,18 @@ def test_millimetre_meshes_warn(tmp_path):
         load_mesh(_write(tmp_path / "m.stl", box_mesh()))
 
 
+def test_micrometre_meshes_warn_and_the_camera_says_why_it_saw_nothing(tmp_path):
+    # a 1 µm cube at the origin was told to "move the mesh near (0, 0)"
+    from core.errors import ConfigError
+    from core.pipeline import run_camera
+
+    trimesh.creation.box((1e-6, 1e-6, 1e-6)).export(tmp_path / "tiny.stl")
+    with pytest.warns(UserWarning, match="largest extent 0.001 mm is under 5 mm"):
+        obj = load_mesh(tmp_path / "tiny.stl")
+    with pytest.raises(ConfigError, match="it is 0.001 mm across .*scale it to its real size"):
+        run_camera(obj, use_cache=False)
+
+
 def test_shared_ycb_meshes_load(shared_objects):
     objs = load_meshes(shared_objects)
     assert len(objs) >= 10
