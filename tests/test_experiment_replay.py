@@ -42,7 +42,9 @@ def test_weights_that_do_not_match_the_touches_are_one_line(warped_run, tmp_path
     shutil.copytree(warped_run, broken)
     w = np.load(broken / "weights.npz")["weights"]
     np.savez(broken / "weights.npz", weights=w[:-1])
-    with pytest.raises(ResultsError, match=r"5 rows of weights for 5 touches"):
+    with pytest.raises(
+        ResultsError, match=r"5 rows of weights \(weights.npz\) for 5 touches \(touches.csv\)"
+    ):
         projected_shapes(broken)
 
 

@@ -552,6 +552,19 @@ def test_report_looks_from_files_draws_the_recorded_strips_without_running(
     assert len(pictures) == 2 and all(p.suffix == ".png" for p in pictures)
     names = {p.name[: -len(".png")] for p in pictures}
     assert names <= {f.name for f in (sweep / "runs").iterdir()}
+    # a spoilt run is not drawn, with a warning, and the other still is; all spoilt is an error
+    first, second = (sweep / "runs" / n for n in sorted(names))
+    (first / "touches.csv").write_text("not, a run's\n")
+    again = tmp_path / "again"
+    assert main(["report", str(sweep), "--no-plots", "--looks", str(again), "--from-files"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: not drawn:") == 1 and "touches.csv" in err
+    assert [p.name for p in (again / "runs").iterdir()] == [f"{second.name}.png"]
+    (second / "touches.csv").write_text("not, a run's\n")
+    assert main(["report", str(sweep), "--no-plots", "--looks", str(again), "--from-files"]) == 2
+    err = capsys.readouterr().err
+    assert "touches.csv" in err and "(and 1 more named runs not drawn)" in err
+    assert "warning: not drawn" not in err
 
 
 def test_runs_of_another_touch_count_are_looked_at_in_their_own_group(tmp_path):

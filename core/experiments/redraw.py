@@ -76,14 +76,25 @@ def draw_looks_from_files(root: str | Path, looks: str | Path) -> list[Path]:
     """The film strip of every run the report of ``root`` names, drawn from its files alone
     (:func:`core.experiments.replay.strip_from_files`: no run made again, nothing simulated)
     into ``looks/<its folder below root>.png``; returns the pictures, in the report's order.
-    A run that today's code no longer rebuilds from its files is a one-line error."""
+    A run that today's code no longer rebuilds from its files, or whose files are spoilt, is
+    skipped with a one-line warning (its ResultsError) on stderr, and the others are drawn;
+    when every named run is skipped, the first one's error is raised."""
     out = check_looks_folder(root, looks)
     pictures: list[Path] = []
+    skipped: list[ResultsError] = []
     for look in named_runs(find_runs(root)):
         folder = look.run.folder
         target = out / f"{_relative(folder, root)}.png"  # the name may hold dots
         target.parent.mkdir(parents=True, exist_ok=True)
-        pictures.append(strip_from_files(folder, target))
+        try:
+            pictures.append(strip_from_files(folder, target))
+        except ResultsError as exc:
+            skipped.append(exc)
+    if skipped and not pictures:
+        more = f" (and {len(skipped) - 1} more named runs not drawn)" if len(skipped) > 1 else ""
+        raise ResultsError(f"{skipped[0]}{more}")
+    for error in skipped:
+        print(f"tactile-glances report: warning: not drawn: {error}", file=sys.stderr)
     return pictures
 
 

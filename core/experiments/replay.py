@@ -97,8 +97,8 @@ def run_beliefs(
     _need_columns(rows, path / TOUCHES, ("touch", "contact_voxel", "approach"))
     if weights.ndim != 2 or weights.shape[0] != len(rows) + 1:
         raise ResultsError(
-            f"{path}: {weights.shape[0]} rows of weights for {len(rows)} touches, expected one "
-            "more (the weights before the first touch)"
+            f"{path}: {weights.shape[0]} rows of weights ({WEIGHTS}) for {len(rows)} touches "
+            f"({TOUCHES}), expected one more (the weights before the first touch)"
         )
     sigma, cap = float(recorded.get("warp", 0.0)), float(recorded.get("warp_cap", 1.0))
     keep = None if inputs.hidden is None else ~np.asarray(inputs.hidden, dtype=bool)
