@@ -309,3 +309,21 @@ def test_export_to_a_file_is_refused(tmp_path, capsys):
     assert main(["prior", "export", "--config", str(config), "--to", str(a_file)]) == 2
     assert "a file, expected a folder for completion.onnx" in capsys.readouterr().err
     assert a_file.read_text() == "keep me"
+
+
+def test_a_finished_training_run_again_reads_no_pairs_and_writes_nothing(trained):
+    # it rewrote checkpoint.pt and training.json, naming today's commit for old weights,
+    # and on a new machine asked for the whole data set to be made first
+    from core.prior.train import train
+
+    folder, cfg = trained["folder"], trained["cfg"]
+    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+
+    def never() -> None:
+        raise AssertionError("read the pairs")
+
+    state = train(never, folder, TINY, cfg, meta={"data_hash": "tiny", "commit": "today"})
+    assert state.finished and state.step == cfg.steps == 40
+    state = train(never, folder, TINY, cfg, meta={"data_hash": "tiny"}, stop_at=10)
+    assert state.step == 40 and state.finished
+    assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == before

@@ -132,6 +132,15 @@ def test_making_data_resumes_and_loads(tmp_path, monkeypatch):
     assert x.shape == (3, 2, 16, 16, 16) and t.shape == (3, 16, 16, 16)
     assert not np.any(x[:, 0] * x[:, 1])  # seen occupied and seen free never overlap
     assert np.all(t[x[:, 0] > 0] == 1)  # what the view saw occupied is in the truth
+    # a data set stopped half made (or with a spoilt shard) is never trained on as if whole
+    shard.unlink()
+    with pytest.raises(ConfigError, match=r"not all made: 0 of 1 shards readable \(shard_00000"):
+        load_dataset(folder)
+    shard.write_bytes(b"PK\x03\x04 cut short")
+    with pytest.raises(ConfigError, match="finish it with `tactile-glances prior data`"):
+        load_dataset(folder)
+    make_dataset(spec, load_split(), workers=1)  # remakes the spoilt shard
+    assert shard.read_bytes() == first and len(load_dataset(folder)) == 3
 
 
 def test_an_unknown_source_is_one_line():

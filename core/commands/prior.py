@@ -103,14 +103,13 @@ def main(args: argparse.Namespace) -> int:
     folder = Path(args.out or cfg.out)
     if args.action == "train":
         training.check_training_folder(folder)  # before the pairs are read
-        pairs = load_dataset(data_folder(digest))
         tc = cfg.train
         if args.max_minutes is not None:
             from dataclasses import replace
 
             tc = replace(tc, max_minutes=args.max_minutes)
         state = training.train(
-            pairs,
+            lambda: load_dataset(data_folder(digest)),  # read only if a step is to run
             folder,
             cfg.net,
             tc,

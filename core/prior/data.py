@@ -347,26 +347,38 @@ def load_dataset(folder: str | os.PathLike) -> PairSet:
     """Every good pair of a data folder (degenerate items dropped).
 
     Raises:
-        ConfigError: the folder has no manifest or no readable shard.
+        ConfigError: the folder has no manifest, or lacks a shard its manifest counts, or
+            holds one that cannot be read (a data set stopped half made is never trained
+            on as if it were whole: ``prior data`` finishes it).
     """
     folder = Path(folder)
     try:
         manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
+        shards = -(-int(manifest["items"]) // int(manifest["shard_size"]))
+        resolution = int(manifest["spec"]["resolution"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError):
         raise ConfigError(
             f"{folder}: no prior data here (make it with `tactile-glances prior data`)"
         ) from None
     parts: dict[str, list[np.ndarray]] = {
         k: [] for k in ("occupied", "free", "truth", "labels", "roles")
     }
-    for path in sorted(folder.glob("shard_*.npz")):
+    missing: list[str] = []
+    for index in range(shards):
+        path = _shard_path(folder, index)
         try:
             with np.load(path, allow_pickle=False) as d:
                 ok = np.asarray(d["ok"], dtype=bool)
                 for k in parts:
                     parts[k].append(np.asarray(d[k])[ok])
         except CACHE_READ_ERRORS:
-            continue
+            missing.append(path.name)
+    if missing:
+        raise ConfigError(
+            f"{folder}: the prior data is not all made: {shards - len(missing)} of {shards} "
+            f"shards readable ({missing[0]} not); finish it with `tactile-glances prior data` "
+            "and the same config"
+        )
     if not parts["truth"]:
         raise ConfigError(f"{folder}: no readable shard of prior data")
     joined = {k: np.concatenate(v) for k, v in parts.items()}
@@ -376,5 +388,5 @@ def load_dataset(folder: str | os.PathLike) -> PairSet:
         truth=joined["truth"],
         labels=joined["labels"],
         roles=joined["roles"],
-        resolution=int(manifest["spec"]["resolution"]),
+        resolution=resolution,
     )

@@ -184,7 +184,7 @@ def check_training_folder(folder: Path) -> None:
 
 
 def train(
-    pairs: PairSet,
+    pairs: PairSet | Callable[[], PairSet],
     folder: str | Path,
     net_cfg: NetConfig,
     cfg: TrainConfig,
@@ -198,6 +198,10 @@ def train(
 
     ``meta`` (data hash, split, commit) is stored with every checkpoint. A
     checkpoint of another architecture or training config in ``folder`` is an error.
+    ``pairs`` may be a function that reads them: it is called only when a step is to run.
+    An invocation that runs no step (the training is done, or ``stop_at`` is reached)
+    writes nothing, so a finished training's files, and the commit they name, stay as
+    they were.
     """
     say = progress or (lambda _m: None)
     folder = Path(folder)
@@ -233,6 +237,11 @@ def train(
             int(ckpt["step"]), float(ckpt["seconds"]), list(ckpt["meta"].get("history", []))
         )
         say(f"resumed at step {state.step} ({state.seconds / 60:.1f} training minutes so far)")
+    last = cfg.steps if stop_at is None else min(int(stop_at), cfg.steps)
+    if state.step >= last:  # nothing to run: the pairs are not read, and nothing is written
+        state.finished = state.step >= cfg.steps
+        return state
+    pairs = pairs() if callable(pairs) else pairs
     train_set, val_set = pairs.select("train"), pairs.select("val")
     if len(train_set) == 0:
         raise ConfigError("the data set holds no training pairs")
@@ -240,7 +249,6 @@ def train(
     last_save = start
     net.train()
     running: list[float] = []
-    last = cfg.steps if stop_at is None else min(int(stop_at), cfg.steps)
     while state.step < last:
         t_step = time.perf_counter()
         rows = _batch_rows(len(train_set), cfg.batch, cfg.seed, state.step)
