@@ -34,11 +34,13 @@ def cache_dir() -> Path:
     """Folder for cached ground truths, views, hypotheses and decompositions.
 
     ``$TACTILE_GLANCES_CACHE`` if set, else ``$XDG_CACHE_HOME/tactile-glances``
-    (``~/.cache/tactile-glances``). Created on first use.
+    (``~/.cache/tactile-glances``). Created on first use. A leading ``~`` is the home folder
+    (a quoted ``"~/cache"`` made a folder named ``~``), and a relative path is made absolute
+    against the current folder, so worker processes started elsewhere share it.
     """
     env = os.environ.get("TACTILE_GLANCES_CACHE")
     if env:
-        path, named = Path(env), f"TACTILE_GLANCES_CACHE={env}"
+        path, named = Path(env).expanduser().absolute(), f"TACTILE_GLANCES_CACHE={env}"
     else:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         path = Path(base) / "tactile-glances"

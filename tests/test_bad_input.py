@@ -444,6 +444,20 @@ def test_a_cache_folder_that_is_a_file_is_one_line(tmp_path, capsys, monkeypatch
     assert cache.read_text() == "not a folder"
 
 
+def test_a_cache_folder_with_a_tilde_or_relative_is_the_one_meant(tmp_path, monkeypatch):
+    # "~/cache" in quotes made a folder named "~" here; a relative path moved with the cwd
+    from core.io import cache_dir
+
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("TACTILE_GLANCES_CACHE", "~/cache")
+    assert cache_dir() == tmp_path / "home" / "cache" and cache_dir().is_dir()
+    assert not (tmp_path / "~").exists()
+    monkeypatch.setenv("TACTILE_GLANCES_CACHE", "rel")
+    monkeypatch.chdir(tmp_path / "home")
+    assert cache_dir() == tmp_path / "home" / "rel" and cache_dir().is_absolute()
+
+
 def test_hypotheses_out_replaces_a_hypothesis_file_but_never_another_file(tmp_path, capsys):
     small = ["--n", "4", "--resolution", "12"]
     mine = tmp_path / "mine.npz"

@@ -61,7 +61,7 @@ from core.experiments.results import (
 )
 from core.experiments.sweep_spec import SweepSpec, bound_modes, prebuild_keys
 from core.experiments.sweep_workers import prebuild_task, row_from_summary, run_indexed, run_one
-from core.io import atomic_write_json, content_key, json_default
+from core.io import atomic_write_json, cache_dir, content_key, json_default
 from core.objects import resolve_object
 from core.prior.learned import shipped_model_sha256
 
@@ -460,6 +460,8 @@ def _run_ray(
             "--ray needs Ray: pip install 'tactile-glances[ray]' (ray is not importable)"
         ) from exc
     env = {k: os.environ[k] for k in ("TACTILE_GLANCES_CACHE", "MUJOCO_GL") if k in os.environ}
+    if env.get("TACTILE_GLANCES_CACHE"):  # as the driver resolves it, not a worker's cwd
+        env["TACTILE_GLANCES_CACHE"] = str(cache_dir())
     started = False
     if not ray.is_initialized():
         check_ray_address(address)  # ray.init would retry an unreachable one for minutes
