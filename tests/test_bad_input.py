@@ -522,3 +522,28 @@ def test_a_mujoco_gl_that_mujoco_refuses_is_one_line_before_it_is_imported(tmp_p
         "tactile-glances run: error: MUJOCO_GL='elg' is not a value MuJoCo knows; expected one "
         "of glx, egl, osmesa, glfw or unset (egl renders offscreen without a display)"
     ]
+
+
+def test_a_sweep_toml_path_may_start_with_a_tilde_and_a_refused_sweep_leaves_no_folder(
+    tmp_path, monkeypatch, capsys
+):
+    # "~/meshes/box.stl" in a TOML was "no such mesh file" (no shell expands it), and a
+    # sweep refused on its meshes left its out folder behind, holding only the TOML's copy
+    import trimesh
+
+    home = tmp_path / "home"
+    (home / "meshes").mkdir(parents=True)
+    trimesh.creation.box((0.06, 0.05, 0.08)).export(home / "meshes" / "box.stl")
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.chdir(tmp_path)
+    small = "touches = 1\nresolution = 12\nn = 4\nbounds = false\nplots = false\nworkers = 1\n"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'meshes = ["~/meshes/box.stl", "~/meshes/none.stl"]\nout = "~/out"\n{small}')
+    assert main(["sweep", "--config", str(bad), "--no-progress"]) == 2
+    assert f"{home}/meshes/none.stl: no such mesh file" in capsys.readouterr().err
+    assert not (home / "out").exists() and not (tmp_path / "~").exists()
+    good = tmp_path / "good.toml"
+    good.write_text(f'meshes = ["~/meshes/box.stl"]\nout = "~/out"\n{small}')
+    assert main(["sweep", "--config", str(good), "--no-progress"]) == 0
+    assert (home / "out" / "good.toml").read_bytes() == good.read_bytes()
+    assert len(list((home / "out" / "runs").iterdir())) == 1

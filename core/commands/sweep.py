@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tomllib
 from pathlib import Path
@@ -87,6 +88,10 @@ def given_options(argv: list[str]) -> set[str]:
     return options_named(add_arguments, argv)
 
 
+#: the options whose values are paths (a leading ``~`` in a TOML is the home folder)
+PATH_OPTIONS = ("meshes", "arm_mjcf", "out")
+
+
 def apply_config(args: argparse.Namespace) -> bytes | None:
     """Fill the options not given on the command line from ``--config`` (returns its bytes).
 
@@ -127,6 +132,9 @@ def apply_config(args: argparse.Namespace) -> bytes | None:
         not_given = (
             dest not in given if given is not None else getattr(args, dest) == defaults[dest]
         )
+        if dest in PATH_OPTIONS:  # no shell expands a TOML's "~/meshes"
+            value = [os.path.expanduser(str(v)) for v in value] if isinstance(value, list) else (
+                os.path.expanduser(str(value)))  # fmt: skip
         if not_given:
             lists = isinstance(defaults[dest], list)
             setattr(args, dest, [str(v) for v in value] if lists and isinstance(value, list)
@@ -163,11 +171,23 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError("sweep needs an output folder: --out DIR (or out = ... in --config)")
     spec = sweep_spec(args)
     check_sweep_folder(args.out, spec)  # before anything is written into it
+    copy, new_folder = None, False
     if config_bytes is not None:
         copy = Path(args.out) / Path(args.config).name
-        if not copy.is_file():  # an equivalent edit (same grid) keeps the copy it started with
+        if copy.is_file():  # an equivalent edit (same grid) keeps the copy it started with
+            copy = None
+        else:
+            new_folder = not copy.parent.exists()
             atomic_write_bytes(copy, config_bytes)
-    res = run_sweep(spec, args.out, workers=args.workers, ray=args.ray, progress=args.progress)
+    try:
+        res = run_sweep(spec, args.out, workers=args.workers, ray=args.ray,
+                        progress=args.progress)  # fmt: skip
+    except BaseException:
+        if copy is not None and [p.name for p in copy.parent.iterdir()] == [copy.name]:
+            copy.unlink()  # refused before it began (a bad mesh): leave no folder behind
+            if new_folder:
+                copy.parent.rmdir()
+        raise
     print(
         f"sweep done: {res.root} ({res.computed} computed, {res.skipped} already finished, "
         f"{res.failed} failed, {len(res.rows)} runs; index in {res.root / 'runs.csv'})"
