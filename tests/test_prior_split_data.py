@@ -200,3 +200,12 @@ def test_the_default_prior_config_outside_the_repository_says_where_it_looked(
     assert main(["prior", "train", "--config", "elsewhere.toml"]) == 2
     assert "elsewhere.toml: no such config file\n" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []  # nothing written on the way
+
+
+def test_a_prior_config_out_may_start_with_a_tilde(tmp_path, monkeypatch):
+    from core.prior.config import load_config
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    config = tmp_path / "prior.toml"
+    config.write_text('out = "~/training"\n')
+    assert load_config(config).out == str(tmp_path / "training")

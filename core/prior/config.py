@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import tomllib
 from dataclasses import dataclass, fields
@@ -75,7 +76,8 @@ def load_config(path: str | Path, default: bool = False) -> PriorConfig:
             f"{label}: [net] resolution {net.resolution} != [data] resolution {data.resolution}"
         )
     sampling = _table(d, "sampling", SamplingConfig, label)
-    return PriorConfig(str(d.get("out", "results/prior")), data, net, train, label, sampling)
+    out = os.path.expanduser(str(d.get("out", "results/prior")))  # no shell expands a TOML's ~
+    return PriorConfig(out, data, net, train, label, sampling)
 
 
 def git_commit() -> str:
