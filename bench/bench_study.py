@@ -49,6 +49,9 @@ import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
+from core.errors import TactileGlancesError
+from core.experiments.inputs import resolve_object
+
 STAGES = ("select_s", "probe_s", "update_s", "metrics_s", "write_s")
 
 
@@ -300,8 +303,13 @@ def _oracle_objects(spec: str) -> list[str]:
             physical = tomllib.loads((repo / "docs" / "study_physical.toml").read_text())
             names += list(list_objects()) + list(physical["objects"])
         elif item:
+            resolve_object(object=item)  # an unknown name fails here, in one line
             names.append(item)
     return names
+
+
+#: the parts ``--skip`` may name
+PARTS = ("profile", "project", "oracle")
 
 
 def main() -> None:
@@ -320,6 +328,14 @@ def main() -> None:
                     help="also time the bound of the tree at commit REV (issue 17: c3aad06)")  # fmt: skip
     args = ap.parse_args()
     skip = set(filter(None, args.skip.split(",")))
+    if skip - set(PARTS):
+        ap.error(
+            f"--skip: unknown part {sorted(skip - set(PARTS))[0]!r}; parts: {', '.join(PARTS)}"
+        )
+    try:  # one line for a bad object name or config, as the CLI gives
+        objects = _oracle_objects(args.oracle_objects) if "oracle" not in skip else []
+    except TactileGlancesError as exc:
+        ap.error(str(exc))
 
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", "import core.cli"], check=True)
@@ -350,7 +366,7 @@ def main() -> None:
                   f"(a run {per_run:.2f} s of a worker, all included; an input "
                   f"{per_input:.2f} s)")  # fmt: skip
     if "oracle" not in skip:
-        _oracle(_oracle_objects(args.oracle_objects), args.reversed, args.filed)
+        _oracle(objects, args.reversed, args.filed)
 
 
 if __name__ == "__main__":

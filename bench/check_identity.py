@@ -202,6 +202,10 @@ def main() -> int:
         if not args.before:
             ap.error("give --before REF or --before-dir")
         tree = work / "before-tree"
+        known = subprocess.run(["git", "rev-parse", "--verify", "--quiet",
+                                f"{args.before}^{{commit}}"], cwd=ROOT, capture_output=True)  # fmt: skip
+        if known.returncode != 0:
+            ap.error(f"--before {args.before}: not a commit of this repository")
         if not tree.exists():
             subprocess.run(
                 ["git", "worktree", "add", "--detach", str(tree), args.before],
