@@ -327,3 +327,21 @@ def test_a_finished_training_run_again_reads_no_pairs_and_writes_nothing(trained
     state = train(never, folder, TINY, cfg, meta={"data_hash": "tiny"}, stop_at=10)
     assert state.step == 40 and state.finished
     assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == before
+
+
+def test_exporting_a_training_not_finished_says_so(tiny_pairs, tmp_path, capsys):
+    pytest.importorskip("torch", reason="the train extra is not installed")
+    pytest.importorskip("onnx", reason="the train extra is not installed")
+    from core.cli import main
+    from core.prior.train import train
+
+    cfg = TrainConfig(steps=10, batch=2, draws=1, eval_every=5, val_examples=2, threads=1)
+    folder = tmp_path / "training"
+    train(tiny_pairs, folder, TINY, cfg, stop_at=3)
+    config = tmp_path / "prior.toml"
+    config.write_text(f'out = "{folder}"\n')
+    argv = ["prior", "export", "--config", str(config), "--to", str(tmp_path / "model")]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert "completion.onnx: exported (step 3 of 10)" in out
+    assert "training is not finished (step 3 of 10)" in err

@@ -10,6 +10,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 
 from core.commands.common import int_at_least, positive_number
 from core.errors import ConfigError
@@ -126,5 +128,11 @@ def main(args: argparse.Namespace) -> int:
     if to.exists() and not to.is_dir():
         raise ConfigError(f"--to {to}: a file, expected a folder for {export.MODEL_NAME}")
     path = export.export_checkpoint(folder, to, cfg.sampling)
-    print(f"{path}: exported")
+    meta = json.loads((path.parent / export.META_NAME).read_text(encoding="utf-8"))
+    steps, planned = int(meta["steps"]), int(meta["train"]["steps"])
+    print(f"{path}: exported (step {steps} of {planned})")
+    if steps < planned:  # said, not refused: a look at a model mid-training is a use
+        print(f"tactile-glances prior: warning: {folder}'s training is not finished "
+              f"(step {steps} of {planned}); the exported model is the one at step {steps}",
+              file=sys.stderr)  # fmt: skip
     return 0
