@@ -630,3 +630,24 @@ def test_runs_that_recorded_no_versions_are_unknown_not_dropped(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert "Packages: numpy 2.4.6 (1 run) / not recorded (1 run)." in md
     assert "pool runs of more than one source commit" in md  # unknown and c: two
+
+
+def test_report_never_replaces_a_report_md_or_csv_it_did_not_write(tmp_path, capsys):
+    # a user's notes in DIR/report.md were replaced by the report without a word
+    from core.cli import main
+
+    _write(tmp_path, "a", "a", "ideal", "variance", 0, [0.3, 0.4])
+    assert main(["report", str(tmp_path), "--no-plots"]) == 0
+    ours = {n: (tmp_path / n).read_text() for n in ("report.md", "report.csv")}
+    assert main(["report", str(tmp_path), "--no-plots"]) == 0  # its own report: replaced
+    for name in ("report.md", "report.csv", "report_paired.csv"):
+        kept = (tmp_path / name).read_bytes()
+        (tmp_path / name).write_text("my notes\n")
+        capsys.readouterr()
+        assert main(["report", str(tmp_path), "--no-plots"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"tactile-glances report: error: {tmp_path / name}: not a report this "
+                       "command wrote; not overwriting it (move it away)"]  # fmt: skip
+        assert (tmp_path / name).read_text() == "my notes\n"
+        (tmp_path / name).write_bytes(kept)
+    assert {n: (tmp_path / n).read_text() for n in ours} == ours

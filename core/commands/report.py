@@ -42,11 +42,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from core.errors import ResultsError
     from core.experiments.export import export_actvh
+    from core.experiments.folders import check_report_files
     from core.experiments.report import write_report
 
     looks = getattr(args, "looks", None)
     if getattr(args, "from_files", False) and looks is None:
         raise ResultsError("--from-files draws the looks: give --looks LOOKS too")
+    check_report_files(args.dir)  # a user's own report.md there is never replaced
     if looks is not None:  # before the report is written: a bad --looks changes nothing
         from core.experiments.redraw import check_looks_folder
 

@@ -183,3 +183,30 @@ def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = Fa
         if name == SUMMARY and not force:
             return True
     return False
+
+
+#: what the report files ``report`` writes begin with (a file there that does not is a user's)
+REPORT_STARTS = {
+    "report.md": "# tactile-glances report",
+    "report.csv": "probe,weights,",
+    "report_paired.csv": "comparison,",
+}
+
+
+def check_report_files(folder: str | Path) -> None:
+    """A one-line :class:`ResultsError` when ``folder`` holds a ``report.md``,
+    ``report.csv`` or ``report_paired.csv`` that a report did not write (a user's notes,
+    say), which writing the report would replace."""
+    for name, start in REPORT_STARTS.items():
+        path = Path(folder) / name
+        if not path.is_file():
+            continue
+        try:
+            with path.open("rb") as f:
+                head = f.read(len(start)).decode("utf-8", errors="replace")
+        except OSError as exc:
+            raise ResultsError(f"{path}: unreadable ({exc.strerror or exc})") from None
+        if head != start:
+            raise ResultsError(
+                f"{path}: not a report this command wrote; not overwriting it (move it away)"
+            )
