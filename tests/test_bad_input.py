@@ -172,6 +172,17 @@ def test_run_and_sweep_folders_are_not_interchangeable(tmp_path, capsys):
     err = _err_line(capsys)
     assert len(err) == 1 and "run folder" in err[0]
     assert not (run / "runs").exists() and not (run / "sweep.json").exists()
+    # a user's runs.csv in a folder with no sweep.json was replaced by the sweep's index
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "runs.csv").write_text("my,own\n")
+    assert main(["sweep", "--objects", "box", *args, "--out", str(mine), "--no-progress"]) == 2
+    assert _err_line(capsys) == [
+        f"tactile-glances sweep: error: {mine / 'runs.csv'}: not a sweep's index (no "
+        "sweep.json beside it); not overwriting it: choose another --out or move it away"
+    ]
+    assert (mine / "runs.csv").read_text() == "my,own\n" and not (mine / "runs").exists()
+    assert main(["sweep", "--objects", "box", *args, "--out", str(sweep), "--no-progress"]) == 0
 
 
 def test_two_runs_into_one_folder_at_once(tmp_path):

@@ -131,6 +131,23 @@ def usable_folder(folder: Path) -> bool:
     return is_dir
 
 
+def check_sweep_root(root: Path, sweep_json: str) -> None:
+    """A one-line :class:`ResultsError` when ``root`` cannot hold a sweep: a file, a run's
+    folder, or (with no ``sweep_json`` in it yet) a ``runs.csv`` that the sweep's index
+    would replace (a user's own, say)."""
+    usable_folder(root)
+    for name in (SUMMARY, PROGRESS):
+        if (root / name).is_file():
+            raise ResultsError(
+                f"{root} is a run folder ({name}); a sweep needs a folder of its own"
+            )
+    if (root / "runs.csv").exists() and not (root / sweep_json).is_file():
+        raise ResultsError(
+            f"{root / 'runs.csv'}: not a sweep's index (no {sweep_json} beside it); not "
+            "overwriting it: choose another --out or move it away"
+        )
+
+
 def claim_folder(folder: str | Path, config: Mapping[str, Any], force: bool = False) -> bool:
     """Check that ``folder`` may receive the run ``config``.
 

@@ -47,7 +47,7 @@ from core.choices import PriorKind, ProbeKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.cluster import check_ray_address
 from core.experiments.config import DEFAULTS, RunConfig
-from core.experiments.folders import holding, read_sweep_json, usable_folder
+from core.experiments.folders import check_sweep_root, holding, read_sweep_json
 from core.experiments.results import (
     COMPATIBLE_DEFAULTS,
     LEGACY_VALUES,
@@ -232,12 +232,7 @@ def check_sweep_folder(root: str | Path, spec: SweepSpec) -> None:
     """Raise :class:`ResultsError` unless ``root`` may receive this sweep: not a file, not a
     run or compare folder, and no sweep of another grid in it (nothing is written)."""
     root = Path(root)
-    usable_folder(root)
-    for name in ("summary.json", "progress.json"):
-        if (root / name).is_file():
-            raise ResultsError(
-                f"{root} is a run folder ({name}); a sweep needs a folder of its own"
-            )
+    check_sweep_root(root, SWEEP_JSON)  # not a file, a run's folder or another's runs.csv
     _check_sweep_json(root, spec, write=False)
 
 
