@@ -49,3 +49,8 @@ class ExplorationError(TactileGlancesError):
 
 class NoCandidateError(ExplorationError):
     """No target voxel is left to choose (every candidate excluded or observed)."""
+
+
+class WriteError(TactileGlancesError, OSError):
+    """A file could not be written (a full disk, a read-only place, no permission); it is
+    an OSError too, and what was at the path before is left as it was."""

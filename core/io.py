@@ -7,6 +7,7 @@ import io
 import json
 import os
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from core.errors import ConfigError
+from core.errors import ConfigError, WriteError
 
 T = TypeVar("T")
 
@@ -89,16 +90,28 @@ class DiskCache:
             return None
 
     def save_npz(self, key: str, **arrays: Any) -> Path:
-        """Store arrays as the entry for ``key`` (atomic); return its path."""
+        """Store arrays as the entry for ``key`` (atomic); return its path. An entry that
+        cannot be written (a full disk) is a warning, not an error: it is computed again."""
         path = self.path(key)
-        atomic_save_npz(path, **arrays)
+        try:
+            atomic_save_npz(path, **arrays)
+        except WriteError as exc:
+            _not_cached(exc)
         return path
 
     def save_json(self, key: str, obj: Any) -> Path:
-        """Store a JSON value as the entry for ``key`` (atomic); return its path."""
+        """Store a JSON value as the entry for ``key`` (atomic); return its path; as
+        :meth:`save_npz` when it cannot be written."""
         path = self.path(key)
-        atomic_write_json(path, obj)
+        try:
+            atomic_write_json(path, obj)
+        except WriteError as exc:
+            _not_cached(exc)
         return path
+
+
+def _not_cached(exc: WriteError) -> None:
+    warnings.warn(f"not cached: {exc}; it will be computed again next time", stacklevel=3)
 
 
 def content_key(*parts: Any) -> str:
@@ -125,10 +138,18 @@ def _umask() -> int:
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and rename: never half-written."""
+    """Write ``data`` to ``path`` via a temporary file and rename: never half-written.
+
+    Raises:
+        WriteError: the disk is full, the place read-only or not permitted (one line naming
+            ``path``; the file there before, if any, is left as it was).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise WriteError(f"{path}: cannot write it ({exc.strerror or exc})") from exc
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 -> what open() would have made
         with os.fdopen(fd, "wb") as f:
@@ -136,11 +157,13 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError):  # ENOSPC, EROFS, EACCES ...: one line, not a traceback
+            raise WriteError(f"{path}: cannot write it ({exc.strerror or exc})") from exc
         raise
 
 

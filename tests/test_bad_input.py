@@ -558,3 +558,22 @@ def test_a_sweep_toml_path_may_start_with_a_tilde_and_a_refused_sweep_leaves_no_
     assert main(["sweep", "--config", str(good), "--no-progress"]) == 0
     assert (home / "out" / "good.toml").read_bytes() == good.read_bytes()
     assert len(list((home / "out" / "runs").iterdir())) == 1
+
+
+def test_a_full_disk_is_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+    import warnings
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    out = tmp_path / "out"
+    with warnings.catch_warnings():  # cache entries not written are warnings
+        warnings.simplefilter("ignore", UserWarning)
+        code = main(["run", "--object", "box", *SMALL, "--out", str(out)])
+    err = _err_line(capsys)
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"tactile-glances run: error: {out}/")
+    assert err[0].endswith(": cannot write it (No space left on device)")

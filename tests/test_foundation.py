@@ -75,6 +75,36 @@ def test_atomic_write_leaves_no_temp_files(tmp_path):
     assert [p.name for p in target.parent.iterdir()] == ["a.json"]
 
 
+def test_a_write_the_disk_refuses_is_one_line_and_keeps_the_file_there(tmp_path, monkeypatch):
+    # a full disk was an OSError traceback from the middle of a run's final files
+    import errno
+    import os
+
+    from core.errors import WriteError
+    from core.io import DiskCache
+
+    target = tmp_path / "a.json"
+    atomic_write_json(target, {"old": 1})
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(WriteError) as e:
+        atomic_write_json(target, {"new": 2})
+    assert str(e.value) == f"{target}: cannot write it (No space left on device)"
+    assert isinstance(e.value, OSError)  # the handlers of OSError still take it
+    assert json.loads(target.read_text()) == {"old": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["a.json"]  # no temporary file left
+    with pytest.raises(WriteError, match="under: cannot write it"):  # a path through a file
+        atomic_write_json(target / "under", {})
+    # a cache entry that cannot be written warns (it is computed again), never fails a run
+    monkeypatch.setenv("TACTILE_GLANCES_CACHE", str(tmp_path / "cache"))
+    with pytest.warns(UserWarning, match=r"not cached: .*k\.json: cannot write it"):
+        DiskCache("kind", ".json").save_json("k", {"x": 1})
+    assert DiskCache("kind", ".json").load("k", lambda p: p.read_text()) is None
+
+
 def test_content_key_is_stable_and_sensitive():
     a = np.arange(6.0).reshape(2, 3)
     assert content_key(a, {"p": 1}) == content_key(a.copy(), {"p": 1})
