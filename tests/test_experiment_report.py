@@ -651,3 +651,23 @@ def test_report_never_replaces_a_report_md_or_csv_it_did_not_write(tmp_path, cap
         assert (tmp_path / name).read_text() == "my notes\n"
         (tmp_path / name).write_bytes(kept)
     assert {n: (tmp_path / n).read_text() for n in ours} == ours
+
+
+def test_a_report_the_disk_refuses_is_one_line_naming_the_file(tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+
+    from core.cli import main
+
+    _write(tmp_path, "a", "a", "ideal", "variance", 0, [0.3, 0.4])
+
+    def read_only(fd: int) -> None:
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(os, "fsync", read_only)
+    assert main(["report", str(tmp_path), "--no-plots"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"tactile-glances report: error: {tmp_path / 'report.md'}: cannot write it "
+        "(Read-only file system)"
+    ]
+    assert not (tmp_path / "report.md").exists()

@@ -40,7 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from core.errors import ResultsError
+    from core.errors import ResultsError, WriteError
     from core.experiments.export import export_actvh
     from core.experiments.folders import check_report_files
     from core.experiments.report import write_report
@@ -58,6 +58,8 @@ def main(args: argparse.Namespace) -> int:
         if args.export == "actvh":
             exported = export_actvh(args.dir)
             print(f"export actvh: {len(exported)} files under {args.dir}/actvh")
+    except WriteError:  # already one line naming the file
+        raise
     except OSError as exc:  # a read-only folder, a full disk: one line, nothing half-written
         raise ResultsError(
             f"{args.dir}: cannot write the report there ({exc.strerror or exc})"
