@@ -78,6 +78,14 @@ def test_like_tells_what_is_wrong_in_one_line(plain_run, tmp_path, capsys):
     other.mkdir()
     (other / "summary.json").write_text('{"jaccard": [0.5]}')
     cases.append((["--like", str(other)], "has no 'config' table"))
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "sweep.json").write_text("{}")
+    cases.append((["--like", str(sweep)], f"a sweep folder; give one of its runs, {sweep}/runs"))
+    unfinished = tmp_path / "unfinished"
+    unfinished.mkdir()
+    (unfinished / "progress.json").write_text("{}")
+    cases.append((["--like", str(unfinished)], "an unfinished run (progress.json, no summary"))
     for args, message in cases:
         out = tmp_path / "out"
         try:

@@ -34,6 +34,12 @@ def recorded_config(folder: str | Path) -> dict[str, Any]:
     naming the folder (none there, unreadable, or no config table)."""
     path = Path(folder) / "summary.json"
     if not path.is_file():
+        if (Path(folder) / "sweep.json").is_file():  # its runs are one level down
+            raise ConfigError(f"--like {folder}: a sweep folder; give one of its runs, "
+                              f"{Path(folder) / 'runs'}/NAME (runs.csv lists them)")  # fmt: skip
+        if (Path(folder) / "progress.json").is_file():
+            raise ConfigError(f"--like {folder}: an unfinished run (progress.json, no "
+                              "summary.json); finish it with the command that started it")  # fmt: skip
         raise ConfigError(f"--like {folder}: no finished run there (no summary.json)")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
