@@ -10,13 +10,16 @@ modules import heavy dependencies (trimesh, mujoco via ``sim``) inside
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from core import __version__
-from core.errors import TactileGlancesError
+from core.errors import TactileGlancesError, Terminated
 
 COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report", "prior")
 
@@ -55,17 +58,38 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args._main(args) or 0)
+        with terminated_as_interrupt():
+            return int(args._main(args) or 0)
     except TactileGlancesError as exc:
         print(f"tactile-glances {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        how = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
         print(
-            f"tactile-glances {args.command}: interrupted; finished results are kept, and "
+            f"tactile-glances {args.command}: {how}; finished results are kept, and "
             "an unfinished run its touches so far (touches.csv; progress.json says where)",
             file=sys.stderr,
         )
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
+
+
+@contextlib.contextmanager
+def terminated_as_interrupt() -> Iterator[None]:
+    """While the block runs, SIGTERM (a scheduler ending the job, ``kill``) raises
+    :class:`~core.errors.Terminated`, handled as Ctrl-C is; the handler before is restored
+    afterwards. Only in the main thread (where Python runs signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum: int, frame: object) -> None:
+        raise Terminated
+
+    before = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 if __name__ == "__main__":

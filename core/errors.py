@@ -54,3 +54,8 @@ class NoCandidateError(ExplorationError):
 class WriteError(TactileGlancesError, OSError):
     """A file could not be written (a full disk, a read-only place, no permission); it is
     an OSError too, and what was at the path before is left as it was."""
+
+
+class Terminated(KeyboardInterrupt):
+    """The process was sent SIGTERM (a cluster's scheduler ending a job, ``kill``): handled
+    as Ctrl-C is, so a run keeps the touches it finished, with its own exit code (143)."""

@@ -109,3 +109,36 @@ def test_a_run_stopped_before_its_first_touch_writes_no_touches(tmp_path):
     with pytest.raises(ProbeError):
         _loop(out, probe=_FailingProbe(inputs.ground_truth, fail_at=1))
     assert not (out / "touches.csv").exists() and not (out / "summary.json").exists()
+
+
+def test_sigterm_keeps_the_touches_like_ctrl_c(tmp_path):
+    # a cluster's scheduler ends a job with SIGTERM: it killed the run and lost every touch
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "core.cli", "run", "--object", "box", "--resolution", "16",
+           "--n", "12", "--touches", "400", "--no-plots", "--no-bounds", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None
+    for line in proc.stderr:  # the run says each touch on stderr
+        if "touch 3:" in line:
+            proc.send_signal(signal.SIGTERM)
+            break
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1].startswith("tactile-glances run: terminated (SIGTERM);")
+    progress = json.loads((out / "progress.json").read_text())
+    assert progress["stopped_by"] == "terminated (SIGTERM)"
+    assert 3 <= progress["stopped_after_touch"] < 400
+    assert len(read_csv(out / "touches.csv")) == progress["stopped_after_touch"]
+    assert not (out / "summary.json").exists() and not (out / ".claim").exists()
+
+
+def test_the_sigterm_handler_is_the_one_before_after_a_command():
+    import signal
+
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["objects"]) == 0
+    assert signal.getsignal(signal.SIGTERM) is before

@@ -26,6 +26,7 @@ from threadpoolctl import threadpool_limits
 from core.audit import effective_hypotheses
 from core.belief import Belief
 from core.choices import ProbeKind
+from core.errors import Terminated
 from core.experiments import plots
 from core.experiments.config import RunConfig
 from core.experiments.folders import claim_folder, holding
@@ -344,9 +345,10 @@ def keep_touches_so_far(
     an unfinished run that a run with the same config computes again. Never raises: what
     stopped the run is what the caller reports."""
     records = list(exploration.records[:n_touches])
-    reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else (
-        f"{type(exc).__name__}: {exc}".splitlines()[0] if str(exc) else type(exc).__name__
-    )  # fmt: skip
+    if isinstance(exc, KeyboardInterrupt):
+        reason = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+    else:
+        reason = f"{type(exc).__name__}: {exc}".splitlines()[0] if str(exc) else type(exc).__name__
     try:
         rows = comparison_rows(records, lines[:n_touches], [], grid) if lines else []
         same_line = same_line_columns(rows) if len(rows) == len(records) and rows else None
