@@ -65,11 +65,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt as exc:
         how = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-        print(
-            f"tactile-glances {args.command}: {how}; finished results are kept, and "
-            "an unfinished run its touches so far (touches.csv; progress.json says where)",
-            file=sys.stderr,
+        kept = (
+            "what was finished is kept (the shards made, the checkpoint after the last step) "
+            "and the same command resumes"
+            if args.command == "prior"
+            else "finished results are kept, and an unfinished run its touches so far "
+            "(touches.csv; progress.json says where)"
         )
+        print(f"tactile-glances {args.command}: {how}; {kept}", file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130
 
 

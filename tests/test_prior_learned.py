@@ -345,3 +345,42 @@ def test_exporting_a_training_not_finished_says_so(tiny_pairs, tmp_path, capsys)
     out, err = capsys.readouterr()
     assert "completion.onnx: exported (step 3 of 10)" in out
     assert "training is not finished (step 3 of 10)" in err
+
+
+def test_a_signal_mid_step_saves_that_step_and_resumes_to_the_same_weights(
+    tiny_pairs, trained, tmp_path, monkeypatch
+):
+    """SIGTERM (or Ctrl-C) during step 13: the step ends, its checkpoint is saved, the
+    signal is raised; resumed, the weights equal 40 steps in one go."""
+    import signal
+
+    import torch
+
+    from core.errors import Terminated
+    from core.prior import train as training
+
+    cfg = trained["cfg"]
+    real = training.best_of_k_loss
+    calls = []
+
+    def loss_with_a_signal(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 13:
+            signal.raise_signal(signal.SIGTERM)  # arrives in the middle of the step
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(training, "best_of_k_loss", loss_with_a_signal)
+    before = signal.getsignal(signal.SIGTERM)
+    said: list[str] = []
+    with pytest.raises(Terminated):
+        training.train(tiny_pairs, tmp_path, TINY, cfg, meta={"data_hash": "tiny"},
+                       progress=said.append)  # fmt: skip
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert training.load_checkpoint(tmp_path)["step"] == 13
+    assert said[-1] == "stopped at step 13: checkpoint saved; the same command resumes"
+    monkeypatch.setattr(training, "best_of_k_loss", real)
+    assert training.train(tiny_pairs, tmp_path, TINY, cfg, meta={"data_hash": "tiny"}).step == 40
+    a = training.load_checkpoint(tmp_path)["model"]
+    b = training.load_checkpoint(trained["folder"])["model"]
+    for k in a:
+        assert torch.equal(a[k], b[k]), k

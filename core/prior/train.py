@@ -20,18 +20,21 @@ every draw plausible.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import math
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from core.errors import ConfigError
+from core.errors import ConfigError, Terminated
 from core.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from core.prior.data import PairSet
 from core.prior.network import CompletionNet, draw_masks, parameter_count
@@ -168,6 +171,31 @@ def validation_loss(net: CompletionNet, val: PairSet, cfg: TrainConfig) -> float
     return total / len(rows)
 
 
+@contextlib.contextmanager
+def _stop_between_steps() -> Iterator[list[BaseException]]:
+    """While training runs, Ctrl-C and SIGTERM are noted in the list the block gets, not
+    raised in the middle of a step (an optimiser half-way through its update would be saved
+    as the weights); the loop saves its checkpoint after the step and raises the first one
+    (``KeyboardInterrupt`` or :class:`~core.errors.Terminated`). A second signal raises at
+    once. Only in the main thread; the handlers before are restored afterwards."""
+    asked: list[BaseException] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield asked
+        return
+
+    def note(signum: int, frame: object) -> None:
+        if asked:
+            raise asked[0]
+        asked.append(Terminated() if signum == signal.SIGTERM else KeyboardInterrupt())
+
+    before = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield asked
+    finally:
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
+
+
 def check_training_folder(folder: Path) -> None:
     """Refuse a ``folder`` that is a file or holds files but none of a training's
     (a run's or a sweep's folder, say), so training never writes among them."""
@@ -249,52 +277,57 @@ def train(
     last_save = start
     net.train()
     running: list[float] = []
-    while state.step < last:
-        t_step = time.perf_counter()
-        rows = _batch_rows(len(train_set), cfg.batch, cfg.seed, state.step)
-        x, t = train_set.unpack(rows)
-        flip = np.random.default_rng([cfg.seed, state.step, 1]).random(len(rows)) < 0.5
-        x[flip] = x[flip][:, :, ::-1]  # mirror along the grid's x (the camera looks along +y)
-        t[flip] = t[flip][:, ::-1]
-        gen = torch.Generator().manual_seed(int(cfg.seed) * 1_000_003 + state.step)
-        for g in opt.param_groups:
-            g["lr"] = _lr(cfg, state.step)
-        loss = best_of_k_loss(
-            net,
-            torch.from_numpy(np.ascontiguousarray(x)),
-            torch.from_numpy(np.ascontiguousarray(t)),
-            cfg.draws,
-            cfg.mix,
-            gen,
-        )
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        state.step += 1
-        state.seconds += time.perf_counter() - t_step
-        running.append(float(loss.detach()))
-        if state.step % cfg.eval_every == 0 or state.step == cfg.steps:
-            val = validation_loss(net, val_set, cfg)
-            row = {
-                "step": state.step,
-                "seconds": round(state.seconds, 1),
-                "train_loss": round(float(np.mean(running)), 5),
-                "val_loss": round(val, 5),
-                "lr": round(_lr(cfg, state.step - 1), 6),
-            }
-            state.history.append(row)
-            running = []
-            say(
-                f"step {row['step']}: train {row['train_loss']:.4f} val {row['val_loss']:.4f} "
-                f"({state.seconds / 60:.1f} min)"
+    with _stop_between_steps() as asked:
+        while state.step < last:
+            t_step = time.perf_counter()
+            rows = _batch_rows(len(train_set), cfg.batch, cfg.seed, state.step)
+            x, t = train_set.unpack(rows)
+            flip = np.random.default_rng([cfg.seed, state.step, 1]).random(len(rows)) < 0.5
+            x[flip] = x[flip][:, :, ::-1]  # mirror along the grid's x (the camera looks along +y)
+            t[flip] = t[flip][:, ::-1]
+            gen = torch.Generator().manual_seed(int(cfg.seed) * 1_000_003 + state.step)
+            for g in opt.param_groups:
+                g["lr"] = _lr(cfg, state.step)
+            loss = best_of_k_loss(
+                net,
+                torch.from_numpy(np.ascontiguousarray(x)),
+                torch.from_numpy(np.ascontiguousarray(t)),
+                cfg.draws,
+                cfg.mix,
+                gen,
             )
-        now = time.perf_counter()
-        out_of_time = now - start > 60 * cfg.max_minutes
-        if now - last_save > 60 * cfg.checkpoint_minutes or out_of_time or state.step == last:
-            _save(folder, net, opt, state, net_cfg, cfg, {**meta, "history": state.history})
-            last_save = now
-        if out_of_time:
-            break
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            state.step += 1
+            state.seconds += time.perf_counter() - t_step
+            running.append(float(loss.detach()))
+            if state.step % cfg.eval_every == 0 or state.step == cfg.steps:
+                val = validation_loss(net, val_set, cfg)
+                row = {
+                    "step": state.step,
+                    "seconds": round(state.seconds, 1),
+                    "train_loss": round(float(np.mean(running)), 5),
+                    "val_loss": round(val, 5),
+                    "lr": round(_lr(cfg, state.step - 1), 6),
+                }
+                state.history.append(row)
+                running = []
+                say(
+                    f"step {row['step']}: train {row['train_loss']:.4f} val {row['val_loss']:.4f} "
+                    f"({state.seconds / 60:.1f} min)"
+                )
+            now = time.perf_counter()
+            out_of_time = now - start > 60 * cfg.max_minutes
+            due = now - last_save > 60 * cfg.checkpoint_minutes or out_of_time or state.step == last
+            if due or asked:  # a Ctrl-C or SIGTERM during the step: saved at its end
+                _save(folder, net, opt, state, net_cfg, cfg, {**meta, "history": state.history})
+                last_save = now
+            if asked:
+                say(f"stopped at step {state.step}: checkpoint saved; the same command resumes")
+                raise asked[0]
+            if out_of_time:
+                break
     state.finished = state.step >= cfg.steps
     _save(folder, net, opt, state, net_cfg, cfg, {**meta, "history": state.history})
     return state
