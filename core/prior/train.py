@@ -193,7 +193,7 @@ def _stop_between_steps() -> Iterator[list[BaseException]]:
         yield asked
     finally:
         for signum, handler in before.items():
-            signal.signal(signum, handler)
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
 
 
 def check_training_folder(folder: Path) -> None:
