@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
@@ -228,3 +229,34 @@ def test_surface_voxels_against_brute_force():
             if not inside or not occ[n]:
                 ref[i, j, k] = True
     np.testing.assert_array_equal(surface_voxels(occ), ref)
+
+
+def test_sources_installed_inside_another_repository_name_no_commit(tmp_path):
+    # pip install . into a virtual environment inside a user's own repository: git found
+    # that repository, and every summary named its commit as the harness's sources
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import core
+
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    repo = tmp_path / "their_project"
+    site = repo / ".venv" / "site-packages"
+    site.mkdir(parents=True)
+    run = {"cwd": repo, "check": True, "capture_output": True}
+    subprocess.run(["git", "init", "-q"], **run)
+    (repo / ".gitignore").write_text(".venv/\n")
+    subprocess.run(["git", "add", ".gitignore"], **run)
+    subprocess.run(
+        ["git", "-c", "user.name=a", "-c", "user.email=a@b", "commit", "-qm", "x"], **run
+    )
+    shutil.copytree(Path(core.__file__).parent, site / "core",
+                    ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
+    probe = ("from core.experiments.results import git_commit; "
+             "from core.prior.config import git_commit as g; print(git_commit(), g())")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True,
+                         text=True, env={"PYTHONPATH": str(site), "PATH": os.environ["PATH"]})  # fmt: skip
+    assert out.stdout.split() == ["None", "unknown"], out.stderr

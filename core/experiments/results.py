@@ -457,13 +457,22 @@ def _version(module: str) -> str | None:
 
 @functools.cache
 def git_commit(path: str | Path | None = None) -> str | None:
-    """The git commit of the source tree (``+dirty`` if tracked files differ from it), or None.
+    """The git commit of the source tree (``+dirty`` if tracked files differ from it), or None
+    (no git, or these sources are not in the repository git finds there).
 
     Read once per process (cached): a long-lived worker reports the sources it
     started with, not a commit made while it ran.
     """
     here = Path(path) if path else Path(__file__).resolve().parent
     try:
+        # this file must be one the repository tracks: installed into a virtual environment
+        # inside another repository, git would name that repository's commit as ours
+        if path is None and subprocess.run(
+            ["git", "-C", str(here), "ls-files", "--error-unmatch", "--", Path(__file__).name],
+            capture_output=True,
+            timeout=5,
+        ).returncode:
+            return None
         out = subprocess.run(
             ["git", "-C", str(here), "rev-parse", "HEAD"],
             capture_output=True,

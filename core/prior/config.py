@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import os
-import subprocess
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from core.errors import ConfigError
+from core.experiments.results import git_commit as source_commit
 from core.prior.data import DataSpec
 from core.prior.settings import NetConfig, SamplingConfig, TrainConfig
 from core.prior.split import PriorSplit
@@ -81,12 +81,9 @@ def load_config(path: str | Path, default: bool = False) -> PriorConfig:
 
 
 def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             timeout=5, cwd=Path(__file__).resolve().parent)  # fmt: skip
-        return out.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    """This checkout's commit (``+dirty`` when tracked files differ), else ``"unknown"``
+    (no git, or installed where git would name another repository's commit)."""
+    return source_commit() or "unknown"
 
 
 def provenance(cfg: PriorConfig, digest: str, split: PriorSplit) -> dict:
