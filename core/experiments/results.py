@@ -88,25 +88,21 @@ folder and the differing keys).
 from __future__ import annotations
 
 import csv
-import functools
 import io
 import json
 import math
-import platform
-import subprocess
 from collections.abc import Iterable, Mapping, Sequence
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from core import __version__
 from core.errors import ResultsError
 from core.experiments.config import DEFAULTS
 from core.explore import TouchRecord
 from core.io import atomic_save_npz, atomic_write_json, atomic_write_text, json_default
+from core.versions import git_commit, versions  # noqa: F401  (where they were)
 
 SUMMARY = "summary.json"
 TOUCHES = "touches.csv"
@@ -438,66 +434,3 @@ def config_diff(
     ignored = NON_RESULT_KEYS | (frozenset() if physical else PHYSICAL_ONLY_KEYS)
     keys = sorted((set(a) | set(b)) - ignored)
     return [k for k in keys if a.get(k) != b.get(k)]
-
-
-# ---------------------------------------------------------------------- versions
-@functools.cache
-def _version(module: str) -> str | None:
-    """The installed version of ``module``'s distribution, read once per process (parsing the
-    metadata costs ~3 ms a package; a worker reports the packages it started with)."""
-    try:
-        try:
-            return version(module)
-        except PackageNotFoundError:
-            mod = __import__(module)
-            return str(getattr(mod, "__version__", None))
-    except Exception:  # noqa: BLE001 - version probing must never fail a run
-        return None
-
-
-@functools.cache
-def git_commit(path: str | Path | None = None) -> str | None:
-    """The git commit of the source tree (``+dirty`` if tracked files differ from it), or None
-    (no git, or these sources are not in the repository git finds there).
-
-    Read once per process (cached): a long-lived worker reports the sources it
-    started with, not a commit made while it ran.
-    """
-    here = Path(path) if path else Path(__file__).resolve().parent
-    try:
-        # this file must be one the repository tracks: installed into a virtual environment
-        # inside another repository, git would name that repository's commit as ours
-        if path is None and subprocess.run(
-            ["git", "-C", str(here), "ls-files", "--error-unmatch", "--", Path(__file__).name],
-            capture_output=True,
-            timeout=5,
-        ).returncode:
-            return None
-        out = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "-C", str(here), "diff", "--quiet", "HEAD", "--"],
-            capture_output=True,
-            timeout=5,
-        ).returncode
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return (out + ("+dirty" if dirty == 1 else "")) or None
-
-
-def versions() -> dict[str, str | None]:
-    """Versions of Python, the numerical stack, the simulator stack and this package."""
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for name in ("numpy", "scipy", "trimesh", "mujoco", "mink", "coacd"):
-        out[name] = _version(name)
-    # the optional extras' (None where not installed): learned prior, robot arms
-    for name in ("onnxruntime", "dm-control", "gymnasium-robotics"):
-        out[name] = _version(name)
-    out["tactile-glances"] = __version__
-    out["git_commit"] = git_commit()
-    return out

@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import ConfigError
-from core.experiments.results import git_commit as source_commit
 from core.prior.data import DataSpec
 from core.prior.settings import NetConfig, SamplingConfig, TrainConfig
 from core.prior.split import PriorSplit
+from core.versions import git_commit as source_commit
 
 
 @dataclass(frozen=True)
