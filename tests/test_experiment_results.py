@@ -260,3 +260,22 @@ def test_sources_installed_inside_another_repository_name_no_commit(tmp_path):
     out = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True,
                          text=True, env={"PYTHONPATH": str(site), "PATH": os.environ["PATH"]})  # fmt: skip
     assert out.stdout.split() == ["None", "unknown"], out.stderr
+
+
+def test_a_claim_from_another_machine_says_how_to_release_it(tmp_path):
+    # a job killed on a cluster node (SIGKILL) leaves its marker; from another node it was
+    # refused forever with no word of what to do
+    from core.experiments.folders import CLAIM, holding
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / CLAIM).write_text(json.dumps({"pid": 1234, "host": "node-a", "started": 0}))
+    with pytest.raises(ResultsError) as e, holding(folder):
+        pass
+    assert str(e.value).endswith(
+        f"(pid 1234 on node-a); wait for it or choose another --out (if it no longer runs on "
+        f"node-a, remove {folder / CLAIM})"
+    )
+    (folder / CLAIM).unlink()
+    with holding(folder):  # released: taken
+        assert (folder / CLAIM).is_file()

@@ -43,9 +43,12 @@ def holding(folder: str | Path) -> Iterator[Path]:
             except FileExistsError:
                 other = _claim_holder(marker)
                 if other is not None:
+                    elsewhere = other["host"] not in ("?", platform.node())
                     raise ResultsError(
                         f"{folder} is in use by another run or sweep (pid {other['pid']} on "
                         f"{other['host']}); wait for it or choose another --out"
+                        + (f" (if it no longer runs on {other['host']}, remove {marker})"
+                           if elsewhere else "")  # fmt: skip
                     ) from None
                 marker.unlink(missing_ok=True)  # stale: its process is gone
                 continue
