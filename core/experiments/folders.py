@@ -47,8 +47,11 @@ def holding(folder: str | Path) -> Iterator[Path]:
                     raise ResultsError(
                         f"{folder} is in use by another run or sweep (pid {other['pid']} on "
                         f"{other['host']}); wait for it or choose another --out"
-                        + (f" (if it no longer runs on {other['host']}, remove {marker})"
-                           if elsewhere else "")  # fmt: skip
+                        + (
+                            f" (if it no longer runs on {other['host']}, remove {marker})"
+                            if elsewhere
+                            else ""
+                        )  # fmt: skip
                     ) from None
                 marker.unlink(missing_ok=True)  # stale: its process is gone
                 continue
