@@ -15,6 +15,10 @@ from typing import Any
 from core.errors import ResultsError
 from core.experiments.results import PROGRESS, SUMMARY, compatible_value, config_diff
 
+#: a sweep folder's grid and its index of runs
+SWEEP_JSON = "sweep.json"
+RUNS_CSV = "runs.csv"
+
 #: the marker a run or sweep holds in its folder while it works (pid, host, start time)
 CLAIM = ".claim"
 
@@ -137,19 +141,19 @@ def usable_folder(folder: Path) -> bool:
     return is_dir
 
 
-def check_sweep_root(root: Path, sweep_json: str) -> None:
+def check_sweep_root(root: Path) -> None:
     """A one-line :class:`ResultsError` when ``root`` cannot hold a sweep: a file, a run's
-    folder, or (with no ``sweep_json`` in it yet) a ``runs.csv`` that the sweep's index
-    would replace (a user's own, say)."""
+    folder, or (with no :data:`SWEEP_JSON` in it yet) a :data:`RUNS_CSV` that the sweep's
+    index would replace (a user's own, say)."""
     usable_folder(root)
     for name in (SUMMARY, PROGRESS):
         if (root / name).is_file():
             raise ResultsError(
                 f"{root} is a run folder ({name}); a sweep needs a folder of its own"
             )
-    if (root / "runs.csv").exists() and not (root / sweep_json).is_file():
+    if (root / RUNS_CSV).exists() and not (root / SWEEP_JSON).is_file():
         raise ResultsError(
-            f"{root / 'runs.csv'}: not a sweep's index (no {sweep_json} beside it); not "
+            f"{root / RUNS_CSV}: not a sweep's index (no {SWEEP_JSON} beside it); not "
             "overwriting it: choose another --out or move it away"
         )
 

@@ -21,7 +21,14 @@ from typing import Any
 
 from core.errors import ConfigError
 from core.experiments.config import DEFAULTS, RunConfig
-from core.experiments.results import PHYSICAL_ONLY_KEYS, read_summary, with_compatible_defaults
+from core.experiments.folders import SWEEP_JSON
+from core.experiments.results import (
+    PHYSICAL_ONLY_KEYS,
+    PROGRESS,
+    SUMMARY,
+    read_summary,
+    with_compatible_defaults,
+)
 
 #: what ``summary.json`` records about the run's input files, checked by :func:`check_same_inputs`
 INPUT_DIGESTS = ("object_sha256", "hypotheses_sha256")
@@ -32,12 +39,12 @@ SAME_TOUCHES = frozenset({"plots", "snapshots", "video", "bounds"})
 def recorded_config(folder: str | Path) -> dict[str, Any]:
     """The flat ``config`` a finished run folder recorded, else a one-line :class:`ConfigError`
     naming the folder (none there, unreadable, or no config table)."""
-    path = Path(folder) / "summary.json"
+    path = Path(folder) / SUMMARY
     if not path.is_file():
-        if (Path(folder) / "sweep.json").is_file():  # its runs are one level down
+        if (Path(folder) / SWEEP_JSON).is_file():  # its runs are one level down
             raise ConfigError(f"--like {folder}: a sweep folder; give one of its runs, "
                               f"{Path(folder) / 'runs'}/NAME (runs.csv lists them)")  # fmt: skip
-        if (Path(folder) / "progress.json").is_file():
+        if (Path(folder) / PROGRESS).is_file():
             raise ConfigError(f"--like {folder}: an unfinished run (progress.json, no "
                               "summary.json); finish it with the command that started it")  # fmt: skip
         raise ConfigError(f"--like {folder}: no finished run there (no summary.json)")

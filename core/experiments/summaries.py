@@ -13,7 +13,7 @@ from core.errors import ResultsError
 from core.experiments.config import DEFAULTS, PHYSICAL_ONLY, not_applicable_keys, note_value
 from core.experiments.labels import _repeats, prior_of, strategy_label
 from core.experiments.provenance import UNKNOWN
-from core.experiments.results import NON_RESULT_KEYS, compatible_value
+from core.experiments.results import NON_RESULT_KEYS, PROGRESS, compatible_value
 from core.prior.split import split_category
 
 
@@ -112,7 +112,7 @@ def find_runs(root: str | Path, skipped: list[str] | None = None) -> list[RunSum
         skipped.extend(reasons)
     if not runs:
         more = f" ({len(reasons)} malformed: {reasons[0]})" if reasons else ""
-        unfinished = sorted(root.rglob("progress.json"))
+        unfinished = sorted(root.rglob(PROGRESS))
         if unfinished and not reasons:
             more = f" ({len(unfinished)} unfinished: {_unfinished(unfinished[0])})"
         raise ResultsError(f"{root}: no finished runs (summary.json) found below it{more}")

@@ -47,7 +47,13 @@ from core.choices import PriorKind, ProbeKind
 from core.errors import ConfigError, ResultsError
 from core.experiments.cluster import check_ray_address
 from core.experiments.config import DEFAULTS, RunConfig
-from core.experiments.folders import check_sweep_root, holding, read_sweep_json
+from core.experiments.folders import (  # the file names: where they were, too
+    RUNS_CSV,
+    SWEEP_JSON,
+    check_sweep_root,
+    holding,
+    read_sweep_json,
+)
 from core.experiments.results import (
     COMPATIBLE_DEFAULTS,
     LEGACY_VALUES,
@@ -64,9 +70,6 @@ from core.experiments.sweep_workers import prebuild_task, row_from_summary, run_
 from core.io import atomic_write_json, cache_dir, content_key, json_default
 from core.objects import resolve_object
 from core.prior.learned import shipped_model_sha256
-
-SWEEP_JSON = "sweep.json"
-RUNS_CSV = "runs.csv"
 
 #: Columns of ``runs.csv``; ``seconds`` is wall time (differs between identical sweeps).
 RUNS_COLUMNS: tuple[str, ...] = (
@@ -232,7 +235,7 @@ def check_sweep_folder(root: str | Path, spec: SweepSpec) -> None:
     """Raise :class:`ResultsError` unless ``root`` may receive this sweep: not a file, not a
     run or compare folder, and no sweep of another grid in it (nothing is written)."""
     root = Path(root)
-    check_sweep_root(root, SWEEP_JSON)  # not a file, a run's folder or another's runs.csv
+    check_sweep_root(root)  # not a file, a run's folder or another's runs.csv
     _check_sweep_json(root, spec, write=False)
 
 
