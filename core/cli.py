@@ -14,12 +14,12 @@ import contextlib
 import importlib
 import signal
 import sys
-import threading
 from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from core import __version__
 from core.errors import TactileGlancesError, Terminated
+from core.signals import handling
 
 COMMANDS = ("objects", "hypotheses", "run", "compare", "sweep", "report", "prior")
 
@@ -80,19 +80,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 def terminated_as_interrupt() -> Iterator[None]:
     """While the block runs, SIGTERM (a scheduler ending the job, ``kill``) raises
     :class:`~core.errors.Terminated`, handled as Ctrl-C is; the handler before is restored
-    afterwards. Only in the main thread (where Python runs signal handlers)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
+    afterwards (:func:`core.signals.handling`)."""
 
     def stop(signum: int, frame: object) -> None:
         raise Terminated
 
-    before = signal.signal(signal.SIGTERM, stop)
-    try:
+    with handling({signal.SIGTERM: stop}):
         yield
-    finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL if before is None else before)
 
 
 if __name__ == "__main__":

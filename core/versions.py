@@ -36,16 +36,7 @@ def git_commit(path: str | Path | None = None) -> str | None:
     """
     here = Path(path) if path else Path(__file__).resolve().parent
     try:
-        # this file must be one the repository tracks: installed into a virtual environment
-        # inside another repository, git would name that repository's commit as ours
-        if (
-            path is None
-            and subprocess.run(
-                ["git", "-C", str(here), "ls-files", "--error-unmatch", "--", Path(__file__).name],
-                capture_output=True,
-                timeout=5,
-            ).returncode
-        ):
+        if path is None and not _tracked(here, Path(__file__).name):
             return None
         out = subprocess.run(
             ["git", "-C", str(here), "rev-parse", "HEAD"],
@@ -62,6 +53,15 @@ def git_commit(path: str | Path | None = None) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return (out + ("+dirty" if dirty == 1 else "")) or None
+
+
+def _tracked(folder: Path, name: str) -> bool:
+    """Whether the repository git finds at ``folder`` tracks its file ``name``: installed
+    into a virtual environment inside another repository, these sources are not in it, and
+    git would name that repository's commit as ours."""
+    listed = subprocess.run(["git", "-C", str(folder), "ls-files", "--error-unmatch", "--", name],
+                            capture_output=True, timeout=5)  # fmt: skip
+    return listed.returncode == 0
 
 
 def versions() -> dict[str, str | None]:

@@ -104,7 +104,6 @@ def main(args: argparse.Namespace) -> int:
     digest = data_hash(cfg.data, items)
     folder = Path(args.out or cfg.out)
     if args.action == "train":
-        training.check_training_folder(folder)  # before the pairs are read
         tc = cfg.train
         if args.max_minutes is not None:
             from dataclasses import replace

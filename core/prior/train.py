@@ -25,7 +25,6 @@ import csv
 import io
 import math
 import signal
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
@@ -39,11 +38,13 @@ from core.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 from core.prior.data import PairSet
 from core.prior.network import CompletionNet, draw_masks, parameter_count
 from core.prior.settings import NetConfig, TrainConfig
+from core.signals import handling
 
 CHECKPOINT = "checkpoint.pt"
 #: the [train] settings a resumed run must share with its checkpoint (they decide every step)
 SCHEDULE_KEYS = ("seed", "steps", "batch", "draws", "mix", "lr", "warmup", "weight_decay")
 LOSSES = "losses.csv"
+TRAINING_JSON = "training.json"
 
 
 @dataclass
@@ -133,7 +134,7 @@ def _save(
     w.writerows(state.history)
     atomic_write_text(folder / LOSSES, out.getvalue())
     atomic_write_json(
-        folder / "training.json",
+        folder / TRAINING_JSON,
         {
             "step": state.step,
             "seconds": state.seconds,
@@ -179,21 +180,14 @@ def _stop_between_steps() -> Iterator[list[BaseException]]:
     (``KeyboardInterrupt`` or :class:`~core.errors.Terminated`). A second signal raises at
     once. Only in the main thread; the handlers before are restored afterwards."""
     asked: list[BaseException] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield asked
-        return
 
     def note(signum: int, frame: object) -> None:
         if asked:
             raise asked[0]
         asked.append(Terminated() if signum == signal.SIGTERM else KeyboardInterrupt())
 
-    before = {s: signal.signal(s, note) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with handling({signal.SIGINT: note, signal.SIGTERM: note}):
         yield asked
-    finally:
-        for signum, handler in before.items():
-            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
 
 
 def check_training_folder(folder: Path) -> None:
@@ -204,7 +198,7 @@ def check_training_folder(folder: Path) -> None:
     if not folder.is_dir():
         return
     names = {p.name for p in folder.iterdir()}
-    if names and not names & {CHECKPOINT, LOSSES, "training.json"}:
+    if names and not names & {CHECKPOINT, LOSSES, TRAINING_JSON}:
         raise ConfigError(
             f"{folder}: holds files but no training ({CHECKPOINT}); "
             "choose a new or empty folder (--out DIR)"
